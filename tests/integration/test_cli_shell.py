@@ -35,7 +35,7 @@ def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_pa
     argv = [a.format(f=f, out=out) for a in args]
     r = CliRunner().invoke(cli, argv)
     assert r.exit_code == 4
-    assert "not built yet" in r.output and r.output.count("\n") == 1
+    assert "not available in this version" in r.output and r.output.count("\n") == 1
     assert "Traceback" not in r.output
     assert not out.exists()
 
