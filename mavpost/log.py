@@ -181,6 +181,9 @@ EPHEMERIS = Schema(
         ("tgd2_s", "f8", "BGD E5b/E1 (Galileo), TGD2 B2/B3 (BeiDou); NaN otherwise", False),
         ("fit_h", "f8", "fit interval, hours (NaN when not given)", False),
         ("data_source", "i4", "Galileo data source bits (I/NAV 1, F/NAV 2); 0 otherwise", False),
+        ("l2_codes", "f8", "GPS/QZSS codes on L2 channel as broadcast (NaN when not given)",
+         False),
+        ("l2p_flag", "f8", "GPS/QZSS L2 P data flag as broadcast (NaN when not given)", False),
     ),
     "Broadcast Keplerian ephemerides, one row per record.",
 )

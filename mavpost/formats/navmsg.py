@@ -177,6 +177,8 @@ def decode_lnav_subframe(sf: int) -> dict[str, Any]:
     if sid == 1:
         out.update(
             week10=_u(sf, n, 61, 10),
+            l2_codes=_u(sf, n, 71, 2),
+            l2p_flag=_u(sf, n, 91, 1),
             ura_index=_u(sf, n, 73, 4),
             health=_u(sf, n, 77, 6),
             iodc=(_u(sf, n, 83, 2) << 8) | _u(sf, n, 211, 8),
@@ -396,6 +398,7 @@ class NavDecoder:
             tgd2_s=np.nan,
             # fit flag 0: 4 h; 1: more than 4 h (IS-GPS-200 Table 20-XII; 6 h is the shortest)
             fit_h=4.0 if sf2["fit_flag"] == 0 else 6.0, data_source=0,
+            l2_codes=float(sf1["l2_codes"]), l2p_flag=float(sf1["l2p_flag"]),
         ))
 
     def add_inav(self, sat: str, word: int, t_rx_gps_s: float, data_source: int = 1) -> None:
@@ -433,6 +436,7 @@ class NavDecoder:
             week=int(np.floor(t_toe / SECONDS_PER_WEEK)), toe_sow=w1["toe_sow"],
             accuracy_m=w3["sisa_m"], health=w5["health"], tgd_s=w5["bgd_e1e5a_s"],
             tgd2_s=w5["bgd_e1e5b_s"], fit_h=np.nan, data_source=data_source,
+            l2_codes=np.nan, l2p_flag=np.nan,
         ))
 
     def ephemeris(self) -> pd.DataFrame:

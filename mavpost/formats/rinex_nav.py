@@ -29,6 +29,8 @@ Times (all converted to continuous GPS seconds with :mod:`mavpost.geo.time`):
 * ``fit_h``: GPS fit interval in hours, 0 stored as 4 h (IS-GPS-200: fit flag 0 =
   4 hours); QZSS fit flag 0 stored as 2 h, flag 1 ("more than 2 hours") as NaN;
   NaN for the other systems and when blank.
+* ``l2_codes``, ``l2p_flag``: GPS/QZSS "codes on L2 channel" and "L2 P data flag" as
+  broadcast (NaN for the other systems and when blank), so a written file has them.
 """
 
 from __future__ import annotations
@@ -327,6 +329,8 @@ def _kepler_row(path: Path, r: _Rec) -> dict[str, Any]:
         "accuracy_m": v[23], "health": _int(v[24]), "tgd_s": v[25],
         "tgd2_s": v[26] if sys in "EC" else math.nan, "fit_h": fit,
         "data_source": _int(v[20], 0) if sys == "E" else 0,
+        "l2_codes": v[20] if sys in "GJ" else math.nan,
+        "l2p_flag": v[22] if sys in "GJ" else math.nan,
     }
 
 

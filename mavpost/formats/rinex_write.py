@@ -111,6 +111,7 @@ def write_obs(
     antenna_delta_hen_m: Sequence[float] | None = None,
     interval_s: float | None = None,
     glonass_slots: Mapping[str, int] | None = None,
+    leap_seconds: int | None = None,
     program: str = f"mavpost {__version__}",
     run_by: str = "",
     comments: Sequence[str] = (),
@@ -133,6 +134,7 @@ def write_obs(
         interval_s: INTERVAL, s; the median epoch spacing when None.
         glonass_slots: GLONASS frequency channel by satellite; derived from the
             ``freq_hz`` of GLONASS FDMA rows when None.
+        leap_seconds: LEAP SECONDS (GPS − UTC at the first epoch); omitted when None.
         program, run_by: PGM / RUN BY / DATE.
         comments: COMMENT lines for the header.
     Returns:
@@ -316,6 +318,8 @@ def write_obs(
         for cl, lab in ((cal[0], "TIME OF FIRST OBS"), (cal[-1], "TIME OF LAST OBS")):
             lines.append(_hline(f"{cl[0]:6d}{cl[1]:6d}{cl[2]:6d}{cl[3]:6d}{cl[4]:6d}"
                                 f"{cl[5]:13.7f}     GPS", lab))
+    if leap_seconds is not None:
+        lines.append(_hline(f"{int(leap_seconds):6d}", "LEAP SECONDS"))
     for sy, codes in types.items():
         for code in codes:
             if code[0] == "L":
@@ -404,7 +408,10 @@ def _kepler_record(row: Mapping[str, Any]) -> list[str]:
     iodc = float(row.get("iodc", -1))
     ds = float(row.get("data_source", 0))
     tgd2 = float(row.get("tgd2_s", nan))
-    line5_2 = {"E": ds}.get(sys, nan)
+    l2_codes = float(row.get("l2_codes", nan))
+    l2p_flag = float(row.get("l2p_flag", nan))
+    line5_2 = {"E": ds, "G": l2_codes, "J": l2_codes}.get(sys, nan)
+    line5_4 = {"G": l2p_flag, "J": l2p_flag}.get(sys, nan)
     line6_4 = {"G": iodc, "J": iodc, "E": tgd2, "C": tgd2}.get(sys, nan)
     line7_2 = {"G": fit, "J": fit, "C": iodc}.get(sys, nan)
     v = [row["af0_s"], row["af1_sps"], row["af2_sps2"],
@@ -412,7 +419,7 @@ def _kepler_record(row: Mapping[str, Any]) -> list[str]:
          row["cuc_rad"], row["ecc"], row["cus_rad"], row["sqrt_a_sqrtm"],
          toe, row["cic_rad"], row["omega0_rad"], row["cis_rad"],
          row["i0_rad"], row["crc_m"], row["omega_rad"], row["omega_dot_rps"],
-         row["idot_rps"], line5_2, week, nan,
+         row["idot_rps"], line5_2, week, line5_4,
          row["accuracy_m"], row["health"], row["tgd_s"], line6_4,
          tx, line7_2]
     return _lines(_nav_epoch(sat, t_cal), [float(x) for x in v])

@@ -6,17 +6,22 @@ and puts into ``outdir``:
 ==================  =====================================================================
 ``flight.mcap``     IMU (100 Hz) with temperature and saturation flags, laser scans
                     (10 Hz), the reference solution (50 Hz, ``/reference``), metadata
-                    (lever arms, boresight, sensor datasheet figures, the configuration)
+                    (lever arms, boresight, laser mounting, the sensors' datasheet
+                    figures :data:`LOG_SPECS`): what a real log holds
 ``flight.obs``      RINEX 3.05 observations, GPS L1 C/A (C1C L1C D1C S1C), 4 Hz
-``flight.nav``      RINEX 3.05 GPS navigation: the broadcast records the satellites fly
+``flight.nav``      RINEX 3.05 GPS navigation: the real broadcast records of the
+                    satellites (which fly orbits and clocks slightly off them)
 ``reference.csv``   the reference solution (solution CSV)
 ``truth.npz``       truth arrays (trajectory, IMU errors, receiver clock, GNSS error
                     terms, laser geometry, moving obstacle track), see :data:`TRUTH_DOC`
-``truth.json``      truth constants (seed, configuration, world, IMU constants, clock)
+``truth.json``      truth constants (seed, configuration, environment figures, world,
+                    IMU constants, clock)
 ``config.toml``     the full configuration, readable by ``--config``
 ==================  =====================================================================
 
-Processing never reads ``truth.*``.  Each sensor has its own random stream derived from
+The first four are the log; the last three are the truth, and processing never reads
+them (the seed and the configuration, which regenerate the truth, and the figures of
+the environment are in no file of the log).  Each sensor has its own random stream derived from
 the seed by name (:func:`mavpost.sim.streams.child_rng`), so changing one sensor's
 configuration never changes another's noise, and the same seed and configuration give
 byte-identical files (no time stamps or absolute paths are written).  Every file is
@@ -44,7 +49,7 @@ from mavpost.fileio import atomic_output, jsonable
 from mavpost.formats.mcap import write_mcap
 from mavpost.formats.rinex import read_nav, write_nav, write_obs
 from mavpost.formats.solution_csv import write_solution_csv
-from mavpost.geo.time import datetime_from_gps
+from mavpost.geo.time import datetime_from_gps, leap_seconds_at_gps
 from mavpost.log import FlightLog, Metadata
 from mavpost.sample_data import SAMPLE_NAV, sample_data_dir
 from mavpost.sim.clock import simulate_clock
@@ -198,14 +203,55 @@ class _Progress:
             self._bar.close()
 
 
+LOG_SPECS: dict[str, tuple[str, ...]] = {
+    "imu": ("rate_hz", "gyro_noise_dps_rthz", "acc_noise_ug_rthz", "gyro_bias_dps",
+            "acc_bias_mg", "gyro_gm_sigma_dps", "gyro_gm_tau_s", "acc_gm_sigma_mg",
+            "acc_gm_tau_s", "gyro_temp_coeff_dps_per_degc", "acc_temp_coeff_mg_per_degc",
+            "gyro_scale_factor_pct", "acc_scale_factor_pct", "gyro_misalignment_deg",
+            "acc_misalignment_deg", "gyro_range_dps", "temp_noise_degc",
+            "temp_resolution_degc"),
+    "gnss": ("rate_hz", "code_sigma_zenith_m", "phase_sigma_m", "doppler_sigma_mps",
+             "elev_mask_local_deg", "reacq_delay_s"),
+    "clock": ("freq_offset_max", "h0", "h_minus2"),
+}
+"""What the log's ``sensor_specs`` holds besides ``reference.*``, ``laser.*`` and
+``imu.acc_range_{x,y,z}_g``: the sensors' datasheet figures and the receiver's own
+settings, as a real log's metadata or the sensors' datasheets hold them.  The rule:
+a figure of the *sensor* (IMU and temperature sensor datasheet, the receiver's nominal
+noise, rate, elevation mask and re-acquisition time, the TCXO's frequency tolerance
+and Allan coefficients, the reference system's and the laser's datasheets and
+mountings) goes into the log; a figure of the *environment or this flight*
+(multipath, ionosphere and troposphere scale, orbit and clock errors, C/N0 pattern
+and fading, airframe blockage, slip rate and LLI share, clock steering and the
+TCXO's actual offsets, the temperature profile, the world) and the seed go into the
+truth files only (:func:`environment_figures`)."""
+
+
 def _sensor_specs(cfg: SimConfig) -> dict[str, float]:
-    """Datasheet figures by name (section.field) for the log metadata."""
+    """Datasheet figures by name (section.field) for the log metadata (:data:`LOG_SPECS`)."""
+    d = config_to_dict(cfg)
     out: dict[str, float] = {}
-    for sec in ("imu", "gnss", "clock", "reference", "laser"):
-        for k, v in config_to_dict(cfg)[sec].items():
+    for sec, names in LOG_SPECS.items():
+        for k in names:
+            out[f"{sec}.{k}"] = float(d[sec][k])
+    for ax, v in zip("xyz", cfg.imu.acc_range_g, strict=True):
+        out[f"imu.acc_range_{ax}_g"] = float(v)
+    for sec in ("reference", "laser"):
+        for k, v in d[sec].items():
             if isinstance(v, int | float) and not isinstance(v, bool):
                 out[f"{sec}.{k}"] = float(v)
     return out
+
+
+def environment_figures(cfg: SimConfig) -> dict[str, Any]:
+    """Every numeric configuration figure of the imu, gnss and clock sections that the
+    log does not hold (:data:`LOG_SPECS`), by ``section.field``: for the truth files."""
+    d = config_to_dict(cfg)
+    logged = set(_sensor_specs(cfg))
+    return {f"{sec}.{k}": v for sec in ("imu", "gnss", "clock") for k, v in d[sec].items()
+            if f"{sec}.{k}" not in logged and k not in ("nav_path", "marker", "receiver",
+                                                        "antenna", "prns", "acc_range_g",
+                                                        "lever_arm_ba_b_m")}
 
 
 # --- the simulation ------------------------------------------------------------------------
@@ -277,7 +323,6 @@ def _run(cfg: SimConfig, seed: int | np.random.Generator, bar: _Progress) -> Fli
 
     cfg_dict = config_to_dict(cfg)
     seed_val = _seed_of(seed)
-    echo = {"mavpost_version": __version__, "seed": seed_val, "config": cfg_dict}
     meta = Metadata(
         lever_arm_ba_b_m=tuple(float(x) for x in cfg.gnss.lever_arm_ba_b_m),  # type: ignore[arg-type]
         C_br=tuple(tuple(float(x) for x in row) for row in cfg.reference.C_br()),
@@ -287,7 +332,6 @@ def _run(cfg: SimConfig, seed: int | np.random.Generator, bar: _Progress) -> Fli
         receiver=cfg.gnss.receiver,
         sensor_specs=_sensor_specs(cfg),
         sources=("mavpost simulate flight",),
-        extra={"simulation": jsonable(echo, "simulation config")},
     )
     log = FlightLog(imu=imu_df, laser=scans, reference=ref, meta=meta)
 
@@ -323,6 +367,13 @@ def _run(cfg: SimConfig, seed: int | np.random.Generator, bar: _Progress) -> Fli
         "gnss_obs_mp_code_m": gtruth.obs_mp_code_m,
         "gnss_obs_mp_phase_m": gtruth.obs_mp_phase_m,
         "gnss_obs_amb_cyc": gtruth.obs_amb_cyc, "gnss_obs_sat_clk_s": gtruth.obs_sat_clk_s,
+        "gnss_obs_windup_cyc": gtruth.obs_windup_cyc,
+        "gnss_obs_sisre_range_m": gtruth.obs_sisre_range_m,
+        "gnss_obs_sat_r_e_m": gtruth.obs_sat_r_e_m,
+        "gnss_obs_cn0_fading_db": gtruth.obs_cn0_fading_db.astype(f4),
+        "gnss_orbit_t_gps_s": gtruth.orbit_clock.t_gps_s,
+        "gnss_orbit_rac_m": gtruth.orbit_clock.rac_m,
+        "gnss_orbit_clk_m": gtruth.orbit_clock.clk_m,
         "gnss_slip_t_gps_s": gtruth.slips["t_gps_s"].to_numpy(dtype=np.float64),
         "gnss_slip_sat": gtruth.slips["sat"].to_numpy().astype("U3"),
         "gnss_slip_cycles": gtruth.slips["cycles"].to_numpy(dtype=np.int64),
@@ -339,6 +390,7 @@ def _run(cfg: SimConfig, seed: int | np.random.Generator, bar: _Progress) -> Fli
         "mavpost_version": __version__,
         "seed": seed_val,
         "config": cfg_dict,
+        "environment": environment_figures(cfg),
         "phase_names": list(traj.phase_names),
         "phase_intervals_gps_s": {k: list(v) for k, v in traj.phase_intervals().items()},
         "world": world.to_json(),
@@ -350,14 +402,18 @@ def _run(cfg: SimConfig, seed: int | np.random.Generator, bar: _Progress) -> Fli
                               "receiver's grid, pseudorange and phase both jump by c*1ms"},
         "gnss": {"nav_records": eph[["sat", "t_toe_s", "iode"]].to_dict(orient="list"),
                  "n_slips": int((kinds != "acquisition").sum()),
+                 "n_slips_forced": int((kinds == "forced").sum()),
                  "n_slips_poisson": int((kinds == "poisson").sum()),
                  "n_slips_reacquisition": int((kinds == "reacquisition").sum()),
                  "n_acquisitions": int((kinds == "acquisition").sum()),
                  "n_slips_with_lli": int(gtruth.slips["lli"].sum())},
         "truth_npz": TRUTH_DOC,
     }
+    nav_extra = {k: nav.meta.extra[k] for k in ("leap_seconds", "time_system_corr")
+                 if nav.meta.extra.get(k) is not None}
     nav_out = FlightLog(ephemeris=eph, iono={"gps_alpha": tuple(alpha), "gps_beta": tuple(beta)},
-                        meta=Metadata(sources=(Path(cfg.gnss.nav_path).name,)))
+                        meta=Metadata(sources=(Path(cfg.gnss.nav_path).name,),
+                                      extra=nav_extra))
     return FlightResult(log=log, obs=obs, epochs=epochs, nav=nav_out, trajectory=traj,
                         truth=truth, truth_json=jsonable(truth_json, "truth.json"))
 
@@ -432,14 +488,15 @@ def write_flight(result: FlightResult, cfg: SimConfig, outdir: str | Path) -> Fl
     comp = None if cfg.output.mcap_compression == "none" else cfg.output.mcap_compression
     write_mcap(paths.mcap, result.log, compression=comp)
     seed = result.truth_json.get("seed")
-    comments = [f"simulated by mavpost {__version__} simulate flight, seed {seed}",
-                "configuration: config.toml and flight.mcap metadata"]
     created = _creation_stamp(float(result.epochs["t_gps_s"].iloc[0]))
     _write_rinex(paths.obs, created, lambda p: write_obs(
         p, result.obs, result.epochs, meta=result.log.meta, antenna=cfg.gnss.antenna,
-        interval_s=1.0 / cfg.gnss.rate_hz, comments=comments))
+        marker_type="AIRBORNE", interval_s=1.0 / cfg.gnss.rate_hz,
+        leap_seconds=int(leap_seconds_at_gps(float(result.epochs["t_gps_s"].iloc[0]))),
+        comments=[f"simulated by mavpost {__version__} simulate flight"]))
+    src = ", ".join(result.nav.meta.sources)
     _write_rinex(paths.nav, created, lambda p: write_nav(
-        p, result.nav.ephemeris, result.nav.iono, comments=comments))
+        p, result.nav, comments=[f"broadcast records of {src}"[:60]]))
     assert result.log.reference is not None
     write_solution_csv(paths.reference_csv, result.log.reference)
     _write_bytes(paths.truth_npz, _npz_bytes(result.truth))

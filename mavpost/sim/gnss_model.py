@@ -1,23 +1,30 @@
 """Single-frequency GPS L1 C/A receiver: raw pseudorange, carrier phase, Doppler, C/N0.
 
 Satellites come from a real broadcast ephemeris: one record per satellite (the healthy
-record whose toe is nearest the middle of the flight, :func:`truth_ephemeris`) is the
-satellites' true orbit and clock for the whole flight, and exactly these records are
-written to the flight's navigation file, so the receiver's broadcast correction removes
-the satellite clock (polynomial + relativistic term − TGD) exactly.
+record whose toe is nearest the middle of the flight, :func:`truth_ephemeris`), written
+unchanged to the flight's navigation file.  The satellites do *not* fly exactly these
+records: their true orbits and clocks differ from the broadcast ones by the errors of
+:func:`orbit_clock_errors` (signal-in-space range error ``sisre_sigma_m``, first-order
+Gauss-Markov, τ = ``sisre_tau_s``), so the receiver's broadcast correction leaves the
+SISRE in every pseudorange, as it does in a real receiver.
 
 Observation equations (L1, λ = c / 1575.42 MHz), for the epoch with time tag t_tag
 (receiver time, whole 1/rate s) sampled at the true GPS time t = t_tag − δt_r:
 
-    P = ρ + c (δt_r − δt_s) + I + T + m_P + ε_P,           ε_P ~ N(0, (σ_P / sin el)²)
-    Φ λ = ρ + c (δt_r − δt_s) − I + T + m_Φ + ε_Φ + N λ,   ε_Φ ~ N(0, σ_Φ²)
-    D λ = −(ρ̇ + c (ȳ_r − δṫ_s) − İ + Ṫ) + ε_D,              ε_D ~ N(0, σ_D²)
+    P = ρ + c (δt_r − δt_s) + I + T + m_P + ε_P,               ε_P ~ N(0, (σ_P / sin el)²)
+    Φ λ = ρ + c (δt_r − δt_s) − I + T + m_Φ + ε_Φ + N λ + w λ,  ε_Φ ~ N(0, σ_Φ²)
+    D λ = −(ρ̇ + c (ȳ_r − δṫ_s) − İ + Ṫ + ẇ λ) + ε_D,              ε_D ~ N(0, σ_D²)
 
-* ρ: geometric range from the satellite at transmission (light-time iteration,
-  :func:`mavpost.gnss.ephemeris.satellite_states`) to the antenna at reception, in the
-  ECEF frame at reception (the Sagnac effect is in it); ρ̇ its rate, the central
-  difference of the same light-time range over ±0.5 s with the antenna moved along its
-  velocity (so Doppler and phase agree to < 1 mm/s).
+* ρ: geometric range from the satellite's *true* position at transmission (light-time
+  iteration on the broadcast orbit, :func:`mavpost.gnss.ephemeris.satellite_states`,
+  plus the orbit error) to the antenna at reception, in the ECEF frame at reception
+  (the Sagnac effect is in it); ρ̇ its rate, the central difference of the same range
+  over ±0.5 s with the antenna moved along its velocity (so Doppler and phase agree to
+  < 1 mm/s).  δt_s: the true satellite clock (broadcast polynomial + relativistic term −
+  TGD + the clock error).
+* w: carrier-phase wind-up of the RHCP antenna turning with the airframe, cycles
+  (:mod:`mavpost.sim.windup`, Wu et al. 1993; ``phase_windup``); ẇ its rate (central
+  difference over the epochs).
 * Antenna: IMU position plus ``C_en C_nb l_ba_b`` (lever arm ``lever_arm_ba_b_m``).
 * δt_r: receiver clock (:mod:`mavpost.sim.clock`), steered by 1 ms jumps that move
   P and Φ by c·1 ms together (time tags stay on the grid).  ȳ_r in the Doppler is
@@ -44,7 +51,8 @@ Observation equations (L1, λ = c / 1575.42 MHz), for the epoch with time tag t_
   is set on a random ``lli_probability`` share of the slips only.  A satellite's first
   lock after the log start (a rising satellite, or one first lifted above the antenna
   mask) is an *acquisition*: a new lock with its own ambiguity, not a slip, so it sets
-  no LLI (there is no previous observation to have lost lock since).
+  no LLI (there is no previous observation to have lost lock since).  ``forced_slips``
+  adds in-lock slips without LLI at chosen times (test flights).
 
 Tracking (airframe masking)
     The antenna frame is the body frame (antenna on top of the fuselage, boresight −z_b).
@@ -56,12 +64,13 @@ Tracking (airframe masking)
     before the log starts); one that comes into view is tracked only after it has been
     visible for ``reacq_delay_s``, with a new ambiguity.
 
-C/N0 (antenna gain pattern)
-    C/N0 = ``cn0_zenith_dbhz`` − ``cn0_horizon_loss_db`` · (1 − sin el_a) + N(0,
-    ``cn0_sigma_dbhz``²), with el_a the elevation in the antenna frame: a smooth
-    patch-antenna pattern losing 12 dB from zenith to the antenna horizon (47 dB-Hz at
-    the antenna zenith, 37.1 dB-Hz at the 10° mask).  SSI = clip(⌊C/N0 / 6⌋, 1, 9)
-    (RINEX 3).
+C/N0 (antenna gain pattern and fading)
+    C/N0 = ``cn0_zenith_dbhz`` − ``cn0_horizon_loss_db`` · (1 − sin el_a) + f(t) + N(0,
+    ``cn0_sigma_dbhz``²), with el_a the elevation in the antenna frame (a smooth
+    patch-antenna pattern losing 12 dB from zenith to the antenna horizon: 47 dB-Hz at
+    the antenna zenith, 37.1 dB-Hz at the 10° mask) and f a per-satellite fading term,
+    first-order Gauss-Markov (``cn0_fading_sigma_db``, ``cn0_fading_tau_s``), so that
+    C/N0 is no clean attitude sensor.  SSI = clip(⌊C/N0 / 6⌋, 1, 9) (RINEX 3).
 
 Every noise process has its own random stream (named children of the GNSS generator),
 drawn on the full epoch × PRN grid, so the noise does not depend on what is tracked.
@@ -75,12 +84,13 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from mavpost.errors import DataError
+from mavpost.errors import ConfigError, DataError
 from mavpost.geo.frames import C_ne, ecef_from_lla, lla_from_ecef
-from mavpost.geo.wgs84 import C_MPS
+from mavpost.geo.wgs84 import C_MPS, OMEGA_IE_RPS
 from mavpost.gnss.atmosphere import klobuchar_delay, saastamoinen_delay
 from mavpost.gnss.ephemeris import (
     F_L1_HZ,
+    SatStates,
     group_delay_s,
     sat_pos_vel_clk,
     satellite_states,
@@ -91,6 +101,7 @@ from mavpost.sim._config_io import check
 from mavpost.sim.clock import ClockTruth
 from mavpost.sim.streams import child_rng, gauss_markov, gauss_markov2
 from mavpost.sim.trajectory import Trajectory
+from mavpost.sim.windup import phase_windup_cyc
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -135,7 +146,20 @@ class GnssConfig:
         iono_random_rel_sigma: slow random part, relative to Klobuchar, 1σ.
         iono_random_tau_s: its correlation time (second-order Gauss-Markov, 1/β).
         tropo_scale: true troposphere / Saastamoinen model.
-        cn0_zenith_dbhz, cn0_horizon_loss_db, cn0_sigma_dbhz: C/N0 model.
+        cn0_zenith_dbhz, cn0_horizon_loss_db, cn0_sigma_dbhz: C/N0 model (gain
+            pattern, white noise).
+        cn0_fading_sigma_db, cn0_fading_tau_s: per-satellite C/N0 fading
+            (first-order Gauss-Markov).
+        sisre_sigma_m, sisre_tau_s: broadcast-minus-true orbit and clock error, as the
+            signal-in-space range error of each satellite (1σ, first-order
+            Gauss-Markov), see :func:`orbit_clock_errors`.
+        orbit_along_cross_ratio: along- and cross-track orbit error σ / radial σ.
+        phase_windup: add the carrier-phase wind-up of the antenna turning with the
+            airframe (:mod:`mavpost.sim.windup`).
+        forced_slips: extra in-lock cycle slips without LLI, each (seconds after the
+            first epoch, PRN, cycles): applied at the first epoch at or after that
+            time at which the satellite is tracked and was tracked at the epoch
+            before (for test flights; the sample flight has none).
         marker, receiver, antenna: RINEX header names.
     """
 
@@ -145,7 +169,7 @@ class GnssConfig:
     lever_arm_ba_b_m: tuple[float, float, float] = (0.10, 0.00, -0.15)
     elev_mask_local_deg: float = 5.0
     elev_mask_antenna_deg: float = 10.0
-    reacq_delay_s: float = 3.0
+    reacq_delay_s: float = 1.0
     code_sigma_zenith_m: float = 1.0
     code_mp_sigma_m: float = 1.5
     code_mp_tau_s: float = 30.0
@@ -164,19 +188,32 @@ class GnssConfig:
     cn0_zenith_dbhz: float = 47.0
     cn0_horizon_loss_db: float = 12.0
     cn0_sigma_dbhz: float = 0.5
+    cn0_fading_sigma_db: float = 2.0
+    cn0_fading_tau_s: float = 5.0
+    sisre_sigma_m: float = 0.6
+    sisre_tau_s: float = 3600.0
+    orbit_along_cross_ratio: float = 3.0
+    phase_windup: bool = True
+    forced_slips: tuple[tuple[float, int, int], ...] = ()
     marker: str = "MAVPOST-SIM"
     receiver: str = "MAVPOST SIM L1"
     antenna: str = "MAVPOST SIM PATCH"
 
     def __post_init__(self) -> None:
         check(self, "gnss", positive=("rate_hz", "code_mp_tau_s", "phase_mp_tau_s",
-                                      "iono_random_tau_s", "slip_max_cycles"),
+                                      "iono_random_tau_s", "slip_max_cycles",
+                                      "cn0_fading_tau_s", "sisre_tau_s"),
               non_negative=("reacq_delay_s", "code_sigma_zenith_m", "code_mp_sigma_m",
                             "phase_sigma_m", "phase_mp_sigma_m", "doppler_sigma_mps",
                             "slip_rate_per_s", "ambiguity_offset_max_cyc",
                             "iono_klobuchar_scale", "iono_random_rel_sigma", "tropo_scale",
-                            "cn0_sigma_dbhz"),
+                            "cn0_sigma_dbhz", "cn0_fading_sigma_db", "sisre_sigma_m",
+                            "orbit_along_cross_ratio"),
               unit_interval=("lli_probability",))
+        for i, fs in enumerate(self.forced_slips):
+            if fs[0] < 0 or fs[1] not in self.prns or fs[2] == 0:
+                raise ConfigError(f"gnss.forced_slips[{i}] = {list(fs)}: needs a time >= 0 s, "
+                                  "a PRN of gnss.prns and a non-zero number of cycles")
 
 
 @dataclass(frozen=True)
@@ -227,15 +264,20 @@ class GnssTruth:
             without ephemeris).
         obs_*: per observation row: ``range_m`` geometric range ρ, ``range_rate_mps``,
             ``iono_m`` (L1 group delay I), ``tropo_m``, ``mp_code_m``, ``mp_phase_m``,
-            ``amb_cyc`` (N), ``sat_clk_s`` (δt_s incl. TGD), ``epoch`` (index), ``col``
-            (satellite column).
+            ``amb_cyc`` (N), ``sat_clk_s`` (true δt_s incl. relativity and TGD),
+            ``windup_cyc`` (w), ``sisre_range_m`` (broadcast-minus-true range error:
+            (ρ_broadcast − c δt_s,broadcast) − (ρ − c δt_s)), ``sat_r_e_m`` (true
+            satellite position at transmission, ECEF at reception), ``cn0_fading_db``,
+            ``epoch`` (index), ``col`` (satellite column).
         slips: table of cycle slips and lock starts: t_gps_s (tag), sat, cycles (the
             ambiguity's jump; 0 for a new lock, which has a new ambiguity), lli (bool:
             whether the LLI bit was set), kind: ``"poisson"`` (a slip within a lock),
             ``"reacquisition"`` (a new lock after a loss of lock: a slip) or
             ``"acquisition"`` (the satellite's first lock after the log start: a new
-            lock, not a slip; LLI never set).
-        eph_rows: (S,) row of the truth ephemeris used per column (−1: none).
+            lock, not a slip; LLI never set) or ``"forced"`` (``forced_slips``: in
+            lock, no LLI).
+        eph_rows: (S,) row of the broadcast ephemeris used per column (−1: none).
+        orbit_clock: the satellites' orbit and clock errors.
     """
 
     epoch_t_tag_s: FloatArray
@@ -253,10 +295,15 @@ class GnssTruth:
     obs_mp_phase_m: FloatArray
     obs_amb_cyc: IntArray
     obs_sat_clk_s: FloatArray
+    obs_windup_cyc: FloatArray
+    obs_sisre_range_m: FloatArray
+    obs_sat_r_e_m: FloatArray
+    obs_cn0_fading_db: FloatArray
     obs_epoch: IntArray
     obs_col: IntArray
     slips: pd.DataFrame
     eph_rows: IntArray
+    orbit_clock: OrbitClockErrors
 
 
 # --- ephemeris ---------------------------------------------------------------------------
@@ -280,6 +327,93 @@ def truth_ephemeris(eph: pd.DataFrame, prns: tuple[int, ...], t_start_gps_s: flo
             "GPS s): choose a start time within the navigation file's day "
             "(profile start time) or another gnss.nav_path")
     return eph.iloc[rows[ok]].sort_values("sat", kind="stable").reset_index(drop=True)
+
+
+# --- broadcast orbit and clock errors ----------------------------------------------------
+
+SISRE_KNOT_S = 30.0
+"""Spacing of the orbit and clock error process's samples, s; a cubic spline between."""
+SISRE_WEIGHT_RADIAL = 0.98
+"""Weight of the radial orbit error in the global-average SISRE of GPS."""
+SISRE_WEIGHT_ALONG_CROSS = 1.0 / 7.0
+"""Weight of the along- and cross-track orbit errors (rms over the Earth's disc)."""
+
+
+@dataclass(frozen=True)
+class OrbitClockErrors:
+    """True-minus-broadcast orbit and clock errors of the satellites, on knots.
+
+    The satellites fly r_true = r_broadcast + δr (δr from radial, along- and
+    cross-track components) with clock δt_true = δt_broadcast + δclk / c.  A user's
+    broadcast-minus-true range error is ≈ δclk − u·δr (u: unit vector to the satellite);
+    its global average over the Earth, the SISRE, is
+    √((0.98 δR − δclk)² + (δA² + δC²) / 49).
+
+    Attributes:
+        t_gps_s: (K,) knot times, every :data:`SISRE_KNOT_S`.
+        rac_m: (K, S, 3) radial, along-track, cross-track orbit errors, m.
+        clk_m: (K, S) clock error times c, m.
+    """
+
+    t_gps_s: FloatArray
+    rac_m: FloatArray
+    clk_m: FloatArray
+
+    def at(self, t_gps_s: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Cubic-spline interpolation at (E,) times (through the knots, continuous rate
+        and acceleration): (E, S, 3) RAC errors and (E, S) clock, m."""
+        from scipy.interpolate import CubicSpline
+
+        t = np.asarray(t_gps_s, dtype=np.float64) - self.t_gps_s[0]
+        tk = self.t_gps_s - self.t_gps_s[0]
+        return (CubicSpline(tk, self.rac_m, axis=0)(t),
+                CubicSpline(tk, self.clk_m, axis=0)(t))
+
+    def sisre_m(self) -> FloatArray:
+        """(K, S) global-average SISRE, √((0.98 δR − δclk)² + (δA² + δC²) / 49), m
+        (its mean square is ``sisre_sigma_m²``)."""
+        r, a, c = self.rac_m[..., 0], self.rac_m[..., 1], self.rac_m[..., 2]
+        return np.sqrt((SISRE_WEIGHT_RADIAL * r - self.clk_m) ** 2
+                       + SISRE_WEIGHT_ALONG_CROSS**2 * (a**2 + c**2))
+
+
+def orbit_clock_errors(t_start_gps_s: float, t_end_gps_s: float, n_sat: int,
+                       cfg: GnssConfig, rng: np.random.Generator) -> OrbitClockErrors:
+    """Broadcast orbit and clock errors over [start, end] for ``n_sat`` satellites.
+
+    Radial, along-track, cross-track and clock components are independent first-order
+    Gauss-Markov processes with τ = ``sisre_tau_s``, sampled exactly at knots
+    :data:`SISRE_KNOT_S` apart and interpolated by a cubic spline, so the errors are as
+    smooth
+    as broadcast orbits and clocks are (a first-order process at the 4 Hz epochs would
+    put 0.6·√(2·0.25/3600) = 7 mm of white increments into every time-differenced
+    phase).  σ_A = σ_C = ``orbit_along_cross_ratio`` σ_R, σ_clk = σ_R, and σ_R is set so
+    that the SISRE of :meth:`OrbitClockErrors.sisre_m` has rms ``sisre_sigma_m``:
+    σ_R = σ / √(0.98² + 1 + 2 ratio² / 49).
+    """
+    k0 = np.floor(t_start_gps_s / SISRE_KNOT_S) - 1
+    k1 = np.ceil(t_end_gps_s / SISRE_KNOT_S) + 1
+    t = SISRE_KNOT_S * np.arange(k0, k1 + 1)
+    ratio = cfg.orbit_along_cross_ratio
+    s_r = cfg.sisre_sigma_m / np.sqrt(SISRE_WEIGHT_RADIAL**2 + 1.0
+                                      + 2.0 * (SISRE_WEIGHT_ALONG_CROSS * ratio) ** 2)
+    comp = [gauss_markov(child_rng(rng, name), t.size, SISRE_KNOT_S, s, cfg.sisre_tau_s,
+                         n_sat)
+            for name, s in (("orbit_radial", s_r), ("orbit_along", ratio * s_r),
+                            ("orbit_cross", ratio * s_r), ("clock", s_r))]
+    return OrbitClockErrors(t, np.stack(comp[:3], axis=-1), comp[3])
+
+
+def rac_to_ecef(r_e_m: FloatArray, v_e_mps: FloatArray, rac: FloatArray) -> FloatArray:
+    """Radial / along-track / cross-track vectors (N, 3) of satellites at ECEF position
+    and ECEF-relative velocity (N, 3) as ECEF vectors (the inertial velocity sets the
+    orbit plane)."""
+    v_i = v_e_mps + np.cross(np.array([0.0, 0.0, OMEGA_IE_RPS]), r_e_m)
+    e_r = r_e_m / np.linalg.norm(r_e_m, axis=-1, keepdims=True)
+    e_c = np.cross(r_e_m, v_i)
+    e_c /= np.linalg.norm(e_c, axis=-1, keepdims=True)
+    e_a = np.cross(e_c, e_r)
+    return rac[:, :1] * e_r + rac[:, 1:2] * e_a + rac[:, 2:] * e_c
 
 
 # --- geometry --------------------------------------------------------------------------
@@ -360,27 +494,46 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
     cols = np.flatnonzero(has)
     rho = np.full((n_e, n_s), np.nan)
     rho_dot = np.full((n_e, n_s), np.nan)
+    sisre_range = np.full((n_e, n_s), np.nan)   # broadcast-minus-true range error
+    h = RANGE_RATE_STEP_S
+    errors = orbit_clock_errors(float(t_true.min()) - h, float(t_true.max()) + h, n_s, cfg,
+                                child_rng(rng, "orbit_clock"))
     if cols.size:
         q_sat = np.repeat(np.array(sats)[cols][None, :], n_e, axis=0).ravel()
         q_t = np.repeat(t_true[:, None], cols.size, axis=1).ravel()
         q_r = np.repeat(motion.r_ea_e_m[:, None, :], cols.size, axis=1).reshape(-1, 3)
         q_v = np.repeat(motion.v_ea_e_mps[:, None, :], cols.size, axis=1).reshape(-1, 3)
         q_rows = np.repeat(col_row[cols][None, :], n_e, axis=0).ravel()
-        st = satellite_states(eph, q_sat, q_t, q_r, rows=q_rows)
+
+        def true_states(dt_s: float) -> tuple[SatStates, FloatArray, FloatArray, FloatArray]:
+            """Broadcast state at transmission for reception at t_true + dt_s (receiver
+            moved along its velocity), the true position (broadcast + orbit error), the
+            receiver position and the clock error (m)."""
+            r_q = q_r + dt_s * q_v
+            st_q = satellite_states(eph, q_sat, q_t + dt_s, r_q, rows=q_rows)
+            rac, dclk = errors.at(t_true + dt_s)
+            dr = rac_to_ecef(st_q.r_e_m, st_q.v_e_mps, rac[:, cols].reshape(-1, 3))
+            return st_q, st_q.r_e_m + dr, r_q, dclk[:, cols].ravel()
+
+        st, r_tr, _, dclk_m = true_states(0.0)
+        r_bc = st.r_e_m
         tgd = group_delay_s(eph, q_rows, SIGNAL)
-        r_s[:, cols] = st.r_e_m.reshape(n_e, cols.size, 3)
-        clk[:, cols] = (st.clk_s - tgd).reshape(n_e, cols.size)
-        clk_dot[:, cols] = st.clk_drift_sps.reshape(n_e, cols.size)
-        rho[:, cols] = np.linalg.norm(st.r_e_m - q_r, axis=1).reshape(n_e, cols.size)
+        r_s[:, cols] = r_tr.reshape(n_e, cols.size, 3)
+        clk[:, cols] = (st.clk_s - tgd + dclk_m / C_MPS).reshape(n_e, cols.size)
+        rho_bc = np.linalg.norm(r_bc - q_r, axis=1)
+        rho[:, cols] = np.linalg.norm(r_tr - q_r, axis=1).reshape(n_e, cols.size)
+        sisre_range[:, cols] = (rho_bc + dclk_m).reshape(n_e, cols.size) - rho[:, cols]
         # range rate: central difference of the light-time range over ±h (the receiver
-        # moved along its velocity), consistent with ρ to ~1e-6 m/s
-        h = RANGE_RATE_STEP_S
-        ranges = []
+        # moved along its velocity), consistent with ρ to ~1e-6 m/s; the satellite
+        # clock rate likewise (its error process is linear between knots)
+        ranges, clks = [], []
         for sgn in (1.0, -1.0):
-            r_h = q_r + sgn * h * q_v
-            st_h = satellite_states(eph, q_sat, q_t + sgn * h, r_h, rows=q_rows)
-            ranges.append(np.linalg.norm(st_h.r_e_m - r_h, axis=1))
+            _, r_tr_h, r_h, dclk_h = true_states(sgn * h)
+            ranges.append(np.linalg.norm(r_tr_h - r_h, axis=1))
+            clks.append(dclk_h)
         rho_dot[:, cols] = ((ranges[0] - ranges[1]) / (2.0 * h)).reshape(n_e, cols.size)
+        clk_dot[:, cols] = (st.clk_drift_sps + (clks[0] - clks[1]) / (2.0 * h * C_MPS)
+                            ).reshape(n_e, cols.size)
     with np.errstate(invalid="ignore"):
         el, az, el_a = _elevations(motion, r_s)
 
@@ -401,6 +554,13 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
     tropo = np.where(up, cfg.tropo_scale * saastamoinen_delay(
         lat, motion.h_m[:, None], el_c, t_gps_s=t_true[:, None]), np.nan)
     iono_dot = np.gradient(iono, dt, axis=0) if n_e > 1 else np.zeros_like(iono)
+    # carrier-phase wind-up of the antenna turning with the airframe, and its rate
+    windup = np.zeros((n_e, n_s))
+    if cfg.phase_windup and cols.size:
+        windup[:, cols] = phase_windup_cyc(r_s[:, cols], motion.r_ea_e_m, t_true,
+                                           motion.C_nb, motion.lat_rad, motion.lon_rad)
+    windup_dot: FloatArray = (np.asarray(np.gradient(windup, dt, axis=0)) if n_e > 1
+                              else np.zeros_like(windup))
     tropo_dot = np.gradient(tropo, dt, axis=0) if n_e > 1 else np.zeros_like(tropo)
 
     # noise processes, each on its own stream, on the full grid
@@ -412,6 +572,8 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
     w_phase = child_rng(rng, "phase_noise").standard_normal((n_e, n_s))
     w_dop = child_rng(rng, "doppler_noise").standard_normal((n_e, n_s))
     w_cn0 = child_rng(rng, "cn0_noise").standard_normal((n_e, n_s))
+    cn0_fading = gauss_markov(child_rng(rng, "cn0_fading"), n_e, dt, cfg.cn0_fading_sigma_db,
+                              cfg.cn0_fading_tau_s, n_s)
     r_slip = child_rng(rng, "slips")
     slip_n = r_slip.poisson(cfg.slip_rate_per_s * dt, (n_e, n_s))
     mag = r_slip.integers(1, cfg.slip_max_cycles + 1, (n_e, n_s))
@@ -426,10 +588,10 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
     c_clk = C_MPS * (clock.bias_s[:, None] - clk)
     common = rho + c_clk + tropo
     pr = common + iono + mp_code + cfg.code_sigma_zenith_m / sin_el * w_code
-    phase_m = common - iono + mp_phase + cfg.phase_sigma_m * w_phase
+    phase_m = common - iono + mp_phase + cfg.phase_sigma_m * w_phase + LAMBDA_L1_M * windup
     f_rcv = clock.interval_frequency_sps()[:, None]   # what the carrier NCO saw
-    dop_mps = -(rho_dot + C_MPS * (f_rcv - clk_dot) - iono_dot + tropo_dot) \
-        + cfg.doppler_sigma_mps * w_dop
+    dop_mps = -(rho_dot + C_MPS * (f_rcv - clk_dot) - iono_dot + tropo_dot
+                + LAMBDA_L1_M * windup_dot) + cfg.doppler_sigma_mps * w_dop
 
     # locks, ambiguities and slips (a Python loop over satellites and their locks only)
     amb = np.zeros((n_e, n_s), dtype=np.int64)
@@ -459,10 +621,22 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
                                   bool(lli_draw[k, j]), "poisson"))
                 if lli_draw[k, j]:
                     lli[k, j] |= LLI_LOSS_OF_LOCK
+    for i, (t_rel, prn, cyc) in enumerate(cfg.forced_slips):
+        j = cfg.prns.index(prn)
+        tr = tracked[:, j]
+        k_ok = np.flatnonzero((t_tag >= t_tag[0] + t_rel - 1e-9) & tr
+                              & np.concatenate([[False], tr[:-1]]))
+        if not k_ok.size:
+            raise ConfigError(f"gnss.forced_slips[{i}]: {sats[j]} is not tracked in lock at "
+                              f"or after {t_rel:g} s; choose another time or satellite")
+        k = int(k_ok[0])
+        end = k + int(np.argmin(np.concatenate([tr[k:], [False]])))
+        amb[k:end, j] += int(cyc)
+        slip_rows.append((float(t_tag[k]), sats[j], int(cyc), False, "forced"))
     cp_cyc = phase_m / LAMBDA_L1_M + amb
 
     cn0 = cfg.cn0_zenith_dbhz - cfg.cn0_horizon_loss_db * (1.0 - np.sin(
-        np.where(np.isfinite(el_a), el_a, 0.0))) + cfg.cn0_sigma_dbhz * w_cn0
+        np.where(np.isfinite(el_a), el_a, 0.0))) + cn0_fading + cfg.cn0_sigma_dbhz * w_cn0
 
     ee, ss = np.nonzero(tracked)            # row-major: sorted by epoch, then PRN
     obs = GNSS_OBS.make({
@@ -490,8 +664,10 @@ def simulate_gnss(clock: ClockTruth, motion: AntennaMotion, eph: pd.DataFrame,
         obs_range_m=rho[ee, ss], obs_range_rate_mps=rho_dot[ee, ss], obs_iono_m=iono[ee, ss],
         obs_tropo_m=tropo[ee, ss], obs_mp_code_m=mp_code[ee, ss],
         obs_mp_phase_m=mp_phase[ee, ss], obs_amb_cyc=amb[ee, ss], obs_sat_clk_s=clk[ee, ss],
+        obs_windup_cyc=windup[ee, ss], obs_sisre_range_m=sisre_range[ee, ss],
+        obs_sat_r_e_m=r_s[ee, ss], obs_cn0_fading_db=cn0_fading[ee, ss],
         obs_epoch=ee.astype(np.int64), obs_col=ss.astype(np.int64), slips=slips,
-        eph_rows=col_row)
+        eph_rows=col_row, orbit_clock=errors)
     return obs, epochs, truth
 
 

@@ -23,7 +23,9 @@ Error model, per sensor triad (gyro ω, accelerometer f), applied to the mean va
   axis (``temp_coeff_model="random_sign"``, default: the drift over the flight is of the
   datasheet size) or N(0, figure²) (``"normal"``).  Temperature T(t) = T_end +
   (T_start − T_end) exp(−(t − t_on)/τ_T) from power-on t_on (the first truth sample);
-  T̄ is its exact mean over the sample interval; ``temp_degc`` logs T at t_gps_s.
+  T̄ is its exact mean over the sample interval; ``temp_degc`` logs T at t_gps_s as a
+  digital sensor reads it: with white noise ``temp_noise_degc`` (drawn last, so the
+  other errors do not depend on it), rounded to ``temp_resolution_degc``.
 * ``w`` white noise; for mean-rate samples at rate f_s its σ is N·√f_s (N the density).
 * Saturation: each output component is clipped to ± its range and its sat_flags bit set
   (1, 2, 4 gyro x, y, z; 8, 16, 32 acc x, y, z) exactly where |M ȳ + b + w| > range.
@@ -83,6 +85,10 @@ class ImuErrorConfig:
     temp_start_degc: float = 15.0
     temp_end_degc: float = 35.0
     temp_tau_s: float = 600.0
+    temp_noise_degc: float = 0.1
+    """White noise of the digital temperature sensor, 1σ."""
+    temp_resolution_degc: float = 0.0625
+    """Resolution (LSB) of the digital temperature sensor; 0: not quantised."""
 
     def error_free(self) -> ImuErrorConfig:
         """The same sampling and ranges with every error figure zero (ideal IMU)."""
@@ -98,6 +104,9 @@ class ImuErrorConfig:
         for name in ("gyro_gm_tau_s", "acc_gm_tau_s", "temp_tau_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"IMU {name} must be positive")
+        for name in ("temp_noise_degc", "temp_resolution_degc"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"IMU {name} must be >= 0")
         if self.temp_coeff_model not in ("random_sign", "normal"):
             raise ConfigError(f"temp_coeff_model must be 'random_sign' or 'normal', "
                               f"got {self.temp_coeff_model!r}")
@@ -210,6 +219,15 @@ def temperature_degc(t_since_power_on_s: npt.ArrayLike, cfg: ImuErrorConfig) -> 
         -np.maximum(t, 0.0) / cfg.temp_tau_s)
 
 
+def temperature_reading_degc(temp_degc: FloatArray, z: FloatArray,
+                             cfg: ImuErrorConfig) -> FloatArray:
+    """What the digital sensor logs: T + N(0, σ²) (σ = ``temp_noise_degc``, from the
+    standard normals ``z``), rounded to its resolution ``temp_resolution_degc``."""
+    reading = temp_degc + cfg.temp_noise_degc * z
+    res = cfg.temp_resolution_degc
+    return np.round(reading / res) * res if res > 0 else reading
+
+
 def _temperature_mean(t_end: FloatArray, dt: float, cfg: ImuErrorConfig) -> FloatArray:
     """Exact mean of T over (t_end − dt, t_end] (times since power-on, ≥ dt)."""
     tau = cfg.temp_tau_s
@@ -256,6 +274,7 @@ def apply_imu_errors(t_gps_s: FloatArray, omega_ib_b: FloatArray, f_ib_b: FloatA
     z_gm_a = rng.standard_normal((m, 3))
     z_w_g = rng.standard_normal((m, 3))
     z_w_a = rng.standard_normal((m, 3))
+    z_temp = rng.standard_normal(m)
 
     off = 1.0 - np.eye(3)
     b_on_g = cfg.gyro_bias_dps * _DEG * z_on[0]
@@ -296,7 +315,7 @@ def apply_imu_errors(t_gps_s: FloatArray, omega_ib_b: FloatArray, f_ib_b: FloatA
         "t_gps_s": t,
         "gyro_x_rps": yg[:, 0], "gyro_y_rps": yg[:, 1], "gyro_z_rps": yg[:, 2],
         "acc_x_mps2": ya[:, 0], "acc_y_mps2": ya[:, 1], "acc_z_mps2": ya[:, 2],
-        "temp_degc": temperature_degc(t_rel, cfg),
+        "temp_degc": temperature_reading_degc(temperature_degc(t_rel, cfg), z_temp, cfg),
         "sat_flags": flags.astype(np.uint8),
     })
     states = ImuErrorStates(

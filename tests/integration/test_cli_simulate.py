@@ -75,7 +75,8 @@ def test_writes_every_file_and_the_figure(runs: dict[str, Path]):
     assert log.imu["temp_degc"].notna().all()
     assert log.meta.lever_arm_ba_b_m == (0.1, 0.0, -0.15)
     assert log.meta.C_br is not None and log.meta.sensor_specs["imu.gyro_noise_dps_rthz"] == 0.1
-    assert log.meta.extra["simulation"]["seed"] == 7
+    assert "simulation" not in log.meta.extra         # the seed is in the truth only
+    assert json.loads((d / "truth.json").read_text())["seed"] == 7
     obs = read_obs(d / "flight.obs").gnss_obs
     assert obs is not None and set(obs["signal"]) == {"1C"}
 

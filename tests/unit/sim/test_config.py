@@ -30,8 +30,13 @@ def test_defaults_are_the_spec_figures():
     assert c.gnss.doppler_sigma_mps == 0.05 and c.gnss.lli_probability == 0.8
     assert c.gnss.slip_rate_per_s == pytest.approx(1 / 600)
     assert (c.gnss.elev_mask_antenna_deg, c.gnss.elev_mask_local_deg) == (10.0, 5.0)
-    assert c.gnss.reacq_delay_s == 3.0 and c.gnss.iono_klobuchar_scale == 1.3
+    assert c.gnss.reacq_delay_s == 1.0 and c.gnss.iono_klobuchar_scale == 1.3
     assert c.gnss.tropo_scale == 1.05
+    assert (c.gnss.sisre_sigma_m, c.gnss.sisre_tau_s) == (0.6, 3600.0)
+    assert (c.gnss.cn0_fading_sigma_db, c.gnss.cn0_fading_tau_s, c.gnss.cn0_sigma_dbhz) == (
+        2.0, 5.0, 0.5)
+    assert c.gnss.phase_windup and c.gnss.forced_slips == ()
+    assert (c.imu.temp_noise_degc, c.imu.temp_resolution_degc) == (0.1, 0.0625)
     assert (c.clock.bias_init_max_s, c.clock.freq_offset_max) == (1e-3, 1e-7)
     assert (c.clock.h0, c.clock.h_minus2, c.clock.steer_step_s) == (2e-19, 2e-20, 1e-3)
     assert (c.reference.rate_hz, c.reference.pos_sigma_m, c.reference.vel_sigma_mps) == (

@@ -34,7 +34,7 @@ LAT, LON, H = np.deg2rad(52.319), np.deg2rad(10.556), 90.0
 
 QUIET = GnssConfig(code_sigma_zenith_m=0.0, code_mp_sigma_m=0.0, phase_sigma_m=0.0,
                    phase_mp_sigma_m=0.0, doppler_sigma_mps=0.0, slip_rate_per_s=0.0,
-                   cn0_sigma_dbhz=0.0)
+                   cn0_sigma_dbhz=0.0, cn0_fading_sigma_db=0.0)
 STEADY = ClockConfig(h0=0.0, h_minus2=0.0)
 """A clock without noise (start offset and frequency still random)."""
 
@@ -128,7 +128,8 @@ def test_noise_free_observations_follow_the_observation_equations(eph):
         + truth.obs_tropo_m
     np.testing.assert_allclose(obs["pr_m"], common + truth.obs_iono_m, atol=1e-6)
     np.testing.assert_allclose(obs["cp_cyc"] * LAMBDA_L1_M,
-                               common - truth.obs_iono_m + truth.obs_amb_cyc * LAMBDA_L1_M,
+                               common - truth.obs_iono_m
+                               + (truth.obs_amb_cyc + truth.obs_windup_cyc) * LAMBDA_L1_M,
                                atol=1e-6)
     assert np.all(truth.obs_amb_cyc == np.round(truth.obs_amb_cyc))
     # the ionosphere is 1.3 × Klobuchar ± the slow random part
@@ -328,17 +329,18 @@ def test_reacquisition_starts_a_new_lock(eph):
         amb = truth.obs_amb_cyc[m]
         k = int(np.flatnonzero(np.isclose(t, s["t_gps_s"], rtol=0, atol=1e-6))[0])
         assert k > 0  # a satellite's first lock after the start is an acquisition
-        # the gap before it is at least the re-acquisition delay (3 s), and the
+        # the gap before it is at least the re-acquisition delay (1 s), and the
         # satellite was tracked before: a new lock, with a new ambiguity draw
         gaps.append(t[k] - t[k - 1])
-        assert t[k] - t[k - 1] >= 3.0 + 0.25 - 1e-6
+        assert cfg.reacq_delay_s == 1.0
+        assert t[k] - t[k - 1] >= cfg.reacq_delay_s + 0.25 - 1e-6
         assert amb[k] != amb[k - 1]
     assert len(gaps) >= 2
 
 
 def test_first_lock_after_the_start_is_an_acquisition_not_a_slip(eph):
     """Satellites hidden by a 60° bank at the log start and first tracked when the
-    wings level (after the 3 s delay) start a new lock: kind "acquisition", no LLI."""
+    wings level (after the 1 s delay) start a new lock: kind "acquisition", no LLI."""
     base = static_trajectory(40.0, rate_hz=10.0)
     n = len(base)
     roll = np.where(np.arange(n) < 100, np.deg2rad(60.0), 0.0)
@@ -354,7 +356,7 @@ def test_first_lock_after_the_start_is_an_acquisition_not_a_slip(eph):
     late = first_t[first_t > t0 + 1e-6]
     assert sorted(acq["sat"]) == sorted(late.index)
     np.testing.assert_allclose(acq.set_index("sat").loc[late.index, "t_gps_s"], late)
-    assert (late >= T0 + 10.0 + 3.0 - 1e-6).all()          # after the bank and the delay
+    assert (late >= T0 + 10.0 + QUIET.reacq_delay_s - 1e-6).all()  # after bank and delay
     assert (acq["cycles"] == 0).all() and not acq["lli"].any()
     first_rows = obs.reset_index(drop=True).groupby("sat").head(1)
     assert (first_rows["lli"] == 0).all()

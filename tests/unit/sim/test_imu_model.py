@@ -168,8 +168,8 @@ def test_temperature_and_its_bias() -> None:
     t = T0 + np.arange(1, m + 1) / 100.0
     w = np.zeros((m, 3))
     f = np.tile([0.0, 0.0, -9.81], (m, 1))
-    df, st = apply_imu_errors(t, w, f, CFG, np.random.default_rng(2))
-    temp = df["temp_degc"].to_numpy()
+    _, st = apply_imu_errors(t, w, f, CFG, np.random.default_rng(2))
+    temp = st.temp_degc                                   # the true board temperature
     assert temp[0] == pytest.approx(15.0, abs=0.01)
     k600 = 600 * 100 - 1
     assert temp[k600] == pytest.approx(35.0 - 20.0 * np.exp(-1.0), abs=1e-9)
@@ -241,3 +241,29 @@ def test_invalid_config_raises() -> None:
     bad = dataclasses.replace(CFG, temp_coeff_model="linear")
     with pytest.raises(ConfigError):
         apply_imu_errors(t, w, f, bad, np.random.default_rng(0))
+
+
+def test_temperature_sensor_noise_and_resolution() -> None:
+    """The logged temperature is the true one plus 0.1 °C white noise, read with a
+    0.0625 °C resolution: readings are whole LSBs, and reading − truth has the variance
+    of the noise plus the quantisation's, σ² + q²/12 (the noise spans many LSBs), mean 0,
+    and no correlation between neighbouring samples."""
+    m = 100 * 300
+    t = T0 + np.arange(1, m + 1) / 100.0
+    w = np.zeros((m, 3))
+    f = np.tile([0.0, 0.0, -9.81], (m, 1))
+    assert (CFG.temp_noise_degc, CFG.temp_resolution_degc) == (0.1, 0.0625)
+    df, st = apply_imu_errors(t, w, f, CFG, np.random.default_rng(5))
+    reading = df["temp_degc"].to_numpy()
+    lsb = reading / 0.0625
+    np.testing.assert_array_equal(lsb, np.round(lsb))
+    e = reading - st.temp_degc
+    sigma = np.sqrt(0.1**2 + 0.0625**2 / 12.0)
+    assert e.std() == pytest.approx(sigma, rel=0.03)
+    assert abs(e.mean()) < 4.0 * sigma / np.sqrt(m)
+    assert abs(np.corrcoef(e[1:], e[:-1])[0, 1]) < 4.0 / np.sqrt(m)
+    # the noise is drawn last: the IMU errors do not depend on the temperature sensor
+    quiet = dataclasses.replace(CFG, temp_noise_degc=0.0, temp_resolution_degc=0.0)
+    df0, _ = apply_imu_errors(t, w, f, quiet, np.random.default_rng(5))
+    np.testing.assert_array_equal(df0["gyro_x_rps"], df["gyro_x_rps"])
+    np.testing.assert_array_equal(df0["temp_degc"], st.temp_degc)
