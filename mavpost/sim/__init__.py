@@ -4,7 +4,8 @@
   :class:`~mavpost.sim.trajectory.Trajectory` (1 kHz).
 * :mod:`~mavpost.sim.imu_model` — MEMS IMU errors and sampling.
 * :mod:`~mavpost.sim.gnss_model`, :mod:`~mavpost.sim.clock` — GPS L1 C/A receiver on the
-  real broadcast ephemeris, with its TCXO clock.
+  real broadcast ephemeris (satellites flying orbits and clocks slightly off it), with
+  its TCXO clock; :mod:`~mavpost.sim.windup` — carrier-phase wind-up.
 * :mod:`~mavpost.sim.reference_model` — the reference navigation system (boresight).
 * :mod:`~mavpost.sim.world`, :mod:`~mavpost.sim.laser_model` — obstacles and the 2-D
   laser range finder.

@@ -11,7 +11,9 @@ the section dataclasses below with the spec value as its default, so
 
 Unknown keys or wrong types raise :class:`~mavpost.errors.ConfigError` naming the key
 and the file.  The configuration is frozen, and echoed (:func:`config_to_dict`,
-:func:`config_to_toml`) into every output of a simulation.
+:func:`config_to_toml`) into the truth files of a simulation (``truth.json``,
+``config.toml``); the log holds only the sensors' datasheet figures
+(:data:`mavpost.sim.flight.LOG_SPECS`).
 """
 
 from __future__ import annotations

@@ -91,11 +91,18 @@ TRUTH_DOC = {
               "(time, sat) order: obs_t_gps_s, obs_sat, obs_range_m (geometric range, "
               "Sagnac included), obs_range_rate_mps, obs_iono_m (L1 group delay), "
               "obs_tropo_m, obs_mp_code_m, obs_mp_phase_m, obs_amb_cyc (integer "
-              "ambiguity), obs_sat_clk_s (broadcast clock incl. relativity and TGD); "
+              "ambiguity), obs_sat_clk_s (true satellite clock: broadcast incl. relativity "
+              "and TGD plus the clock error), obs_windup_cyc (carrier-phase wind-up w, in "
+              "the phase: L = (rho + ...)/lambda + N + w), obs_sisre_range_m (broadcast-"
+              "minus-true range error (rho_bc - c dts_bc) - (rho - c dts)), obs_sat_r_e_m "
+              "(N,3) true satellite position at transmission (ECEF at reception), "
+              "obs_cn0_fading_db; orbit_t_gps_s (K,) knots of the orbit/clock error, "
+              "orbit_rac_m (K,S,3) true-minus-broadcast radial/along/cross orbit error, "
+              "orbit_clk_m (K,S) clock error times c (cubic spline between knots); "
               "slips: slip_t_gps_s, slip_sat, slip_cycles, slip_lli, slip_kind (poisson: a "
               "slip within a lock; reacquisition: a new lock after a loss of lock, a slip; "
               "acquisition: a satellite's first lock after the log start, a new lock and "
-              "not a slip, no LLI)",
+              "not a slip, no LLI; forced: gnss.forced_slips, in lock, no LLI)",
     "laser_*": "laser geometry per scan and beam: t_gps_s, range_m (N,M) true range "
                "(inf: none), obstacle_id (N,M) (-1 none; ids as in truth.json world), "
                "origin_w_m (N,3) laser position in the world frame",
