@@ -69,6 +69,7 @@ from mavpost.gnss._median import (
     segment_median,
     sort_by,
 )
+from mavpost.gnss.obsindex import Intervals, SignalCodes, phase_intervals, signal_codes
 from mavpost.log import GNSS_OBS, LLI_LOSS_OF_LOCK, require_columns
 
 FloatArray = npt.NDArray[np.float64]
@@ -173,108 +174,7 @@ class SlipResult:
         return out
 
 
-# --- tracks and intervals -------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Tracks:
-    """Integer codes of the satellite and the signal of each row of a table.
-
-    ``sat``/``sig``: (N,) index into ``sat_ids``/``signals``, the distinct values in
-    sorted order (so the order of the codes is the order of the strings).  Computed
-    once per table, so that no step works on the strings row by row.
-    """
-
-    sat: IntArray
-    sig: IntArray
-    sat_ids: npt.NDArray[np.str_]
-    signals: npt.NDArray[np.str_]
-
-    @property
-    def key(self) -> IntArray:
-        """(N,) one integer per (satellite, signal) pair, in the order of the pairs."""
-        return self.sat * len(self.signals) + self.sig
-
-    @property
-    def systems(self) -> npt.NDArray[np.str_]:
-        """System letter of each of ``sat_ids``."""
-        return self.sat_ids.astype("U1")
-
-    def take(self, pos: IntArray) -> _Tracks:
-        """The codes of the rows ``pos`` (same ``sat_ids``/``signals``)."""
-        return _Tracks(self.sat[pos], self.sig[pos], self.sat_ids, self.signals)
-
-
-def _codes(values: npt.ArrayLike) -> tuple[IntArray, npt.NDArray[np.str_]]:
-    """Rank of each value among the sorted distinct values (as strings), and those."""
-    codes, uniq = pd.factorize(np.asarray(values))
-    if codes.size and codes.min() < 0:  # missing values: a code of their own
-        codes, uniq = pd.factorize(np.asarray(values), use_na_sentinel=False)
-    names = np.asarray(uniq, dtype=object).astype(str)
-    order = np.argsort(names, kind="stable")
-    rank = np.empty(order.size, dtype=np.int64)
-    rank[order] = np.arange(order.size)
-    return rank[codes], names[order]
-
-
-def _tracks(obs: pd.DataFrame) -> _Tracks:
-    """The satellite and signal codes of the rows of ``obs``."""
-    sat, sat_ids = _codes(obs["sat"].to_numpy())
-    sig, signals = _codes(obs["signal"].to_numpy())
-    return _Tracks(sat, sig, sat_ids, signals)
-
-
-@dataclass(frozen=True)
-class _Intervals:
-    """Consecutive phase observations of one satellite and signal.
-
-    ``cur``/``prev``: (M,) row positions of the later and earlier observation,
-    ``dt``: (M,) seconds, ``ep``: (M,) index of the later epoch, ``t_epoch`` its times,
-    ``trk``: (M,) track (satellite and signal) number; the intervals are sorted by
-    track, then epoch (each track's epochs strictly increasing).
-    """
-
-    cur: IntArray
-    prev: IntArray
-    dt: FloatArray
-    ep: IntArray
-    t_epoch: FloatArray
-    trk: IntArray
-
-
-def epoch_index(t_gps_s: npt.ArrayLike) -> tuple[IntArray, FloatArray]:
-    """Epoch number of each time tag (equal within 1 µs) and the sorted epoch times."""
-    t = np.asarray(t_gps_s, dtype=np.float64)
-    key = np.round(t * 1e6).astype(np.int64)
-    if key.size and bool(np.all(key[1:] >= key[:-1])):  # sorted: no sort needed
-        new = np.empty(key.size, dtype=bool)
-        new[0] = True
-        np.not_equal(key[1:], key[:-1], out=new[1:])
-        return (np.cumsum(new) - 1).astype(np.int64), t[new]
-    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
-    return inv.astype(np.int64), t[first]
-
-
-def _intervals(obs: pd.DataFrame, max_gap_s: float, need: str = "cp_cyc",
-               tracks: _Tracks | None = None) -> _Intervals:
-    """Intervals between consecutive epochs (of the file) with ``need`` finite at both.
-
-    ``tracks``: the codes of ``obs`` when already known."""
-    ep_all, t_ep = epoch_index(obs["t_gps_s"].to_numpy())
-    ok = np.isfinite(obs[need].to_numpy(dtype=np.float64))
-    idx = np.flatnonzero(ok)
-    tr = tracks if tracks is not None else _tracks(obs)
-    key = pd.factorize(tr.key[idx])[0]  # tracks numbered in order of appearance
-    order = sort_by(key, ep_all[idx])
-    rows = idx[order]
-    k = key[order]
-    e = ep_all[rows]
-    same = (k[1:] == k[:-1]) & (e[1:] == e[:-1] + 1)
-    cur, prev, trk = rows[1:][same], rows[:-1][same], k[1:][same]
-    dt = t_ep[ep_all[cur]] - t_ep[ep_all[prev]]
-    keep = dt <= max_gap_s
-    return _Intervals(cur[keep], prev[keep], dt[keep], ep_all[cur[keep]], t_ep,
-                      trk[keep].astype(np.int64))
+# --- intervals: see mavpost.gnss.obsindex ------------------------------------------
 
 
 def _wavelength(obs: pd.DataFrame) -> FloatArray:
@@ -321,10 +221,10 @@ def detect_clock_jumps(obs: pd.DataFrame, config: SlipConfig | None = None) -> p
     """
     cfg = config or SlipConfig()
     require_columns(obs, GNSS_OBS, "gnss_obs")
-    return _clock_jumps_of(obs, _intervals(obs, cfg.max_gap_s, "cp_cyc"), cfg)
+    return _clock_jumps_of(obs, phase_intervals(obs, cfg.max_gap_s, "cp_cyc"), cfg)
 
 
-def _clock_jumps_of(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig) -> pd.DataFrame:
+def _clock_jumps_of(obs: pd.DataFrame, iv: Intervals, cfg: SlipConfig) -> pd.DataFrame:
     """:func:`detect_clock_jumps` on the phase intervals ``iv`` of ``obs``."""
     n_ep = len(iv.t_epoch)
     t_ep = iv.t_epoch
@@ -381,7 +281,7 @@ def repair_clock_jumps(obs: pd.DataFrame, jumps: pd.DataFrame) -> pd.DataFrame:
 # --- the slip tests ---------------------------------------------------------------------------
 
 
-def _doppler_test(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig) -> npt.NDArray[np.bool_]:
+def _doppler_test(obs: pd.DataFrame, iv: Intervals, cfg: SlipConfig) -> npt.NDArray[np.bool_]:
     """(M,) True where an interval fails the Doppler–phase test."""
     lam = _wavelength(obs)
     cp = obs["cp_cyc"].to_numpy(dtype=np.float64)
@@ -402,7 +302,7 @@ def _doppler_test(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig) -> npt.NDA
     return np.isfinite(resid) & (np.abs(resid) > thr)
 
 
-def _local_sigma(resid: FloatArray, iv: _Intervals, window: int = 21) -> FloatArray:
+def _local_sigma(resid: FloatArray, iv: Intervals, window: int = 21) -> FloatArray:
     """Robust running σ (1.4826 × median |r| over ``window`` intervals) of a residual
     series per satellite and signal, returned per interval."""
     starts, ends = segment_bounds(iv.trk)  # intervals are in track, epoch order
@@ -429,7 +329,7 @@ class _GfResiduals:
     by_combo: IntArray
 
 
-def _gf_residuals(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig, tracks: _Tracks
+def _gf_residuals(obs: pd.DataFrame, iv: Intervals, cfg: SlipConfig, tracks: SignalCodes
                   ) -> _GfResiduals | None:
     """Geometry-free change minus its prediction per (partner signal, interval), or
     None when no satellite has two phase signals."""
@@ -474,7 +374,7 @@ def _gf_residuals(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig, tracks: _T
                         resid, group.astype(np.int64), order.astype(np.int64))
 
 
-def _gf_test(obs: pd.DataFrame, iv: _Intervals, cfg: SlipConfig, tracks: _Tracks
+def _gf_test(obs: pd.DataFrame, iv: Intervals, cfg: SlipConfig, tracks: SignalCodes
              ) -> npt.NDArray[np.bool_]:
     """(N,) True on rows blamed by the geometry-free test."""
     flagged = np.zeros(len(obs), dtype=bool)
@@ -516,14 +416,15 @@ def detect_slips(obs: pd.DataFrame, config: SlipConfig | None = None) -> SlipRes
     """
     cfg = config or SlipConfig()
     require_columns(obs, GNSS_OBS, "gnss_obs")
-    return _detect_slips(obs, cfg, _tracks(obs))
+    return detect_slips_coded(obs, cfg, signal_codes(obs))
 
 
-def _detect_slips(obs: pd.DataFrame, cfg: SlipConfig, tracks: _Tracks) -> SlipResult:
-    """:func:`detect_slips` with the satellite and signal codes of ``obs`` given."""
+def detect_slips_coded(obs: pd.DataFrame, cfg: SlipConfig, tracks: SignalCodes) -> SlipResult:
+    """:func:`detect_slips` with the satellite and signal codes of ``obs`` given
+    (:func:`~mavpost.gnss.obsindex.signal_codes`)."""
     n = len(obs)
     reasons = np.zeros(n, dtype=np.uint8)
-    iv = _intervals(obs, cfg.max_gap_s, "cp_cyc", tracks)
+    iv = phase_intervals(obs, cfg.max_gap_s, "cp_cyc", tracks)
     tested = np.zeros(n, dtype=bool)
     tested[iv.cur] = True
     if cfg.use_lli:

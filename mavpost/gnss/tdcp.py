@@ -62,16 +62,13 @@ from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss._median import group_median
 from mavpost.gnss.atmosphere import iono_scale, klobuchar_delay, saastamoinen_delay
 from mavpost.gnss.ephemeris import coverage_error, satellite_states, select_ephemeris
+from mavpost.gnss.obsindex import SignalCodes, epoch_index, phase_intervals, signal_codes
 from mavpost.gnss.slips import (
     LIGHT_MS_M,
     SlipConfig,
     SlipReason,
     SlipResult,
-    _detect_slips,
-    _intervals,
-    _Tracks,
-    _tracks,
-    epoch_index,
+    detect_slips_coded,
 )
 from mavpost.gnss.weights import elevation_sigma_m
 from mavpost.log import GNSS_OBS, require_columns
@@ -210,7 +207,7 @@ class VelocityResult:
 # --- shared helpers ------------------------------------------------------------------------
 
 
-def _choose_signals(present: BoolArray, tr: _Tracks, cfg: VelocityConfig) -> dict[str, str]:
+def _choose_signals(present: BoolArray, tr: SignalCodes, cfg: VelocityConfig) -> dict[str, str]:
     """Per system the first preferred signal present; ``present``: (satellites,
     signals) table of the pairs with observations."""
     pref = dict(cfg.signals)
@@ -226,12 +223,12 @@ def _choose_signals(present: BoolArray, tr: _Tracks, cfg: VelocityConfig) -> dic
 
 
 def _select(obs: pd.DataFrame, cfg: VelocityConfig, column: str, what: str,
-            tracks: _Tracks | None = None) -> tuple[pd.DataFrame, IntArray]:
+            tracks: SignalCodes | None = None) -> tuple[pd.DataFrame, IntArray]:
     """Rows of the chosen signals with ``column`` finite, and their input positions.
 
     ``tracks``: the satellite and signal codes of ``obs`` when already known."""
     require_columns(obs, GNSS_OBS, "gnss_obs")
-    tr = tracks if tracks is not None else _tracks(obs)
+    tr = tracks if tracks is not None else signal_codes(obs)
     n_sat, n_sig = len(tr.sat_ids), len(tr.signals)
     finite = np.isfinite(obs[column].to_numpy(dtype=np.float64))
     present = (np.bincount(tr.key[finite], minlength=n_sat * n_sig) > 0).reshape(n_sat, n_sig)
@@ -423,12 +420,12 @@ def velocity_tdcp(
     cfg = config or VelocityConfig()
     alpha, beta = _klobuchar(iono, cfg)
     require_columns(obs, GNSS_OBS, "gnss_obs")
-    tracks = _tracks(obs)
+    tracks = signal_codes(obs)
     sel, pos_in = _select(obs, cfg, "cp_cyc", "TDCP", tracks)
     if eph is None or len(eph) == 0:
         raise coverage_error(eph, sel["sat"].to_numpy(), sel["t_gps_s"].to_numpy())
     if slips is None and cfg.slips is not None:
-        slips = _detect_slips(obs, cfg.slips, tracks)
+        slips = detect_slips_coded(obs, cfg.slips, tracks)
     slip_row = (slips.reasons[pos_in] if slips is not None
                 else np.zeros(len(sel), dtype=np.uint8))
 
@@ -453,7 +450,7 @@ def velocity_tdcp(
         clk = _rcv_clock(t, ep_row, np.where(ok_row, pr, np.nan), rng, st.clk_s)
         st = satellite_states(eph, sat, t, r_safe, clk, rows=rows)
 
-    iv = _intervals(sel, cfg.max_gap_s, "cp_cyc", tracks.take(pos_in))
+    iv = phase_intervals(sel, cfg.max_gap_s, "cp_cyc", tracks.take(pos_in))
     c, p = iv.cur, iv.prev
     keep = ok_row[c] & ok_row[p] & (slip_row[c] == 0)
     c, p, dt, grp = c[keep], p[keep], iv.dt[keep], iv.ep[keep]

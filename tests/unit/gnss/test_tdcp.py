@@ -11,7 +11,7 @@ from mavpost.formats.rtklib_pos import read_pos
 from mavpost.geo.frames import C_en, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.ephemeris import satellite_states
-from mavpost.gnss.slips import epoch_index
+from mavpost.gnss.obsindex import epoch_index
 from mavpost.gnss.tdcp import VelocityConfig, _wls, velocity_doppler, velocity_tdcp
 from tests.datapaths import shared_data
 from tests.unit.gnss.velocity_data import NYA1_R_E_M, R3040_E_M, nya1, s3040

@@ -1,0 +1,116 @@
+"""Carrier-phase wind-up of a right-hand circularly polarised antenna (Wu et al. 1993).
+
+The phase of an RHCP signal depends on the relative orientation of the transmitting and
+receiving antennas: turning the receiving antenna once about its boresight adds one
+cycle to every satellite's phase.  A fixed-wing UAV in a 60° turn turns its antenna a
+full circle every ≈ 9 s, i.e. ≈ 0.11 cycle (2 cm at L1) per 1 s interval — a TDCP
+velocity error of 2 cm/s if left out.
+
+Model (Wu, Wu, Hajj, Bertiger & Lichten 1993, Manuscripta Geodaetica 18; as in Kouba's
+PPP guide): with k̂ the unit vector satellite → receiver, (x̂_s, ŷ_s) the satellite's
+dipole axes and (x̂_r, ŷ_r) the receiver's,
+
+    D_s = x̂_s − k̂ (k̂·x̂_s) − k̂ × ŷ_s,     D_r = x̂_r − k̂ (k̂·x̂_r) + k̂ × ŷ_r,
+    Δφ = sign(k̂ · (D_s × D_r)) arccos(D_s·D_r / |D_s||D_r|),
+
+and the wind-up w = Δφ/2π + N cycles, N keeping w continuous along a track.  The
+predicted phase *includes* +w (the measured phase grows by w): a model adds λ·w.
+
+Receiver antenna frame a: boresight up along −z_b of the airframe (body x forward,
+y right, z down), x_a = x_b, y_a = −y_b (so x_a, y_a, boresight are right-handed);
+an antenna mounted otherwise passes its own ``C_ba``.  Satellite frame: nominal yaw
+steering (z toward the Earth's centre, y = z × sun direction normalised, x = y × z),
+with a low-precision Sun position (Montenbruck & Gill 2000, §3.3.2; ≈ 0.01°) — the
+satellite part changes slowly and cancels almost completely in time differences over
+seconds; eclipse-season yaw manoeuvres are not modelled.
+
+Written here: no maintained Python package computes wind-up for a rotating receiver.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+C_BA_UP = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+"""C_ba of an antenna with boresight −z_b (up when level): x_a = x_b, y_a = −y_b."""
+
+_J2000_GPS_S = 630763148.816  # 2000-01-01 12:00 TT in GPS seconds (TT − GPS = 51.184 s)
+_AU_M = 149.597870e9
+
+
+def sun_position_e(t_gps_s: npt.ArrayLike) -> FloatArray:
+    """(N, 3) low-precision Sun position, ECEF, m (Montenbruck & Gill §3.3.2 + GMST)."""
+    t = np.atleast_1d(np.asarray(t_gps_s, dtype=np.float64))
+    d = (t - _J2000_GPS_S) / 86400.0
+    tc = d / 36525.0
+    m = np.deg2rad(357.5256 + 35999.049 * tc)
+    lam = np.deg2rad(282.9400) + m + np.deg2rad((6892.0 * np.sin(m) + 72.0 * np.sin(2 * m))
+                                                / 3600.0)
+    r = (149.619 - 2.499 * np.cos(m) - 0.021 * np.cos(2 * m)) * 1e9
+    eps = np.deg2rad(23.43929111)
+    x = r * np.cos(lam)
+    y = r * np.sin(lam) * np.cos(eps)
+    z = r * np.sin(lam) * np.sin(eps)
+    gmst = np.deg2rad(np.mod(280.46061837 + 360.98564736629 * d, 360.0))
+    c, s = np.cos(gmst), np.sin(gmst)
+    return np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
+
+
+def satellite_axes(r_s_e_m: npt.ArrayLike, r_sun_e_m: npt.ArrayLike) -> tuple[FloatArray,
+                                                                              FloatArray]:
+    """(N, 3) x̂_s and ŷ_s of nominally yaw-steered satellites, ECEF."""
+    rs = np.atleast_2d(np.asarray(r_s_e_m, dtype=np.float64))
+    ez = -rs / np.linalg.norm(rs, axis=-1, keepdims=True)
+    to_sun = np.atleast_2d(np.asarray(r_sun_e_m, dtype=np.float64)) - rs
+    ey = np.cross(ez, to_sun)
+    ey /= np.linalg.norm(ey, axis=-1, keepdims=True)
+    return np.cross(ey, ez), ey
+
+
+def windup_cycles(r_a_e_m: npt.ArrayLike, C_ea: npt.ArrayLike, r_s_e_m: npt.ArrayLike,
+                  t_gps_s: npt.ArrayLike, previous_cyc: npt.ArrayLike | None = None
+                  ) -> FloatArray:
+    """Phase wind-up of each row, cycles, continuous with ``previous_cyc``.
+
+    Args:
+        r_a_e_m: (N, 3) or (3,) receiver antenna ECEF position, m.
+        C_ea: (N, 3, 3) or (3, 3) antenna frame → ECEF (e.g. ``C_eb @ C_BA_UP``).
+        r_s_e_m: (N, 3) satellite ECEF positions, m.
+        t_gps_s: (N,) or scalar times (for the Sun), GPS s.
+        previous_cyc: (N,) the wind-up of the same satellites at the previous epoch
+            (NaN: a new track), or None: the result lies in (−½, ½].
+    Returns:
+        (N,) wind-up w, cycles (a phase model adds λ·w).
+    """
+    rs = np.atleast_2d(np.asarray(r_s_e_m, dtype=np.float64))
+    n = rs.shape[0]
+    ra = np.broadcast_to(np.asarray(r_a_e_m, dtype=np.float64), (n, 3))
+    cea = np.broadcast_to(np.asarray(C_ea, dtype=np.float64), (n, 3, 3))
+    t = np.broadcast_to(np.asarray(t_gps_s, dtype=np.float64), (n,))
+    k = ra - rs
+    k /= np.linalg.norm(k, axis=-1, keepdims=True)
+    xs, ys = satellite_axes(rs, sun_position_e(t))
+    xr, yr = cea[:, :, 0], cea[:, :, 1]
+    kd = np.einsum("ij,ij->i", k, xs)[:, None]
+    ds = xs - k * kd - np.cross(k, ys)
+    dr = xr - k * np.einsum("ij,ij->i", k, xr)[:, None] + np.cross(k, yr)
+    cosang = np.einsum("ij,ij->i", ds, dr) / (np.linalg.norm(ds, axis=-1)
+                                              * np.linalg.norm(dr, axis=-1))
+    zeta = np.einsum("ij,ij->i", k, np.cross(ds, dr))
+    frac = np.sign(zeta) * np.arccos(np.clip(cosang, -1.0, 1.0)) / (2.0 * np.pi)
+    if previous_cyc is None:
+        return np.asarray(frac)
+    prev = np.broadcast_to(np.asarray(previous_cyc, dtype=np.float64), (n,))
+    whole = np.where(np.isfinite(prev), np.round(prev - frac), 0.0)
+    return np.asarray(frac + whole)
+
+
+def windup_track(r_a_e_m: npt.ArrayLike, C_ea: npt.ArrayLike, r_s_e_m: npt.ArrayLike,
+                 t_gps_s: npt.ArrayLike) -> FloatArray:
+    """(N,) continuous wind-up of one satellite along N consecutive epochs, cycles
+    (starting in (−½, ½]); arguments as :func:`windup_cycles`, one row per epoch."""
+    w = windup_cycles(r_a_e_m, C_ea, r_s_e_m, t_gps_s)
+    return np.asarray(w + np.concatenate([[0.0], np.cumsum(np.round(-np.diff(w)))]))
