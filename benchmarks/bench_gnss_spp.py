@@ -39,6 +39,7 @@ from mavpost.geo.frames import ned_from_ecef
 from mavpost.geo.time import from_week_tow
 from mavpost.gnss.ephemeris import sat_pos_vel_clk, select_ephemeris
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.spp import SppConfig, SppFlag, SppResult, spp_log
 from mavpost.log import FlightLog
 
@@ -53,9 +54,9 @@ ESBC_HDR = np.array([3582105.2910, 532589.7313, 5232754.8054])
 GEONET = DATA / "rtklib_geonet_0759_3040"
 TRUTH_3040 = np.array([-3978241.958, 3382840.234, 3649900.853])
 
-RTKLIB_LIKE = SppConfig(tropo_mapping="sin")
+RTKLIB_LIKE = SppConfig(model=GnssModelConfig(tropo_mapping="sin"))
 """RTKLIB rnx2rtkp single mode models: Saastamoinen with 1/sin(el) mapping (the default)."""
-NIELL = SppConfig(tropo_mapping="niell")
+NIELL = SppConfig(model=GnssModelConfig(tropo_mapping="niell"))
 """The same with the Niell mapping functions instead."""
 
 _FRESH = r"""
@@ -66,7 +67,7 @@ from mavpost.gnss.spp import SppConfig, spp_log
 t1 = time.perf_counter()
 log = open_log(sys.argv[1:3])
 t2 = time.perf_counter()
-res = spp_log(log, SppConfig(tropo_mapping="sin"))
+res = spp_log(log, SppConfig())
 t3 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "read_s": t2 - t1, "spp_s": t3 - t2}))
 """
@@ -157,8 +158,9 @@ def others() -> dict[str, object]:
     log = open_log([ESBC / "ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
                     ESBC / "ESBC00DNK_R_20201770000_01D_MN.rnx.gz"])
     for sy in (("G",), ("E",), ("C",), ("G", "E", "C")):
-        for name, cfg in (("rtklib_like", SppConfig(systems=sy, tropo_mapping="sin")),
-                          ("niell", SppConfig(systems=sy, tropo_mapping="niell"))):
+        for name, cfg in (
+                ("rtklib_like", SppConfig(model=GnssModelConfig(systems=sy, tropo_mapping="sin"))),
+                ("niell", SppConfig(model=GnssModelConfig(systems=sy, tropo_mapping="niell")))):
             res = spp_log(log, cfg)
             out[f"esbc_{''.join(sy)}_{name}"] = stats(res, ESBC_HDR)
             if sy == ("C",) and name == "niell":  # the BeiDou GEO C05 on real data

@@ -34,6 +34,7 @@ from mavpost.formats.rinex_nav import read_nav
 from mavpost.formats.rinex_obs import read_obs
 from mavpost.formats.rtklib_pos import read_pos
 from mavpost.gnss.slips import SlipReason, detect_slips
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.spp import SppConfig, spp
 from mavpost.gnss.tdcp import VelocityConfig, velocity_doppler, velocity_tdcp
 from mavpost.log import LLI_LOSS_OF_LOCK
@@ -127,10 +128,11 @@ def walk() -> dict[str, Any]:
     lg, t_read = _timed(ubx.read, DATA / "gnss_imu_walk_0827/gnss_1730.ubx")
     obs, eph = lg.gnss_obs, lg.ephemeris
     assert obs is not None and eph is not None
-    scfg = SppConfig(systems=("G", "E"), iono="none")
+    model = GnssModelConfig(systems=("G", "E"), iono="none")
+    scfg = SppConfig(model=model)
     first = spp(obs, eph, lg.iono, scfg)
     sp = spp(obs, eph, lg.iono, scfg, r0_e_m=np.nanmedian(first.r_e_m[first.ok], axis=0))
-    cfg = VelocityConfig(systems=("G", "E"), iono="none")
+    cfg = VelocityConfig(model=model)
     slips = detect_slips(obs)
     res, t_tdcp = _timed(velocity_tdcp, obs, eph, sp.r_e_m, cfg, t_pos_gps_s=sp.t_gps_s,
                          rcv_clk_s=sp.clk_s[:, 0], slips=slips)

@@ -7,6 +7,15 @@ defined; readers produce them, algorithms consume them, and
 :func:`require_columns` checks them at every boundary.
 
 GNSS observations are in long form: one row per epoch, satellite and signal.
+
+GNSS time tags are **receiver time**: ``t_gps_s`` of an observation is the receiver's
+clock reading t_r = t + δt_r, with δt_r the receiver clock offset (receiver − GPS
+time; :data:`EPOCHS` ``rcv_clock_s``, from the file or SPP).  The signal was received
+at GPS time t = t_r − δt_r; an estimator evaluates its state (position, attitude for
+the lever arm) at that time, i.e. at t_r − δt_r, or, equivalently to first order, at t_r
+with the position moved by −v δt_r (0.03 m at 30 m/s and 1 ms).  The pseudorange holds
+c·δt_r (the estimator's clock state); satellite states at transmission come from the
+pseudorange and do not depend on δt_r.  IMU and other sensor time tags are GPS time.
 """
 
 from __future__ import annotations
@@ -138,7 +147,8 @@ EPOCHS = Schema(
     _cols(
         ("t_gps_s", "f8", "receiver epoch time tag, GPS time"),
         ("flag", "u1", "RINEX epoch flag (0 ok, 1 power failure, >1 events)"),
-        ("rcv_clock_s", "f8", "receiver clock offset given in the file (NaN when absent)", False),
+        ("rcv_clock_s", "f8", "receiver clock offset δt_r = receiver − GPS time, s: given in "
+         "the file, or the SPP estimate (NaN when absent)", False),
         ("n_sat", "i4", "satellites in the epoch record"),
     ),
     "GNSS epoch records (one row per epoch).",
@@ -278,6 +288,28 @@ NAV_SOLUTION = Schema(
 )
 
 
+POINT_KINDS = ("body", "antenna")
+
+
+@dataclass(frozen=True)
+class SolutionPoint:
+    """Which point of the vehicle a solution's positions and velocities describe.
+
+    Attributes:
+        kind: ``"body"`` (the IMU / body-frame origin b) or ``"antenna"`` (the GNSS
+            antenna phase centre a).
+        lever_arm_ba_b_m: (3,) the lever arm l_ba_b from b to a, body frame, m, when
+            known (None otherwise): r_ea_e = r_eb_e + C_eb l_ba_b.
+    """
+
+    kind: str = "body"
+    lever_arm_ba_b_m: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in POINT_KINDS:
+            raise SchemaError(f"solution point {self.kind!r}: use one of {POINT_KINDS}")
+
+
 @dataclass(frozen=True)
 class NavSolution:
     """A navigation solution: the table plus who made it.
@@ -286,14 +318,21 @@ class NavSolution:
         table: :data:`NAV_SOLUTION` columns (plus estimated sensor states).
         name: short label, e.g. ``"eskf17"``, ``"spp"``, ``"reference"``.
         config: the configuration that produced it, echoed into every output.
+        point: the point the solution describes (:class:`SolutionPoint`); None: taken
+            from ``config["point"]`` when a reader stored it there, else the body point.
     """
 
     table: pd.DataFrame
     name: str = "solution"
     config: Mapping[str, Any] = field(default_factory=dict)
+    point: SolutionPoint | None = None
 
     def __post_init__(self) -> None:
         require_columns(self.table, NAV_SOLUTION, self.name)
+        if self.point is None:
+            kind = self.config.get("point", "body") if isinstance(self.config, Mapping) else "body"
+            object.__setattr__(self, "point", SolutionPoint(
+                kind if kind in POINT_KINDS else "body"))
 
     def __len__(self) -> int:
         return len(self.table)

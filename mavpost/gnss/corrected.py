@@ -119,7 +119,8 @@ def slant_delays(config: GnssModelConfig, coeffs: Mapping[str, Sequence[float]] 
     Args:
         config: the model (``iono`` must be resolved: ``"klobuchar"`` or ``"none"``).
         coeffs: broadcast ionosphere coefficients (``gps_alpha``, ``gps_beta``).
-        r_rx_e_m: (..., 3) receiver ECEF, m.
+        r_rx_e_m: (..., 3) receiver ECEF, m, broadcastable to the rows (e.g. (E, 1, 3)
+            for (E, S) rows: one geodetic conversion per receiver position).
         u_e: (..., 3) line of sight receiver → satellite, ECEF (any length).
         t_gps_s: (...) times, GPS s; freq_hz: (...) carrier of each row, Hz.
     Returns:
@@ -127,14 +128,16 @@ def slant_delays(config: GnssModelConfig, coeffs: Mapping[str, Sequence[float]] 
         by the same amount), tropo (m); shape (...).
     """
     shape = np.shape(t_gps_s)
-    r = np.asarray(r_rx_e_m, dtype=np.float64).reshape(-1, 3)
-    u = np.broadcast_to(np.asarray(u_e, dtype=np.float64), (*shape, 3)).reshape(-1, 3)
+    r = np.asarray(r_rx_e_m, dtype=np.float64)
+    lead = r.shape[:-1]  # broadcastable to shape: positions computed once per receiver
+    la, lo, hh = (np.atleast_1d(a).reshape(lead) for a in lla_from_ecef(r.reshape(-1, 3)))
+    cne = C_ne(la.ravel(), lo.ravel()).reshape((*lead, 3, 3))
+    u = np.asarray(u_e, dtype=np.float64)
+    el, az = (np.broadcast_to(a, shape).reshape(-1) for a in elevation_azimuth_ned(
+        (cne @ u[..., None])[..., 0]))
+    lat, lon, h = (np.broadcast_to(a, shape).reshape(-1) for a in (la, lo, hh))
     t = np.asarray(t_gps_s, dtype=np.float64).reshape(-1)
     f = np.broadcast_to(np.asarray(freq_hz, dtype=np.float64), shape).reshape(-1)
-    r = np.broadcast_to(r, (t.size, 3)) if r.shape[0] == 1 else r
-    lat, lon, h = (np.atleast_1d(a) for a in lla_from_ecef(r))
-    el, az = (np.atleast_1d(a) for a in elevation_azimuth_ned(
-        np.einsum("kij,kj->ki", C_ne(lat, lon).reshape(-1, 3, 3), u)))
     iono = np.zeros(t.size)
     if config.iono == "klobuchar" and has_klobuchar(coeffs):
         assert coeffs is not None
@@ -145,8 +148,8 @@ def slant_delays(config: GnssModelConfig, coeffs: Mapping[str, Sequence[float]] 
     if config.tropo == "saastamoinen":
         tropo = saastamoinen_delay(lat, h, el, config.humidity, mapping=config.tropo_mapping,
                                    t_gps_s=t)
-    return (el.reshape(shape), az.reshape(shape), np.asarray(iono).reshape(shape),
-            np.asarray(tropo).reshape(shape))
+    return (np.array(el).reshape(shape), np.array(az).reshape(shape),
+            np.array(iono).reshape(shape), np.array(tropo).reshape(shape))
 
 
 def _el_term(el: npt.ArrayLike, a: float, b: npt.ArrayLike) -> FloatArray:
@@ -178,12 +181,21 @@ def phase_sigma_m(config: GnssModelConfig, el_rad: npt.ArrayLike) -> FloatArray:
     return np.asarray(np.sqrt(_el_term(el_rad, config.phase_a_m, config.phase_b_m)))
 
 
+def tdcp_rate_sigma_m(config: GnssModelConfig, el1_rad: npt.ArrayLike, dt_s: npt.ArrayLike
+                      ) -> FloatArray:
+    """The unmodelled change of the phase range over an interval (1σ, m): rate · Δt /
+    sin el.  A slowly varying rate (ionosphere, multipath, orbit): consecutive intervals
+    of a satellite share it, unlike the phase noise."""
+    return np.asarray(np.sqrt(_el_term(el1_rad, 0.0, config.phase_rate_mps
+                                       * np.asarray(dt_s, dtype=np.float64))))
+
+
 def tdcp_sigma_m(config: GnssModelConfig, el0_rad: npt.ArrayLike, el1_rad: npt.ArrayLike,
                  dt_s: npt.ArrayLike) -> FloatArray:
     """1σ of a TDCP observation λ(Φ₁ − Φ₀), m: both phases and the unmodelled change."""
-    rate = _el_term(el1_rad, 0.0, config.phase_rate_mps * np.asarray(dt_s, dtype=np.float64))
     return np.asarray(np.sqrt(phase_sigma_m(config, el0_rad) ** 2
-                              + phase_sigma_m(config, el1_rad) ** 2 + rate))
+                              + phase_sigma_m(config, el1_rad) ** 2
+                              + tdcp_rate_sigma_m(config, el1_rad, dt_s) ** 2))
 
 
 def doppler_sigma_mps(config: GnssModelConfig, el_rad: npt.ArrayLike) -> FloatArray:
@@ -400,6 +412,16 @@ class CorrectedObs:
                         sat=self.sat[cur], sys=self.sys[cur], z_m=z, r_s0_e_m=c3(rs0),
                         r_s1_e_m=c3(self.r_s_e_m[cur]), ddts_m=C_MPS * (self.clk_s[cur] - clk0),
                         ddelay_m=ddelay, sigma_m=sig)
+
+    def satellite_states_of(self, i: IntArray, pr_m: FloatArray
+                            ) -> tuple[FloatArray, FloatArray]:
+        """(n, 3) satellite positions (ECEF at transmission) and (n,) clocks of table
+        rows ``i`` with the transmission time from the pseudoranges ``pr_m`` (e.g. a
+        hypothesis about a receiver clock step)."""
+        st = _light_time_states(self.eph, self.eph_row[i], self.t_rx_s[i],
+                                self.r_rx_e_m[self.epoch[i]], self.rcv_clock_s[self.epoch[i]],
+                                pr_m=pr_m)
+        return st[0], st[2]
 
     # --- per-epoch access -------------------------------------------------------------
 

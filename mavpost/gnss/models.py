@@ -130,7 +130,7 @@ class TdcpRows:
     sigma_m: FloatArray
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def range_kernel(r_s: FloatArray, r_a: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Range with the Sagnac term and its gradient w.r.t. the receiver position.
 
@@ -155,7 +155,7 @@ def range_kernel(r_s: FloatArray, r_a: FloatArray) -> tuple[FloatArray, FloatArr
     return rho, g
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pseudorange_kernel(r_a: FloatArray, clk_m: FloatArray, r_s: FloatArray,
                        dts_m: FloatArray, delay_m: FloatArray
                        ) -> tuple[FloatArray, FloatArray]:
@@ -174,7 +174,7 @@ def pseudorange_kernel(r_a: FloatArray, clk_m: FloatArray, r_s: FloatArray,
     return rho + clk_m - dts_m + delay_m, g
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def range_rate_kernel(r_s: FloatArray, v_s: FloatArray, r_a: FloatArray, v_a: FloatArray
                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Range rate with the Sagnac term and its gradients w.r.t. r_a and v_a.
@@ -210,7 +210,7 @@ def range_rate_kernel(r_s: FloatArray, v_s: FloatArray, r_a: FloatArray, v_a: Fl
     return rr, gr, gv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def doppler_kernel(r_a: FloatArray, v_a: FloatArray, drift_m: FloatArray, r_s: FloatArray,
                    v_s: FloatArray, dts_rate_mps: FloatArray
                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -228,7 +228,7 @@ def doppler_kernel(r_a: FloatArray, v_a: FloatArray, drift_m: FloatArray, r_s: F
     return rr + drift_m - dts_rate_mps, gr, gv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tdcp_kernel(r_a0: FloatArray, r_a1: FloatArray, dclk_m: FloatArray, r_s0: FloatArray,
                 r_s1: FloatArray, ddts_m: FloatArray, ddelay_m: FloatArray
                 ) -> tuple[FloatArray, FloatArray, FloatArray]:

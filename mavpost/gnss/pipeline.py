@@ -17,7 +17,8 @@
 
 The position is that of the antenna phase centre: a GNSS-only solution has no
 attitude to carry a lever arm to the body point, so the lever arm is not applied
-(``config["point"] == "antenna"``).
+(``NavSolution.point`` is ``SolutionPoint("antenna", lever arm)``; also
+``config["point"] == "antenna"`` for readers of older files).
 
 Extra columns: ``clk_m`` (receiver clock × c of the first system; ``clk_E_m`` … for
 the others), ``clk_drift_mps``, ``n_sat``, ``gdop``, ``pdop``, ``hdop``, ``vdop``,
@@ -38,9 +39,18 @@ import numpy.typing as npt
 from mavpost.errors import ConfigError, DataError
 from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import CorrectedObs, corrected_observations
+from mavpost.gnss.obsindex import observation_index, signal_codes
+from mavpost.gnss.slips import SlipConfig, SlipResult, detect_slips_coded
 from mavpost.gnss.spp import SppConfig, SppResult, spp_log
-from mavpost.gnss.tdcp import VelocityConfig, VelocityResult, velocity_doppler, velocity_tdcp
-from mavpost.log import NAV_SOLUTION, FlightLog, NavSolution
+from mavpost.gnss.tdcp import (
+    VelocityConfig,
+    VelocityResult,
+    velocity_doppler_table,
+    velocity_tdcp_table,
+)
+from mavpost.log import EPOCHS, NAV_SOLUTION, FlightLog, NavSolution, SolutionPoint
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -52,11 +62,12 @@ class GnssConfig:
     """Options of :func:`gnss_solution`.
 
     Attributes:
-        spp: position options (:class:`~mavpost.gnss.spp.SppConfig`).
+        spp: position options (:class:`~mavpost.gnss.spp.SppConfig`); its ``model`` is
+            the one measurement model of the whole solution.
         velocity: ``"auto"`` (TDCP where carrier phase is present, else Doppler, else
             none), ``"tdcp"``, ``"doppler"`` or ``"none"``.
-        velocity_options: :class:`~mavpost.gnss.tdcp.VelocityConfig`; None → derived
-            from ``spp`` (same systems, elevation mask, ionosphere, Galileo choice).
+        velocity_options: :class:`~mavpost.gnss.tdcp.VelocityConfig` (residual test,
+            slips); None → the defaults.  Its ``model`` is replaced by ``spp.model``.
     """
 
     spp: SppConfig = field(default_factory=SppConfig)
@@ -65,32 +76,120 @@ class GnssConfig:
 
     def __post_init__(self) -> None:
         if self.velocity not in VELOCITY_METHODS:
-            raise ConfigError(f"GNSS velocity {self.velocity!r}: use one of {VELOCITY_METHODS}")
+            raise ConfigError(f"GNSS velocity {self.velocity!r}: use one of "
+                              f"{', '.join(VELOCITY_METHODS)}")
+
+    @property
+    def model(self) -> GnssModelConfig:
+        """The measurement model (shared by position and velocity)."""
+        return self.spp.model
 
     def velocity_config(self) -> VelocityConfig:
-        """The velocity options, derived from the SPP ones when not given."""
-        if self.velocity_options is not None:
-            return self.velocity_options
-        return VelocityConfig(systems=self.spp.systems, elev_mask_deg=self.spp.elev_mask_deg,
-                              iono=self.spp.iono, galileo=self.spp.galileo)
+        """The velocity options, on the same measurement model as SPP."""
+        return dataclasses.replace(self.velocity_options or VelocityConfig(),
+                                   model=self.spp.model)
 
 
-def _velocity(log: FlightLog, pos: SppResult, cfg: GnssConfig
+def prepare_table(log: FlightLog, model: GnssModelConfig, slips: SlipConfig | None
+                  ) -> tuple[CorrectedObs, SlipResult | None]:
+    """Slips, observation index and corrected table of a log, computed once."""
+    if log.gnss_obs is None or len(log.gnss_obs) == 0:
+        src = ", ".join(log.meta.sources)
+        raise DataError(f"GNSS processing needs observations, but {src or 'the log'} holds "
+                        "none: give a RINEX observation file (or a raw receiver log)")
+    obs = log.gnss_obs
+    codes = signal_codes(obs)
+    sl = detect_slips_coded(obs, slips, codes) if slips is not None else None
+    index = observation_index(obs, None if sl is None else sl.reasons, codes=codes)
+    table = corrected_observations(obs, log.ephemeris, log.iono, model, index=index,
+                                   source=", ".join(log.meta.sources))
+    return table, sl
+
+
+def epoch_series(t_epoch_s: FloatArray, t_gps_s: FloatArray, values: npt.ArrayLike,
+                 max_gap_s: float = 10.0) -> FloatArray:
+    """Values (N, ...) given at times t_gps_s, linearly interpolated to the epochs (NaN
+    rows skipped; NaN where the nearest valid value is more than ``max_gap_s`` away)."""
+    v = np.asarray(values, dtype=np.float64)
+    v2 = v.reshape(v.shape[0], -1)
+    ok = np.isfinite(t_gps_s) & np.all(np.isfinite(v2), axis=1)
+    out = np.full((t_epoch_s.size, v2.shape[1]), np.nan)
+    if ok.any():
+        tp, vp = t_gps_s[ok], v2[ok]
+        for j in range(v2.shape[1]):
+            out[:, j] = np.interp(t_epoch_s, tp, vp[:, j])
+        k = np.clip(np.searchsorted(tp, t_epoch_s), 1, max(tp.size - 1, 1))
+        near = np.minimum(np.abs(tp[k - 1] - t_epoch_s),
+                          np.abs(tp[np.minimum(k, tp.size - 1)] - t_epoch_s))
+        out[near > max_gap_s] = np.nan
+    return out.reshape((t_epoch_s.size, *v.shape[1:]))
+
+
+def receiver_table(table: CorrectedObs, pos: SppResult) -> CorrectedObs:
+    """The table with its receiver columns at the SPP positions, and SPP's clock (of the
+    first system) as the log's one receiver clock."""
+    r = epoch_series(table.t_epoch_s, pos.t_gps_s, pos.r_e_m)
+    clk = epoch_series(table.t_epoch_s, pos.t_gps_s, pos.clk_s[:, 0]).reshape(-1)
+    return table.with_receiver(r, clk)
+
+
+def gnss_measurements(log: FlightLog, model: GnssModelConfig | None = None,
+                      slips: SlipConfig | None = None) -> CorrectedObs:
+    """The corrected-observation table of a log, ready for an estimator.
+
+    Runs, once: slip detection (``slips``; None: the default tests), the observation
+    index (tracks broken at the slips), the corrected table, SPP for the approximate
+    receiver position and the receiver clock (the log's one clock: ``rcv_clock_s`` of
+    the result), and fills the receiver-dependent columns (elevation, atmosphere, σ,
+    TDCP intervals) there.
+
+    Args:
+        log: a :class:`~mavpost.log.FlightLog` with ``gnss_obs`` and ``ephemeris``.
+        model: :class:`~mavpost.gnss.config.GnssModelConfig` (``iono="auto"`` resolved
+            from ``log.iono``).
+        slips: :class:`~mavpost.gnss.slips.SlipConfig`.
+    Returns:
+        :class:`~mavpost.gnss.corrected.CorrectedObs` with the receiver columns.
+    """
+    cfg, _ = (model or GnssModelConfig()).resolve_iono(log.iono)
+    table, _ = prepare_table(log, cfg, slips or SlipConfig())
+    pos = spp_log(log, SppConfig(model=cfg), table=table)
+    return receiver_table(table, pos)
+
+
+def with_receiver_clock(log: FlightLog, table: CorrectedObs) -> FlightLog:
+    """The log with ``gnss_epochs.rcv_clock_s`` holding the table's receiver clock
+    (where the file gave none): the one receiver clock every estimator uses."""
+    t = table.t_epoch_s
+    clk = np.where(np.isfinite(table.rcv_clock_s), table.rcv_clock_s, np.nan)
+    ep = log.gnss_epochs
+    if ep is None:
+        new = EPOCHS.make({"t_gps_s": t, "flag": np.zeros(t.size, dtype=np.uint8),
+                           "rcv_clock_s": clk, "n_sat": np.bincount(
+                               table.epoch, minlength=t.size).astype(np.int32)})
+        return log.replace(gnss_epochs=new)
+    out = ep.copy()
+    k = table.index.epoch_of(out["t_gps_s"].to_numpy(dtype=np.float64))
+    old = (out["rcv_clock_s"].to_numpy(dtype=np.float64) if "rcv_clock_s" in out
+           else np.full(len(out), np.nan))
+    est = np.where(k >= 0, clk[np.maximum(k, 0)], np.nan)
+    out["rcv_clock_s"] = np.where(np.isfinite(old), old, est)
+    return log.replace(gnss_epochs=out)
+
+
+def _velocity(table: CorrectedObs, slips: SlipResult | None, cfg: GnssConfig
               ) -> tuple[VelocityResult | None, str]:
     """The velocity solution and a note of the method used (and why)."""
-    if cfg.velocity == "none" or log.gnss_obs is None:
+    if cfg.velocity == "none":
         return None, "none"
     vcfg = cfg.velocity_config()
-    obs = log.gnss_obs
-    kw: dict[str, Any] = {"t_pos_gps_s": pos.t_gps_s}
     order = ("tdcp", "doppler") if cfg.velocity == "auto" else (cfg.velocity,)
     notes = []
     for method in order:
         try:
             if method == "tdcp":
-                return velocity_tdcp(obs, log.ephemeris, pos.r_e_m, vcfg, iono=log.iono,
-                                     **kw), "tdcp"
-            return velocity_doppler(obs, log.ephemeris, pos.r_e_m, vcfg, **kw), "doppler"
+                return velocity_tdcp_table(table, vcfg, slips), "tdcp"
+            return velocity_doppler_table(table, vcfg), "doppler"
         except DataError as err:
             if cfg.velocity != "auto":
                 raise
@@ -106,50 +205,76 @@ def _match(t: FloatArray, t_ref: FloatArray, tol_s: float = 1e-3) -> npt.NDArray
     return np.where(np.abs(t_ref[j] - t) <= tol_s, j, -1).astype(np.int64)
 
 
+def _shared_phase_cov(vel: VelocityResult, ka: npt.NDArray[np.int64],
+                      kb: npt.NDArray[np.int64]) -> FloatArray:
+    """(P, 4, 4) covariance between the solutions of intervals ka (ending at an epoch)
+    and kb (starting there) over the satellites both use: the epoch's phase enters a
+    with + and b with − (−σ²_φ), the unmodelled change rate both alike (+r_a r_b):
+    C = Σ_s K_a,s K_b,sᵀ (r_a,s r_b,s − σ²_φ,s)."""
+    out = np.zeros((ka.size, 4, 4))
+    if vel.gain is None or vel.row0 is None or vel.row1 is None or vel.phase_var0_m2 is None:
+        return out
+    n_rows = int(max(vel.row1.max(initial=0), vel.row0.max(initial=0))) + 1
+    p_a, s_a = np.nonzero(vel.row1[ka] >= 0)
+    p_b, s_b = np.nonzero(vel.row0[kb] >= 0)
+    key_a = p_a * n_rows + vel.row1[ka[p_a], s_a]
+    key_b = p_b * n_rows + vel.row0[kb[p_b], s_b]
+    _, ia, ib = np.intersect1d(key_a, key_b, assume_unique=True, return_indices=True)
+    pa, sa, sb = p_a[ia], s_a[ia], s_b[ib]
+    k_a = vel.gain[ka[pa], sa]
+    k_b = vel.gain[kb[pa], sb]
+    var = vel.phase_var0_m2[kb[pa], sb]
+    if vel.rate_sd_m is not None:
+        var = var - vel.rate_sd_m[ka[pa], sa] * vel.rate_sd_m[kb[pa], sb]
+    np.add.at(out, pa, -np.einsum("ni,nj,n->nij", k_a, k_b, var))
+    return out
+
+
 def velocity_at_epochs(vel: VelocityResult, t_gps_s: FloatArray
                        ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.int64]]:
     """Velocity (NED), its 1σ (NED), clock drift and n_sat at the epochs ``t_gps_s``.
 
     Doppler rows are taken at their own epoch.  TDCP interval velocities are averaged
-    over the interval ending and the interval starting at each epoch (variance
-    (σ₁² + σ₂²)/4); both must have a solution, else the epoch gets NaN (and 0
-    observations): one interval's mean velocity refers to its midpoint, not to the
-    epoch (see the module docstring).
+    over the interval ending (a) and the interval starting (b) at each epoch; both must
+    have a solution, else the epoch gets NaN (and 0 observations): one interval's mean
+    velocity refers to its midpoint, not to the epoch (see the module docstring).  The
+    two intervals share the epoch's phases (with opposite signs), so their errors are
+    negatively correlated: Var = (Σ_a + Σ_b + C_ab + C_abᵀ) / 4, C_ab from the
+    solutions' gains (:attr:`VelocityResult.gain`) and the phase variances.
     Returns (E, 3) v_n m/s, (E, 3) σ m/s, (E,) drift m/s, (E,) observations used.
     """
-    tab = vel.table()
-    ok = tab["ok"].to_numpy(dtype=bool)
-    v = tab[["vn_mps", "ve_mps", "vd_mps"]].to_numpy(dtype=np.float64)
-    var = tab[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy(np.float64) ** 2
-    dr = tab["clk_drift_mps"].to_numpy(dtype=np.float64)
-    nu = tab["n_used"].to_numpy(dtype=np.int64)
+    ok = vel.ok
     n = t_gps_s.size
-    acc_v, acc_var, acc_dr = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
-    cnt, n_sat = np.zeros(n), np.zeros(n, dtype=np.int64)
-    ends = ((vel.t1_gps_s,) if vel.method == "doppler"
-            else (vel.t1_gps_s, vel.t0_gps_s))
+    v_n, sd = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    drift, n_sat = np.full(n, np.nan), np.zeros(n, dtype=np.int64)
+    ends = (vel.t1_gps_s,) if vel.method == "doppler" else (vel.t1_gps_s, vel.t0_gps_s)
+    ks = []
     for t_end in ends:
         order = np.argsort(t_end, kind="stable")
         j = _match(t_gps_s, t_end[order])
         k = np.where(j >= 0, order[np.maximum(j, 0)], 0)
-        use = (j >= 0) & ok[k]
-        acc_v[use] += v[k[use]]
-        acc_var[use] += var[k[use]]
-        acc_dr[use] += dr[k[use]]
-        cnt[use] += 1
-        n_sat[use] = np.maximum(n_sat[use], nu[k[use]])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v_n = acc_v / cnt[:, None]
-        sd = np.sqrt(acc_var) / cnt[:, None]
-        drift = acc_dr / cnt
-    none = cnt < len(ends)  # TDCP: both adjacent intervals are needed
-    v_n[none], sd[none], drift[none] = np.nan, np.nan, np.nan
-    n_sat[none] = 0
+        ks.append((k, (j >= 0) & ok[k]))
+    use = np.logical_and.reduce([u for _, u in ks])
+    e = np.flatnonzero(use)
+    idx = [k[e] for k, _ in ks]
+    ve = np.mean([vel.v_e_mps[k] for k in idx], axis=0)
+    cov = np.sum([vel.cov_e[k] for k in idx], axis=0)
+    if len(idx) == 2:
+        c = _shared_phase_cov(vel, idx[0], idx[1])
+        cov = cov + c + np.transpose(c, (0, 2, 1))
+    cov = cov / len(idx) ** 2
+    cne = vel.C_ne[idx[0]]
+    v_n[e] = np.einsum("kij,kj->ki", cne, ve)
+    cov_n = np.einsum("kij,kjl,kml->kim", cne, cov[:, :3, :3], cne)
+    sd[e] = np.sqrt(np.abs(np.diagonal(cov_n, axis1=1, axis2=2)))
+    drift[e] = np.mean([vel.clk_drift_mps[k] for k in idx], axis=0)
+    n_sat[e] = np.max([vel.n_used[k] for k in idx], axis=0)
     return v_n, sd, drift, n_sat
 
 
 def nav_solution_from(pos: SppResult, vel: VelocityResult | None,
-                      config: dict[str, Any] | None = None, name: str = "spp") -> NavSolution:
+                      config: dict[str, Any] | None = None, name: str = "spp",
+                      point: SolutionPoint | None = None) -> NavSolution:
     """A :class:`~mavpost.log.NavSolution` from SPP positions and (optional) velocities."""
     t = pos.t_gps_s
     n = t.size
@@ -183,37 +308,56 @@ def nav_solution_from(pos: SppResult, vel: VelocityResult | None,
         "hdop": pos.hdop, "vdop": pos.vdop, "pl_m": pos.pl_m, "spp_flags": pos.flags,
         "vel_n_sat": vel_n,
     })
-    return NavSolution(NAV_SOLUTION.make(cols), name=name, config=config or {})
+    return NavSolution(NAV_SOLUTION.make(cols), name=name, config=config or {},
+                       point=point or SolutionPoint("antenna"))
 
 
 def gnss_solution(log: FlightLog, config: GnssConfig | None = None) -> NavSolution:
     """GNSS-only navigation solution of a log (antenna position, velocity, no attitude).
+
+    The ionosphere model is decided first (``iono="auto"``: Klobuchar when the log has
+    the GPS coefficients, else none, with a warning in the solution's config); then the
+    slips, the observation index and the corrected table are computed once, SPP runs on
+    the table, and the velocity on the same table at the SPP positions with SPP's
+    receiver clock.
 
     Args:
         log: a :class:`~mavpost.log.FlightLog` with ``gnss_obs`` and ``ephemeris``
             (and ``iono`` for the Klobuchar model).
         config: :class:`GnssConfig`.
     Returns:
-        :class:`~mavpost.log.NavSolution` named ``"spp"``, one row per epoch; its config
-        echoes the options, the velocity method used and the input files.
+        :class:`~mavpost.log.NavSolution` named ``"spp"``, one row per epoch, describing
+        the antenna (``point``); its config echoes the options (the resolved model),
+        warnings, the satellites used per system, the velocity method and the inputs.
     Raises:
         DataError: no observations, no ephemeris valid for them (e.g. a navigation
-            file of another day), missing ionosphere coefficients, ...
+            file of another day), ...
+        ConfigError: ``iono="klobuchar"`` without the coefficients.
     """
     cfg = config or GnssConfig()
-    pos = spp_log(log, cfg.spp)
-    vel, method = _velocity(log, pos, cfg)
+    model, note = cfg.model.resolve_iono(log.iono)
+    cfg = dataclasses.replace(cfg, spp=dataclasses.replace(cfg.spp, model=model))
+    vcfg = cfg.velocity_config()
+    need_slips = cfg.velocity in ("auto", "tdcp") and vcfg.slips is not None
+    table, slips = prepare_table(log, model, vcfg.slips if need_slips else None)
+    pos = spp_log(log, cfg.spp, table=table)
+    vel, method = (_velocity(receiver_table(table, pos), slips, cfg)
+                   if cfg.velocity != "none" else (None, "none"))
     echo = {
         "filter": "spp",
         "point": "antenna",
+        "model": dataclasses.asdict(model),
         "spp": dataclasses.asdict(cfg.spp),
         "velocity": cfg.velocity,
         "velocity_method": method,
-        "velocity_options": dataclasses.asdict(cfg.velocity_config()),
+        "velocity_options": dataclasses.asdict(vcfg),
+        "warnings": [note] if note else [],
+        "satellites_used": dict(pos.sats_per_system),
+        "bands": dict(table.band),
         "n_epochs": len(pos),
         "n_no_solution": int((~pos.ok).sum()),
         "n_no_ephemeris": pos.n_no_ephemeris,
         "sources": list(log.meta.sources),
     }
-    return nav_solution_from(pos, vel, echo)
-
+    lever = log.meta.lever_arm_ba_b_m
+    return nav_solution_from(pos, vel, echo, point=SolutionPoint("antenna", lever))

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -48,30 +48,19 @@ import pandas as pd
 from scipy.special import chdtri, chndtrinc
 
 from mavpost.errors import ConfigError, DataError
-from mavpost.geo.frames import C_ne, elevation_azimuth_ned, lla_from_ecef
+from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
-from mavpost.gnss.atmosphere import iono_scale, klobuchar_delay, saastamoinen_delay
-from mavpost.gnss.ephemeris import (
-    OMEGA_E_GPS_RPS,
-    coverage_error,
-    geometric_range,
-    group_delay_s,
-    select_ephemeris,
-    transmit_states,
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import (
+    CorrectedObs,
+    code_sigma_m,
+    corrected_observations,
+    slant_delays,
 )
-from mavpost.gnss.weights import code_sigma
-from mavpost.log import GNSS_OBS, FlightLog, require_columns
+from mavpost.gnss.models import pseudorange_kernel
+from mavpost.log import FlightLog
 
 FloatArray = npt.NDArray[np.float64]
-
-DEFAULT_SIGNALS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("G", ("1C",)),
-    ("J", ("1C",)),
-    ("E", ("1C", "1X")),
-    ("C", ("2I", "1I", "7I", "6I")),
-)
-"""Code signal of each system, in order of preference (the first present is used)."""
-
 
 class SppFlag(enum.IntFlag):
     """Per-epoch quality bits of an SPP solution (0: good, checked solution)."""
@@ -97,23 +86,11 @@ class SppFlag(enum.IntFlag):
 
 @dataclass(frozen=True)
 class SppConfig:
-    """Options of :func:`spp` (defaults: GPS L1 C/A, 10° mask, Klobuchar, Saastamoinen).
+    """Options of :func:`spp`: the measurement model and the solver's integrity options.
 
     Attributes:
-        systems: constellations to use, e.g. ``("G",)`` or ``("G", "E", "C")``.
-        signals: per system the code signals in order of preference.
-        elev_mask_deg: elevation mask, degrees.
-        iono: ``"klobuchar"`` (needs ``gps_alpha``/``gps_beta``) or ``"none"``.
-        tropo: ``"saastamoinen"`` or ``"none"``.
-        tropo_mapping: ``"sin"``: Saastamoinen's own 1/cos z (= 1/sin el) form, as
-            the model is published and as RTKLIB applies it; ``"niell"``: the Niell
-            dry and wet mapping functions (better below ~15°, see RESULTS.md).
-        humidity: relative humidity of the standard atmosphere, 0..1.
-        weight: σ model ``"elevation"``, ``"cn0"`` or ``"equal"`` (see weights).
-        sigma_a_m, sigma_b_m: coefficients of the elevation model, m.
-        iono_frac, tropo_frac: relative errors of the applied ionosphere and
-            troposphere corrections, added to the σ (see weights.code_sigma).
-        use_ura: add the broadcast URA/SISA of the ephemeris to the σ.
+        model: :class:`~mavpost.gnss.config.GnssModelConfig` (systems, signals, masks,
+            atmosphere, σ model) — the same object the velocity and the filters use.
         raim: run fault detection and exclusion.
         raim_alpha: false-alarm probability of the χ² test (the test also sets
             ``CHI2_FAILED`` when ``raim`` is off).
@@ -122,27 +99,12 @@ class SppConfig:
             keep it, flagged ``CHI2_FAILED``).
         raim_p_md: missed-detection probability of the protection level.
         max_pl_m: epochs whose protection level exceeds this get no solution (an
-            alert limit; default ∞: flag only with a finite value — with URA-sized σ
-            and 5–7 satellites PLs of 50–300 m are common, 20–70 m with 10 or more).
+            alert limit; default ∞: flag only).
         max_gdop: epochs with a larger GDOP get no solution.
         max_iter: Gauss-Newton iterations.
-        galileo: Galileo ephemeris preference (``"inav"``, ``"fnav"``, ``"any"``).
-        min_cn0_dbhz: observations with a lower C/N0 are not used (0: all).
     """
 
-    systems: tuple[str, ...] = ("G",)
-    signals: tuple[tuple[str, tuple[str, ...]], ...] = DEFAULT_SIGNALS
-    elev_mask_deg: float = 10.0
-    iono: str = "klobuchar"
-    tropo: str = "saastamoinen"
-    tropo_mapping: str = "sin"
-    humidity: float = 0.7
-    weight: str = "elevation"
-    sigma_a_m: float = 0.3
-    sigma_b_m: float = 0.3
-    iono_frac: float = 0.5
-    tropo_frac: float = 0.1
-    use_ura: bool = True
+    model: GnssModelConfig = field(default_factory=GnssModelConfig)
     raim: bool = True
     raim_alpha: float = 1e-3
     max_exclusions: int = 4
@@ -151,24 +113,22 @@ class SppConfig:
     max_pl_m: float = float("inf")
     max_gdop: float = 30.0
     max_iter: int = 15
-    galileo: str = "inav"
-    min_cn0_dbhz: float = 0.0
 
     def __post_init__(self) -> None:
-        bad = [s for s in self.systems if s not in dict(self.signals)]
-        if not self.systems or bad:
-            raise ConfigError(f"SPP systems {self.systems!r}: unsupported {bad}; use a subset "
-                              f"of {[s for s, _ in self.signals]}")
-        if self.iono not in ("klobuchar", "none"):
-            raise ConfigError(f"SPP iono {self.iono!r}: use 'klobuchar' or 'none'")
-        if self.tropo not in ("saastamoinen", "none"):
-            raise ConfigError(f"SPP tropo {self.tropo!r}: use 'saastamoinen' or 'none'")
-        if self.tropo_mapping not in ("niell", "sin"):
-            raise ConfigError(f"SPP tropo_mapping {self.tropo_mapping!r}: use 'niell' or 'sin'")
-        if self.weight not in ("elevation", "cn0", "equal"):
-            raise ConfigError(f"SPP weight {self.weight!r}: use 'elevation', 'cn0' or 'equal'")
         if not 0.0 < self.raim_alpha < 0.5:
-            raise ConfigError(f"SPP raim_alpha {self.raim_alpha}: must be in (0, 0.5)")
+            raise ConfigError(f"RAIM false-alarm probability {self.raim_alpha}: give a value "
+                              "between 0 and 0.5 (e.g. 0.001)")
+        if not 0.0 < self.raim_p_md < 0.5:
+            raise ConfigError(f"RAIM missed-detection probability {self.raim_p_md}: give a "
+                              "value between 0 and 0.5 (e.g. 0.001)")
+        if self.max_exclusions < 0 or self.max_iter < 1 or not self.max_gdop > 0:
+            raise ConfigError("SPP: the number of exclusions must be ≥ 0, of iterations ≥ 1 "
+                              "and the GDOP limit positive")
+
+    @property
+    def systems(self) -> tuple[str, ...]:
+        """The constellations of the model."""
+        return self.model.systems
 
 
 @dataclass(frozen=True)
@@ -194,7 +154,9 @@ class SppResult:
             ``t_gps_s, sat, signal, resid_m`` (post-fit, P − model), ``sigma_m``,
             ``el_rad, az_rad, iono_m, tropo_m``, ``used`` and ``excluded`` (by RAIM).
         n_no_ephemeris: observations dropped for want of a valid ephemeris.
-        config: the configuration used.
+        config: the configuration used (ionosphere resolved).
+        sats_per_system: distinct satellites used per system over the whole log.
+        table: the corrected-observation table SPP ran on (without receiver columns).
     """
 
     t_gps_s: FloatArray
@@ -214,6 +176,8 @@ class SppResult:
     residuals: pd.DataFrame
     n_no_ephemeris: int = 0
     config: SppConfig = field(default_factory=SppConfig)
+    sats_per_system: Mapping[str, int] = field(default_factory=dict)
+    table: CorrectedObs | None = None
 
     def __len__(self) -> int:
         return len(self.t_gps_s)
@@ -224,26 +188,26 @@ class SppResult:
         return (self.flags & SppFlag.NO_SOLUTION) == 0
 
 
-# --- packing observations into (E, S) arrays -------------------------------------------
+# --- packing the corrected observations into (E, S) arrays -----------------------------
 
 
 @dataclass
 class _Batch:
-    """Observations of E epochs padded to S slots (NaN / False where empty)."""
+    """Pseudoranges of E epochs padded to S slots (NaN / False where empty)."""
 
     t: FloatArray            # (E,)
     pr: FloatArray           # (E, S)
     rs: FloatArray           # (E, S, 3) satellite position at tx, ECEF at tx
     dts_m: FloatArray        # (E, S) c (δt_s − TGD)
-    ura: FloatArray          # (E, S)
-    fscale: FloatArray       # (E, S) (f_L1 / f)²
+    orbit: FloatArray        # (E, S) the σ model's orbit + clock term
+    freq: FloatArray         # (E, S) carrier, Hz
     cn0: FloatArray          # (E, S)
     sysi: npt.NDArray[np.int64]  # (E, S) system index, −1 pad
     valid: npt.NDArray[np.bool_]  # (E, S)
 
     def take(self, idx: npt.NDArray[np.int64]) -> _Batch:
-        return _Batch(self.t[idx], self.pr[idx], self.rs[idx], self.dts_m[idx], self.ura[idx],
-                      self.fscale[idx], self.cn0[idx], self.sysi[idx], self.valid[idx])
+        return _Batch(self.t[idx], self.pr[idx], self.rs[idx], self.dts_m[idx], self.orbit[idx],
+                      self.freq[idx], self.cn0[idx], self.sysi[idx], self.valid[idx])
 
 
 def system_letters(obs: pd.DataFrame) -> npt.NDArray[np.str_]:
@@ -251,117 +215,33 @@ def system_letters(obs: pd.DataFrame) -> npt.NDArray[np.str_]:
     return np.asarray(obs["sat"].to_numpy().astype("U1"))
 
 
-def _choose_signals(obs: pd.DataFrame, sysc: npt.NDArray[np.str_], cfg: SppConfig
-                    ) -> dict[str, str]:
-    sig_pref = dict(cfg.signals)
-    finite = np.isfinite(obs["pr_m"].to_numpy(dtype=np.float64))
-    sig = obs["signal"].to_numpy()
-    out: dict[str, str] = {}
-    for s in cfg.systems:
-        present = set(np.unique(sig[(sysc == s) & finite]).tolist())
-        for cand in sig_pref[s]:
-            if cand in present:
-                out[s] = cand
-                break
-    return out
+def _pack(tab: CorrectedObs) -> tuple[_Batch, npt.NDArray[np.int64], npt.NDArray[np.int64],
+                                      npt.NDArray[np.int64]]:
+    """The (E, S) batch of the table's usable pseudoranges (every epoch gets a row).
 
-
-def _select_obs(obs: pd.DataFrame, cfg: SppConfig) -> tuple[pd.DataFrame, dict[str, str]]:
-    """The code observations SPP uses: one signal per system, finite, plausible."""
-    require_columns(obs, GNSS_OBS, "gnss_obs")
-    sysc = system_letters(obs)
-    sigs = _choose_signals(obs, sysc, cfg)
-    if not sigs:
-        have = sorted(set(np.unique(sysc).tolist()))
-        raise DataError(f"SPP: no pseudoranges of systems {cfg.systems} with signals "
-                        f"{[dict(cfg.signals)[s] for s in cfg.systems]} in the observations "
-                        f"(systems present: {have}); choose other systems or signals")
-    sig = obs["signal"].to_numpy()
-    keep = np.zeros(len(obs), dtype=bool)
-    for s, g in sigs.items():
-        keep |= (sysc == s) & (sig == g)
-    pr = obs["pr_m"].to_numpy(dtype=np.float64)
-    keep &= np.isfinite(pr) & (pr > 1.0e7) & (pr < 5.0e7)
-    if cfg.min_cn0_dbhz > 0:
-        cn0 = obs["cn0_dbhz"].to_numpy(dtype=np.float64)
-        keep &= ~(cn0 < cfg.min_cn0_dbhz)
-    sel = obs.loc[keep, ["t_gps_s", "sat", "signal", "pr_m", "cn0_dbhz", "freq_hz"]]
-    sel = sel.sort_values(["t_gps_s", "sat"], kind="stable")
-    sel = sel.drop_duplicates(["t_gps_s", "sat"], keep="first")  # e.g. files merged twice
-    return sel.reset_index(drop=True), sigs
-
-
-def epoch_slots(t_gps_s: FloatArray) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64],
-                                              npt.NDArray[np.int64], int, int]:
-    """Epoch and slot indices for packing sorted long-form rows into (E, S) arrays.
-
-    Args:
-        t_gps_s: (N,) row times, sorted ascending; rows within 1 µs share an epoch.
-    Returns:
-        (ep, slot, first, E, S): (N,) epoch index and slot of each row, (E,) index of
-        each epoch's first row, the number of epochs and the largest epoch size.
-    """
-    tkey = np.round(np.asarray(t_gps_s, dtype=np.float64) * 1e6).astype(np.int64)
-    _, first, ep = np.unique(tkey, return_index=True, return_inverse=True)
-    ep = ep.astype(np.int64).ravel()
-    start = np.searchsorted(ep, np.arange(len(first)))
-    slot = np.arange(len(ep)) - start[ep]
+    Returns the batch and, per packed row, its epoch, slot and table row."""
+    use = np.flatnonzero(tab.usable_pr())
+    ep = tab.epoch[use]
+    n_ep = tab.n_epochs
+    start = np.searchsorted(ep, np.arange(n_ep))
+    slot = np.arange(use.size) - start[ep]
     n_slot = int(slot.max()) + 1 if slot.size else 1
-    return ep, slot.astype(np.int64), first.astype(np.int64), len(first), n_slot
-
-
-def _pack(sel: pd.DataFrame, eph: pd.DataFrame, cfg: SppConfig
-          ) -> tuple[_Batch, npt.NDArray[np.int64], npt.NDArray[np.int64], pd.DataFrame]:
-    """Satellite states for every observation and the padded (E, S) batch.
-
-    Every epoch of ``sel`` gets a row; only observations with a valid ephemeris are
-    ``valid``.  Returns the batch, the epoch and slot index of each kept observation,
-    and the kept observations (those with a valid ephemeris).
-    """
-    t = sel["t_gps_s"].to_numpy(dtype=np.float64)
-    sat = np.asarray(sel["sat"].to_numpy().astype("U3"))
-    pr = sel["pr_m"].to_numpy(dtype=np.float64)
-    rows = select_ephemeris(eph, sat, t, galileo=cfg.galileo)
-    st = transmit_states(eph, sat, t, pr, rows=rows)
-    sig = sel["signal"].to_numpy().astype("U2")
-    tgd = np.full(len(sel), np.nan)
-    for g in np.unique(sig):
-        m = sig == g
-        try:
-            tgd[m] = group_delay_s(eph, rows[m], str(g))
-        except ValueError as err:
-            raise ConfigError(f"SPP signal {g}: {err}; choose another signal") from err
-    tgd = np.where(np.isfinite(tgd), tgd, 0.0)
-    ok = st.valid & np.isfinite(st.clk_s)
-    # Every epoch with observations gets a row, also when none has an ephemeris.
-    ep, slot, first, n_ep, n_slot = epoch_slots(t)
-    sys_index = {s: i for i, s in enumerate(cfg.systems)}
-    sys_of = np.asarray(sat).astype("U1")
-    sysi = np.full(sat.size, -1, dtype=np.int64)
-    for s, i in sys_index.items():
-        sysi[sys_of == s] = i
 
     def grid(v: FloatArray, fill: float = np.nan) -> FloatArray:
         g = np.full((n_ep, n_slot), fill)
-        g[ep, slot] = np.where(ok, v, fill)
+        g[ep, slot] = v[use]
         return g
 
     rs = np.full((n_ep, n_slot, 3), np.nan)
-    rs[ep, slot] = np.where(ok[:, None], st.r_e_m, np.nan)
-    ura = (eph["accuracy_m"].to_numpy(dtype=np.float64)[np.maximum(rows, 0)] if cfg.use_ura
-           else np.zeros(t.size))
-    freq = sel["freq_hz"].to_numpy(dtype=np.float64)
-    fscale = np.where(np.isfinite(freq) & (freq > 0), iono_scale(np.where(freq > 0, freq, 1.0)),
-                      1.0)
+    rs[ep, slot] = tab.r_s_e_m[use]
     sysg = np.full((n_ep, n_slot), -1, dtype=np.int64)
-    sysg[ep, slot] = np.where(ok, sysi, -1)
+    sysg[ep, slot] = tab.sys[use]
     valid = np.zeros((n_ep, n_slot), dtype=bool)
-    valid[ep, slot] = ok
-    batch = _Batch(
-        t=t[first], pr=grid(pr), rs=rs, dts_m=grid(C_MPS * (st.clk_s - tgd)), ura=grid(ura),
-        fscale=grid(fscale), cn0=grid(sel["cn0_dbhz"].to_numpy(dtype=np.float64)), sysi=sysg,
-        valid=valid)
-    return batch, ep[ok], slot[ok], sel.loc[ok].reset_index(drop=True)
+    valid[ep, slot] = True
+    batch = _Batch(t=tab.t_epoch_s.copy(), pr=grid(tab.pr_m), rs=rs, dts_m=grid(tab.dts_code_m),
+                   orbit=grid(tab.orbit_sigma_m, 0.0), freq=grid(tab.freq_hz),
+                   cn0=grid(tab.cn0_dbhz), sysi=sysg, valid=valid)
+    return batch, ep.astype(np.int64), slot.astype(np.int64), use.astype(np.int64)
 
 
 # --- the batched least-squares solver ----------------------------------------------------
@@ -386,8 +266,6 @@ class _Sol:
 
 @dataclass
 class _Geom:
-    rho: FloatArray      # (E, S) range with the Sagnac term
-    u: FloatArray        # (E, S, 3) unit line of sight receiver → satellite, ECEF
     el: FloatArray       # (E, S)
     az: FloatArray       # (E, S)
     iono: FloatArray     # (E, S)
@@ -395,50 +273,18 @@ class _Geom:
     near: npt.NDArray[np.bool_]  # (E,) the estimate is near the Earth's surface
 
 
-def _geometry(b: _Batch, x: FloatArray, cfg: SppConfig, alpha: FloatArray | None,
-              beta: FloatArray | None) -> _Geom:
-    """Range, line of sight, elevation, azimuth and atmospheric delays at positions x."""
-    d = b.rs - x[:, None, :]
-    u = d / np.linalg.norm(d, axis=-1)[..., None]
-    rho = geometric_range(b.rs, x[:, None, :])
-    lat, lon, h = (np.atleast_1d(a) for a in lla_from_ecef(x))
+def _geometry(b: _Batch, x: FloatArray, model: GnssModelConfig,
+              coeffs: Mapping[str, Sequence[float]]) -> _Geom:
+    """Elevation, azimuth and atmospheric delays (the layer's) at positions x."""
+    n_s = b.pr.shape[1]
+    _, _, h = (np.atleast_1d(a) for a in lla_from_ecef(x))
     near = (h > -5000.0) & (h < 1.0e5)
-    el_n, az = elevation_azimuth_ned(np.einsum("eij,esj->esi", C_ne(lat, lon), u))
-    el = np.where(near[:, None], el_n, np.pi / 2)
-    iono = np.zeros_like(rho)
-    tropo = np.zeros_like(rho)
-    if alpha is not None and beta is not None:
-        iono = klobuchar_delay(alpha, beta, lat[:, None], lon[:, None], el, az,
-                               b.t[:, None]) * b.fscale
-        iono = np.where(near[:, None], iono, 0.0)
-    if cfg.tropo == "saastamoinen":
-        tropo = saastamoinen_delay(lat[:, None], h[:, None], el, cfg.humidity,
-                                   mapping=cfg.tropo_mapping, t_gps_s=b.t[:, None])
-        tropo = np.where(near[:, None], tropo, 0.0)
-    return _Geom(rho, u, el, az, iono, tropo, np.asarray(near, dtype=bool))
-
-
-def design_matrix(rs: FloatArray, u: FloatArray, onehot: FloatArray) -> FloatArray:
-    """(E, S, 3 + K) Jacobian of the pseudorange model w.r.t. (r, c δt_1..K).
-
-    ∂ρ/∂r = −u + Ω_e/c (−y_s, x_s, 0) (line of sight and the Sagnac term of
-    :func:`~mavpost.gnss.ephemeris.geometric_range`), ∂/∂(c δt_k) = 1 for the satellite's
-    system.  The atmospheric delays are evaluated at the current estimate and held
-    fixed within an iteration (their gradient, < 2e-3 m/m at 10°, is left out, as in
-    RTKLIB).
-
-    Args:
-        rs: (E, S, 3) satellite ECEF positions at transmission time, m.
-        u: (E, S, 3) unit line of sight receiver → satellite, ECEF.
-        onehot: (E, S, K) system indicator of each slot.
-    """
-    return np.concatenate([-u + _sagnac_gradient(rs), onehot], axis=-1)
-
-
-def _sagnac_gradient(rs: FloatArray) -> FloatArray:
-    """(…, 3) ∂/∂r_rcv of the Sagnac term Ω_e (x_s y_r − y_s x_r) / c."""
-    return (OMEGA_E_GPS_RPS / C_MPS) * np.stack(
-        [-rs[..., 1], rs[..., 0], np.zeros_like(rs[..., 0])], axis=-1)
+    el, az, iono, tropo = slant_delays(model, coeffs, x[:, None, :], b.rs - x[:, None, :],
+                                       np.repeat(b.t[:, None], n_s, 1), b.freq)
+    el = np.where(near[:, None], el, np.pi / 2)
+    iono = np.where(near[:, None], iono, 0.0)
+    tropo = np.where(near[:, None], tropo, 0.0)
+    return _Geom(el, az, iono, tropo, np.asarray(near, dtype=bool))
 
 
 @dataclass
@@ -456,20 +302,30 @@ class _Lin:
 
 
 def _linearise(b: _Batch, x: FloatArray, clk: FloatArray, onehot: FloatArray,
-               excluded: npt.NDArray[np.bool_], cfg: SppConfig, alpha: FloatArray | None,
-               beta: FloatArray | None) -> _Lin:
-    """Residuals, σ, design matrix and normal equations at (x, clk)."""
+               excluded: npt.NDArray[np.bool_], cfg: SppConfig,
+               coeffs: Mapping[str, Sequence[float]]) -> _Lin:
+    """Residuals, σ, design matrix and normal equations at (x, clk).
+
+    The prediction and its gradient are the layer's
+    :func:`~mavpost.gnss.models.pseudorange_kernel` (one model for every estimator);
+    the atmospheric delays are evaluated at the current estimate and held fixed within
+    an iteration (their gradient, < 2e-3 m/m at 10°, is left out, as in RTKLIB)."""
     k = onehot.shape[-1]
-    geo = _geometry(b, x, cfg, alpha, beta)
-    mask_rad = np.deg2rad(cfg.elev_mask_deg)
+    n_ep, n_s = b.pr.shape
+    geo = _geometry(b, x, cfg.model, coeffs)
+    mask_rad = np.deg2rad(cfg.model.elev_mask_deg)
     used = b.valid & ~excluded & ((geo.el >= mask_rad) | ~geo.near[:, None])
-    model = geo.rho + np.einsum("esk,ek->es", onehot, clk) - b.dts_m + geo.iono + geo.tropo
-    v = b.pr - model
-    sigma = code_sigma(geo.el, cn0_dbhz=b.cn0, model=cfg.weight, a_m=cfg.sigma_a_m,
-                       b_m=cfg.sigma_b_m, ura_m=b.ura, iono_m=geo.iono, tropo_m=geo.tropo,
-                       iono_frac=cfg.iono_frac, tropo_frac=cfg.tropo_frac)
+    clk_row = np.einsum("esk,ek->es", onehot, clk)
+    z_hat, grad = pseudorange_kernel(
+        np.ascontiguousarray(np.repeat(x, n_s, axis=0)), clk_row.reshape(-1),
+        np.ascontiguousarray(np.nan_to_num(b.rs).reshape(-1, 3)),
+        np.nan_to_num(b.dts_m).reshape(-1), (geo.iono + geo.tropo).reshape(-1))
+    v = np.where(b.valid, b.pr - z_hat.reshape(n_ep, n_s), np.nan)
+    sigma = code_sigma_m(cfg.model, geo.el, orbit_m=b.orbit, cn0_dbhz=b.cn0, iono_m=geo.iono,
+                         tropo_m=geo.tropo)
     w = np.where(used, 1.0 / sigma**2, 0.0)
-    hmat = np.where(used[..., None], design_matrix(b.rs, geo.u, onehot), 0.0)
+    hmat = np.where(used[..., None], np.concatenate([grad.reshape(n_ep, n_s, 3), onehot],
+                                                    axis=-1), 0.0)
     nmat = np.einsum("esi,es,esj->eij", hmat, w, hmat)
     rhs = np.einsum("esi,es,es->ei", hmat, w, np.where(used, v, 0.0))
     inactive = np.einsum("esk,es->ek", onehot, used.astype(np.float64)) == 0
@@ -478,8 +334,7 @@ def _linearise(b: _Batch, x: FloatArray, clk: FloatArray, onehot: FloatArray,
 
 
 def _solve(b: _Batch, x0: FloatArray, clk0: FloatArray, excluded: npt.NDArray[np.bool_],
-           cfg: SppConfig, alpha: FloatArray | None, beta: FloatArray | None,
-           max_iter: int) -> _Sol:
+           cfg: SppConfig, coeffs: Mapping[str, Sequence[float]], max_iter: int) -> _Sol:
     """Iterated weighted least squares for all epochs of ``b`` at once."""
     n_ep = b.pr.shape[0]
     k = len(cfg.systems)
@@ -489,7 +344,7 @@ def _solve(b: _Batch, x0: FloatArray, clk0: FloatArray, excluded: npt.NDArray[np
     converged = np.zeros(n_ep, dtype=bool)
     eye = np.eye(3 + k)
     for _ in range(max_iter):
-        lin = _linearise(b, x, clk, onehot, excluded, cfg, alpha, beta)
+        lin = _linearise(b, x, clk, onehot, excluded, cfg, coeffs)
         dx = np.linalg.solve(lin.nmat + 1e-9 * eye, lin.rhs[..., None])[..., 0]
         bad = ~np.all(np.isfinite(dx), axis=1)
         dx = np.where(bad[:, None], 0.0, dx)
@@ -500,7 +355,7 @@ def _solve(b: _Batch, x0: FloatArray, clk0: FloatArray, excluded: npt.NDArray[np
         if converged.all():
             break
     # Residuals, weights and geometry at the final estimate.
-    lin = _linearise(b, x, clk, onehot, excluded, cfg, alpha, beta)
+    lin = _linearise(b, x, clk, onehot, excluded, cfg, coeffs)
     g = lin.geo
     ninv = np.asarray(np.linalg.inv(lin.nmat + 1e-9 * eye), dtype=np.float64)
     clk = np.where(lin.inactive, np.nan, clk)
@@ -572,20 +427,6 @@ def _merge(dst: _Sol, src: _Sol, idx: npt.NDArray[np.int64]) -> None:
 # --- public entry points -----------------------------------------------------------------
 
 
-def _klobuchar_coeffs(iono: Mapping[str, Sequence[float]], cfg: SppConfig
-                      ) -> tuple[FloatArray | None, FloatArray | None]:
-    if cfg.iono == "none":
-        return None, None
-    a, b = iono.get("gps_alpha"), iono.get("gps_beta")
-    if a is None or b is None or len(a) != 4 or len(b) != 4:
-        raise DataError("SPP with iono='klobuchar' needs the GPS broadcast ionosphere "
-                        "coefficients (gps_alpha, gps_beta: RINEX NAV header 'ION ALPHA/BETA' "
-                        "or 'GPSA/GPSB'), but the navigation data hold none: give a GPS "
-                        "navigation file with them, or switch the ionosphere model off "
-                        "(--iono none; SppConfig(iono='none'))")
-    return np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-
-
 def spp(
     obs: pd.DataFrame,
     eph: pd.DataFrame | None,
@@ -594,6 +435,7 @@ def spp(
     *,
     r0_e_m: npt.ArrayLike | None = None,
     source: str = "",
+    table: CorrectedObs | None = None,
 ) -> SppResult:
     """Single-point positions of every epoch of ``obs``.
 
@@ -606,37 +448,39 @@ def spp(
             iterations start from the Earth's centre otherwise, then once more from
             the median of the epochs that converged.
         source: file name(s) for error messages.
+        table: the :class:`~mavpost.gnss.corrected.CorrectedObs` of ``obs`` when
+            already built (with the same model configuration).
     Returns:
-        :class:`SppResult`.
+        :class:`SppResult`; epochs are those of the observation index.
     Raises:
         DataError: no observation of the chosen systems/signals, no ephemeris valid
-            for any observation (e.g. a navigation file of another day), or no
-            ionosphere coefficients with ``iono='klobuchar'``.
+            for any observation (e.g. a navigation file of another day).
+        ConfigError: ``iono="klobuchar"`` without the broadcast coefficients.
     """
     cfg = config or SppConfig()
-    sel, _ = _select_obs(obs, cfg)
-    if eph is None or len(eph) == 0:
-        raise coverage_error(eph, sel["sat"].to_numpy(), sel["t_gps_s"].to_numpy(), source)
-    alpha, beta = _klobuchar_coeffs(iono or {}, cfg)
-    batch, ep, slot, kept = _pack(sel, eph, cfg)
-    n_noeph = len(sel) - len(kept)
-    if len(kept) == 0:
-        raise coverage_error(eph, sel["sat"].to_numpy(), sel["t_gps_s"].to_numpy(), source)
+    model, _ = cfg.model.resolve_iono(iono)
+    cfg = replace(cfg, model=model)
+    tab = table if table is not None else corrected_observations(obs, eph, iono, model,
+                                                                 source=source)
+    coeffs = tab.coeffs
+    batch, ep, slot, kept = _pack(tab)
+    if kept.size == 0:
+        raise DataError(f"SPP: no pseudorange of the chosen signals with a valid ephemeris in "
+                        f"{source or 'the observations'}")
     n_ep = len(batch.t)
     k = len(cfg.systems)
     x0 = np.zeros((n_ep, 3))
     if r0_e_m is not None:
         x0[:] = np.asarray(r0_e_m, dtype=np.float64).reshape(3)
     excluded = np.zeros_like(batch.valid)
-    sol = _solve(batch, x0, np.zeros((n_ep, k)), excluded, cfg, alpha, beta, cfg.max_iter)
+    sol = _solve(batch, x0, np.zeros((n_ep, k)), excluded, cfg, coeffs, cfg.max_iter)
     if r0_e_m is None:
         # From the Earth's centre, an epoch with few satellites in weak geometry can
         # converge to a wrong root; start again from where the converged epochs agree.
         good = sol.converged & np.all(np.isfinite(sol.x), axis=1)
         if good.any():
             x0[:] = np.median(sol.x[good], axis=0)
-            sol = _solve(batch, x0, np.zeros((n_ep, k)), excluded, cfg, alpha, beta,
-                         cfg.max_iter)
+            sol = _solve(batch, x0, np.zeros((n_ep, k)), excluded, cfg, coeffs, cfg.max_iter)
 
     flags = np.zeros(n_ep, dtype=np.int64)
     if cfg.raim:
@@ -651,7 +495,7 @@ def spp(
             excluded[idx, worst] = True
             flags[idx] |= SppFlag.EXCLUDED
             sub = _solve(batch.take(idx), sol.x[idx], np.nan_to_num(sol.clk_m[idx]),
-                         excluded[idx], cfg, alpha, beta, 6)
+                         excluded[idx], cfg, coeffs, 6)
             _merge(sol, sub, idx)
 
     omega, dof = _chi2_stats(sol)
@@ -666,7 +510,8 @@ def spp(
     # DOPs from the unweighted line-of-sight geometry (without the Sagnac part of the
     # design matrix), position block rotated into NED.
     g = sol.hmat.copy()
-    g[..., :3] -= _sagnac_gradient(np.nan_to_num(batch.rs))
+    los = np.nan_to_num(batch.rs) - np.nan_to_num(sol.x)[:, None, :]
+    g[..., :3] = -los / np.maximum(np.linalg.norm(los, axis=-1), 1.0)[..., None]
     g = np.where(sol.used[..., None], g, 0.0)
     gtg = np.einsum("esi,esj->eij", g, g)
     inactive = np.isnan(sol.clk_m)
@@ -699,10 +544,12 @@ def spp(
     for a in (gdop, pdop, hdop, vdop):
         a[few] = np.nan
 
+    used_rows = np.zeros(len(tab), dtype=bool)
+    used_rows[kept] = sol.used[ep, slot] & ~none[ep]
     resid = pd.DataFrame({
-        "t_gps_s": kept["t_gps_s"].to_numpy(),
-        "sat": kept["sat"].to_numpy(),
-        "signal": kept["signal"].to_numpy(),
+        "t_gps_s": tab.t_rx_s[kept],
+        "sat": tab.sat_ids[kept],
+        "signal": tab.signal[kept],
         "resid_m": np.where(none[ep], np.nan, sol.v[ep, slot]),
         "sigma_m": sol.sigma[ep, slot],
         "el_rad": sol.el[ep, slot],
@@ -715,11 +562,13 @@ def spp(
     return SppResult(
         t_gps_s=batch.t, r_e_m=r, clk_s=clk_s, systems=tuple(cfg.systems), cov_e_m2=cov,
         n_sat=np.where(none, 0, n_used), gdop=gdop, pdop=pdop, hdop=hdop, vdop=vdop,
-        chi2=omega, pl_m=pl, dof=dof, flags=flags, residuals=resid, n_no_ephemeris=int(n_noeph),
-        config=cfg)
+        chi2=omega, pl_m=pl, dof=dof, flags=flags, residuals=resid,
+        n_no_ephemeris=tab.n_no_ephemeris, config=cfg,
+        sats_per_system=tab.satellites_per_system(used_rows), table=tab)
 
 
-def spp_log(log: FlightLog, config: SppConfig | None = None) -> SppResult:
+def spp_log(log: FlightLog, config: SppConfig | None = None,
+            table: CorrectedObs | None = None) -> SppResult:
     """:func:`spp` on a :class:`~mavpost.log.FlightLog` (observations + ephemerides).
 
     Raises:
@@ -732,4 +581,4 @@ def spp_log(log: FlightLog, config: SppConfig | None = None) -> SppResult:
     r0 = log.meta.approx_r_e_m
     if r0 is not None and not (6.0e6 < float(np.linalg.norm(r0)) < 6.5e6):
         r0 = None
-    return spp(log.gnss_obs, log.ephemeris, log.iono, config, r0_e_m=r0, source=src)
+    return spp(log.gnss_obs, log.ephemeris, log.iono, config, r0_e_m=r0, source=src, table=table)

@@ -23,10 +23,11 @@ approaching satellites (the :data:`~mavpost.log.GNSS_OBS` convention), e the uni
 vector receiver → satellite, v_s in the ECEF frame at reception; first order in v/c.
 Unknowns v_r and c δṫ_r at each epoch.
 
-Both solutions are weighted least squares with the elevation model σ² = a² + b²/sin²el
-and a residual test: after each solve, Baarda's w-test (|v_i| / σ_{v_i}, σ_{v_i}² the
-diagonal of R − H N⁻¹ Hᵀ) — the worst observation above ``k_sigma`` is excluded while
-two or more redundant observations remain (with only one, a failed test marks the
+Both solutions are weighted least squares with the σ model of
+:class:`~mavpost.gnss.config.GnssModelConfig` and a residual test: after each
+solve, Baarda's w-test (|v_i| / σ_{v_i}, σ_{v_i}² the diagonal of R − H N⁻¹ Hᵀ) —
+the worst observation above ``k_sigma`` is excluded while two or more redundant
+observations remain (with only one, a failed test marks the
 solution not ok).  TDCP exclusions are cycle slips the other tests missed
 (:data:`~mavpost.gnss.slips.SlipReason.TDCP_RESIDUAL`).  Before solving, TDCP runs
 :func:`~mavpost.gnss.slips.detect_slips` (LLI, Doppler, geometry-free) unless given
@@ -36,11 +37,15 @@ Written here rather than taken from a library: no maintained PyPI package comput
 TDCP velocities on a long-form observation table with these options, and the model
 must share the ephemeris, atmosphere and time conventions of the rest of mavpost.
 
-A receiver clock step of whole milliseconds between the two epochs (seen in the
-code-derived receiver clock) is ambiguous: either the sampling instant moved (use the
-stepped clock for the satellite positions) or only the numbers did.  The interval is
-solved both ways and the hypothesis keeping more observations (then the smaller
-residuals) wins; ``clock_jump_ms`` reports the step.
+Both run on the measurement layer: the corrected-observation table
+(:mod:`~mavpost.gnss.corrected`: satellite states at transmission from the
+pseudorange, so a receiver clock step of whole milliseconds moves no satellite; the
+earlier epoch of an interval with the later epoch's ephemeris record) and the
+per-epoch models (:mod:`~mavpost.gnss.models`: TDCP and range-rate kernels, whose
+Jacobians are tested against finite differences).  The receiver clock is the table's
+(SPP's, in the pipeline): the interval's true duration is Δt_tag − Δδt_r, and a step
+of whole milliseconds common to all phases is absorbed in the clock term and reported
+in ``clock_jump_ms``.
 
 Everything is vectorised over satellites *and* epochs: observations are packed into
 (K, S) arrays (intervals × satellite slots) and every solve is one batched numpy
@@ -57,12 +62,13 @@ import numpy.typing as npt
 import pandas as pd
 
 from mavpost.errors import ConfigError, DataError
-from mavpost.geo.frames import C_ne, elevation_azimuth, elevation_azimuth_ned, lla_from_ecef
+from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss._median import group_median
-from mavpost.gnss.atmosphere import iono_scale, klobuchar_delay, saastamoinen_delay
-from mavpost.gnss.ephemeris import coverage_error, satellite_states, select_ephemeris
-from mavpost.gnss.obsindex import SignalCodes, epoch_index, phase_intervals, signal_codes
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import CorrectedObs, corrected_observations, tdcp_rate_sigma_m
+from mavpost.gnss.models import doppler_kernel, range_kernel, tdcp_kernel
+from mavpost.gnss.obsindex import observation_index, signal_codes
 from mavpost.gnss.slips import (
     LIGHT_MS_M,
     SlipConfig,
@@ -70,20 +76,11 @@ from mavpost.gnss.slips import (
     SlipResult,
     detect_slips_coded,
 )
-from mavpost.gnss.weights import elevation_sigma_m
 from mavpost.log import GNSS_OBS, require_columns
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
-
-DEFAULT_PHASE_SIGNALS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("G", ("1C",)),
-    ("J", ("1C",)),
-    ("E", ("1C", "1X", "1B")),
-    ("C", ("2I", "1P", "1X", "1D")),
-)
-"""Phase/Doppler signal of each system in order of preference (first present is used)."""
 
 
 @dataclass(frozen=True)
@@ -91,51 +88,33 @@ class VelocityConfig:
     """Options of :func:`velocity_tdcp` and :func:`velocity_doppler`.
 
     Attributes:
-        systems: constellations to use, e.g. ``("G",)`` or ``("G", "E")``.  One receiver
-            clock drift is estimated for all (inter-system biases are constant).
-        signals: per system the signals in order of preference.
-        elev_mask_deg: elevation mask (both epochs of a TDCP interval), degrees.
-        phase_sigma_a_m, phase_sigma_b_m: elevation model of one phase, m
-            (σ² = a² + b²/sin²el; a TDCP observation has σ₀² + σ₁²).
-        phase_sigma_rate_mps: unmodelled change of the phase range per second
-            (ionosphere, orbit, multipath), mapped with 1/sin el: adds
-            (rate · Δt / sin el)² to the variance of a TDCP observation.
-        doppler_sigma_a_mps, doppler_sigma_b_mps: the same for −λD, m/s.
+        model: :class:`~mavpost.gnss.config.GnssModelConfig` (systems, signals, mask,
+            atmosphere, phase and Doppler σ) — the same object SPP and the filters use.
+            One receiver clock drift is estimated for all systems.
         k_sigma: w-test threshold of the residual test.
         max_exclusions: most observations the residual test may exclude per solution.
         max_gap_s: TDCP intervals longer than this are not used.
-        tropo: model the troposphere change (Saastamoinen, Niell mapping).
-        iono: ``"klobuchar"`` (when ``gps_alpha``/``gps_beta`` are given) or ``"none"``.
         slips: options of the slip detection TDCP runs first; None: no detection
             (only the residual test).
-        galileo: Galileo ephemeris preference (``"inav"``, ``"fnav"``, ``"any"``).
     """
 
-    systems: tuple[str, ...] = ("G",)
-    signals: tuple[tuple[str, tuple[str, ...]], ...] = DEFAULT_PHASE_SIGNALS
-    elev_mask_deg: float = 10.0
-    phase_sigma_a_m: float = 0.003
-    phase_sigma_b_m: float = 0.003
-    phase_sigma_rate_mps: float = 2e-4
-    doppler_sigma_a_mps: float = 0.03
-    doppler_sigma_b_mps: float = 0.03
+    model: GnssModelConfig = field(default_factory=GnssModelConfig)
     k_sigma: float = 4.0
     max_exclusions: int = 4
     max_gap_s: float = 60.0
-    tropo: bool = True
-    iono: str = "klobuchar"
     slips: SlipConfig | None = field(default_factory=SlipConfig)
-    galileo: str = "inav"
 
     def __post_init__(self) -> None:
-        bad = [s for s in self.systems if s not in dict(self.signals)]
-        if not self.systems or bad:
-            raise ConfigError(f"velocity systems {self.systems!r}: no signals for {bad}; "
-                              f"use a subset of {[s for s, _ in self.signals]}")
-        if self.iono not in ("klobuchar", "none"):
-            raise ConfigError(f"velocity iono {self.iono!r}: use 'klobuchar' or 'none'")
-        if self.k_sigma <= 0 or self.max_gap_s <= 0:
-            raise ConfigError("velocity k_sigma and max_gap_s must be positive")
+        if not self.k_sigma > 0 or not self.max_gap_s > 0:
+            raise ConfigError("velocity: the residual-test threshold and the longest "
+                              "interval must be positive")
+        if self.max_exclusions < 0:
+            raise ConfigError("velocity: the number of exclusions must be zero or more")
+
+    @property
+    def systems(self) -> tuple[str, ...]:
+        """The constellations of the model."""
+        return self.model.systems
 
 
 @dataclass(frozen=True)
@@ -166,6 +145,15 @@ class VelocityResult:
         C_ne: (K, 3, 3) ECEF → NED rotation at the receiver used for ``v_n_mps``.
         slips: the slip detection TDCP used (None for Doppler or when disabled).
         config: the options used.
+        gain: TDCP: (K, S, 4) ∂[v_e, drift]/∂z of each interval's solution per used
+            observation slot (1/s; zero where unused), for the covariance of
+            quantities that share an observation (two intervals share an epoch's phase).
+        row0, row1: TDCP: (K, S) corrected-table rows of the earlier and later phase of
+            each slot (−1 unused).
+        phase_var0_m2: TDCP: (K, S) variance of the earlier epoch's phase of each slot.
+        rate_sd_m: TDCP: (K, S) the σ model's unmodelled-change term of each slot, m
+            (a slowly varying rate: taken as fully correlated between consecutive
+            intervals of a satellite).
     """
 
     method: str
@@ -186,6 +174,11 @@ class VelocityResult:
     C_ne: FloatArray
     slips: SlipResult | None = None
     config: VelocityConfig = field(default_factory=VelocityConfig)
+    gain: FloatArray | None = None
+    row0: IntArray | None = None
+    row1: IntArray | None = None
+    phase_var0_m2: FloatArray | None = None
+    rate_sd_m: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.t_gps_s)
@@ -205,45 +198,6 @@ class VelocityResult:
 
 
 # --- shared helpers ------------------------------------------------------------------------
-
-
-def _choose_signals(present: BoolArray, tr: SignalCodes, cfg: VelocityConfig) -> dict[str, str]:
-    """Per system the first preferred signal present; ``present``: (satellites,
-    signals) table of the pairs with observations."""
-    pref = dict(cfg.signals)
-    sys_u = tr.systems
-    out: dict[str, str] = {}
-    for s in cfg.systems:
-        have = set(tr.signals[present[sys_u == s].any(axis=0)].tolist())
-        for cand in pref[s]:
-            if cand in have:
-                out[s] = cand
-                break
-    return out
-
-
-def _select(obs: pd.DataFrame, cfg: VelocityConfig, column: str, what: str,
-            tracks: SignalCodes | None = None) -> tuple[pd.DataFrame, IntArray]:
-    """Rows of the chosen signals with ``column`` finite, and their input positions.
-
-    ``tracks``: the satellite and signal codes of ``obs`` when already known."""
-    require_columns(obs, GNSS_OBS, "gnss_obs")
-    tr = tracks if tracks is not None else signal_codes(obs)
-    n_sat, n_sig = len(tr.sat_ids), len(tr.signals)
-    finite = np.isfinite(obs[column].to_numpy(dtype=np.float64))
-    present = (np.bincount(tr.key[finite], minlength=n_sat * n_sig) > 0).reshape(n_sat, n_sig)
-    sigs = _choose_signals(present, tr, cfg)
-    if not sigs:
-        have = sorted(set(tr.systems.tolist()))
-        raise DataError(f"{what}: no {column} observations of systems {cfg.systems} with "
-                        f"signals {[dict(cfg.signals)[s] for s in cfg.systems]} "
-                        f"(systems present: {have}); choose other systems or signals")
-    wanted = np.zeros((n_sat, n_sig), dtype=bool)
-    sys_u = tr.systems
-    for s, g in sigs.items():
-        wanted[np.ix_(sys_u == s, tr.signals == g)] = True
-    pos = np.flatnonzero(wanted[tr.sat, tr.sig] & finite)
-    return obs.iloc[pos].reset_index(drop=True), pos.astype(np.int64)
 
 
 def _interp_rows(t: FloatArray, values: npt.ArrayLike, t_pos: npt.ArrayLike | None,
@@ -293,6 +247,7 @@ class _Wls:
     dof: IntArray        # (K,)
     omega: FloatArray    # (K,)
     failed: BoolArray    # (K,) test failed and no exclusion possible
+    H: FloatArray | None = None  # (K, S, P) design matrix (set by the caller)
 
 
 def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
@@ -338,39 +293,46 @@ def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
                 omega, fail)
 
 
-def _atmosphere(r_rcv: FloatArray, rs: FloatArray, t: FloatArray, freq: FloatArray,
-                cfg: VelocityConfig, alpha: FloatArray | None, beta: FloatArray | None
-                ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Elevation, slant troposphere (m) and L-band ionosphere group delay (m) per row."""
-    lat, lon, h = (np.atleast_1d(a) for a in lla_from_ecef(r_rcv))
-    el, az = (np.atleast_1d(a) for a in elevation_azimuth_ned(
-        np.einsum("kij,kj->ki", C_ne(lat, lon).reshape(-1, 3, 3), rs - r_rcv)))
-    tropo = (saastamoinen_delay(lat, h, el, t_gps_s=t) if cfg.tropo
-             else np.zeros(el.size))
-    iono = np.zeros(el.size)
-    if alpha is not None and beta is not None:
-        scale = np.where(np.isfinite(freq) & (freq > 0),
-                         iono_scale(np.where(freq > 0, freq, 1.0)), 1.0)
-        iono = klobuchar_delay(alpha, beta, lat, lon, el, az, t) * scale
-    return el, np.asarray(tropo), np.asarray(iono)
+def _epoch_values(tab: CorrectedObs, values: npt.ArrayLike, t_pos: npt.ArrayLike | None,
+                  name: str) -> FloatArray:
+    """A constant or a series at t_pos, at the table's epochs."""
+    return _interp_rows(tab.t_epoch_s, values, t_pos, name)
 
 
-def _klobuchar(iono: Mapping[str, Sequence[float]] | None, cfg: VelocityConfig
-               ) -> tuple[FloatArray | None, FloatArray | None]:
-    if cfg.iono == "none" or not iono:
-        return None, None
-    a, b = iono.get("gps_alpha"), iono.get("gps_beta")
-    if a is None or b is None or len(a) != 4 or len(b) != 4:
-        return None, None
-    return np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+def _code_clock(tab: CorrectedObs) -> FloatArray:
+    """(E,) receiver clock per epoch from the median code residual at the table's
+    receiver position, s (0 where none)."""
+    ok = tab.usable_pr() & np.all(np.isfinite(tab.r_rx_e_m[tab.epoch]), axis=1)
+    i = np.flatnonzero(ok)
+    out = np.zeros(tab.n_epochs)
+    if i.size == 0:
+        return out
+    rho, _ = range_kernel(np.ascontiguousarray(tab.r_s_e_m[i]),
+                          np.ascontiguousarray(tab.r_rx_e_m[tab.epoch[i]]))
+    res = (tab.pr_m[i] - rho + tab.dts_code_m[i]) / C_MPS
+    med = group_median(res, tab.epoch[i])
+    clk = np.full(tab.n_epochs, np.nan)
+    clk[tab.epoch[i]] = med
+    return np.where(np.isfinite(clk), clk, 0.0)
 
 
-def _rcv_clock(t: FloatArray, ep: IntArray, pr: FloatArray, rng: FloatArray,
-               clk_sat_s: FloatArray) -> FloatArray:
-    """Receiver clock offset per row from the median pseudorange residual of its epoch, s."""
-    res = (pr - rng) / C_MPS + clk_sat_s
-    med = group_median(res, ep)
-    return np.where(np.isfinite(med), med, 0.0)
+def velocity_table(obs: pd.DataFrame, eph: pd.DataFrame | None, r_rcv_e_m: npt.ArrayLike,
+                   cfg: VelocityConfig, *, t_pos_gps_s: npt.ArrayLike | None,
+                   rcv_clk_s: npt.ArrayLike | None,
+                   iono: Mapping[str, Sequence[float]] | None,
+                   slip_reasons: npt.ArrayLike | None) -> CorrectedObs:
+    """The corrected-observation table of ``obs`` at the given receiver (positions and
+    clock interpolated to its epochs; the clock from the code when not given)."""
+    require_columns(obs, GNSS_OBS, "gnss_obs")
+    codes = signal_codes(obs)
+    index = observation_index(obs, slip_reasons, cfg.max_gap_s, codes)
+    tab = corrected_observations(obs, eph, iono, cfg.model, index=index)
+    r = _epoch_values(tab, r_rcv_e_m, t_pos_gps_s, "receiver position")
+    if rcv_clk_s is None:
+        tab = tab.with_receiver(r, 0.0)
+        return tab.with_receiver(r, _code_clock(tab))
+    clk = _epoch_values(tab, rcv_clk_s, t_pos_gps_s, "receiver clock").reshape(-1)
+    return tab.with_receiver(r, clk)
 
 
 def _ned(v_e: FloatArray, r_e: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -418,100 +380,117 @@ def velocity_tdcp(
             for them.
     """
     cfg = config or VelocityConfig()
-    alpha, beta = _klobuchar(iono, cfg)
     require_columns(obs, GNSS_OBS, "gnss_obs")
-    tracks = signal_codes(obs)
-    sel, pos_in = _select(obs, cfg, "cp_cyc", "TDCP", tracks)
-    if eph is None or len(eph) == 0:
-        raise coverage_error(eph, sel["sat"].to_numpy(), sel["t_gps_s"].to_numpy())
     if slips is None and cfg.slips is not None:
-        slips = detect_slips_coded(obs, cfg.slips, tracks)
-    slip_row = (slips.reasons[pos_in] if slips is not None
-                else np.zeros(len(sel), dtype=np.uint8))
+        slips = detect_slips_coded(obs, cfg.slips, signal_codes(obs))
+    tab = velocity_table(obs, eph, r_rcv_e_m, cfg, t_pos_gps_s=t_pos_gps_s,
+                         rcv_clk_s=rcv_clk_s, iono=iono,
+                         slip_reasons=None if slips is None else slips.reasons)
+    return velocity_tdcp_table(tab, cfg, slips)
 
-    t = sel["t_gps_s"].to_numpy(dtype=np.float64)
-    sat = sel["sat"].to_numpy().astype("U3")
-    freq = sel["freq_hz"].to_numpy(dtype=np.float64)
-    lam = C_MPS / freq
-    ep_row, t_ep = epoch_index(t)
-    r_rcv = _interp_rows(t, r_rcv_e_m, t_pos_gps_s, "receiver position")
-    if rcv_clk_s is not None:
-        clk = _interp_rows(t, rcv_clk_s, t_pos_gps_s, "receiver clock").reshape(-1)
-    else:
-        clk = np.zeros(t.size)
 
-    rows = select_ephemeris(eph, sat, t, galileo=cfg.galileo)
-    ok_row = (rows >= 0) & np.all(np.isfinite(r_rcv), axis=1)
-    r_safe = np.where(ok_row[:, None], r_rcv, 0.0)
-    st = satellite_states(eph, sat, t, r_safe, clk, rows=rows)
-    if rcv_clk_s is None:
-        pr = sel["pr_m"].to_numpy(dtype=np.float64)
-        rng = np.linalg.norm(st.r_e_m - r_safe, axis=1)
-        clk = _rcv_clock(t, ep_row, np.where(ok_row, pr, np.nan), rng, st.clk_s)
-        st = satellite_states(eph, sat, t, r_safe, clk, rows=rows)
+def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
+                        slips: SlipResult | None = None) -> VelocityResult:
+    """TDCP velocity from a corrected-observation table with receiver columns.
 
-    iv = phase_intervals(sel, cfg.max_gap_s, "cp_cyc", tracks.take(pos_in))
-    c, p = iv.cur, iv.prev
-    keep = ok_row[c] & ok_row[p] & (slip_row[c] == 0)
-    c, p, dt, grp = c[keep], p[keep], iv.dt[keep], iv.ep[keep]
-    if c.size == 0:
-        raise coverage_error(eph, sat, t) if not ok_row.any() else DataError(
-            "TDCP: no pair of consecutive epochs with phase of one satellite (check the "
-            "signals, max_gap_s and the slip flags)")
-    ctx = _Ctx(eph=eph, sat=sat, t=t, freq=freq, lam=lam, r=r_safe, rows=rows,
-               cp=sel["cp_cyc"].to_numpy(dtype=np.float64), cfg=cfg, alpha=alpha, beta=beta)
-    geo = _interval_geometry(ctx, c, p, dt, st.r_e_m[c], st.clk_s[c], clk[p])
-    sol = _solve_groups(geo, grp, cfg)
+    Args:
+        tab: :class:`~mavpost.gnss.corrected.CorrectedObs` after
+            :meth:`~mavpost.gnss.corrected.CorrectedObs.with_receiver` (its tracks
+            broken at the slips, its receiver clock used for the interval durations).
+        config: :class:`VelocityConfig` (its model should be the table's).
+        slips: the slip result the table's tracks came from (echoed in the result).
+    """
+    cfg = config or VelocityConfig()
+    iv = tab.iv
+    if iv is None or iv.z_m.size == 0 or not np.isfinite(tab.cp_cyc).any():
+        if not np.isfinite(tab.cp_cyc).any():
+            raise DataError("TDCP: no carrier phases of the chosen signals "
+                            f"({', '.join(f'{s}: band {b}' for s, b in tab.band.items())})")
+        raise DataError("TDCP: no pair of consecutive epochs with phase of one satellite (check "
+                        "the signals, the longest interval and the slip flags)")
+    ep1 = tab.epoch[iv.row1]
+    dt_tag = tab.t_rx_s[iv.row1] - tab.t_rx_s[iv.row0]
+    keep = dt_tag <= cfg.max_gap_s
+    sel = np.flatnonzero(keep)
+    grp = ep1[sel]
+    g, slot, n_g, n_s, gid, first = _pack(grp)
+    ep0_g = tab.epoch[iv.row0[sel[first]]]
+    r0 = tab.r_rx_e_m[ep0_g]
+    r1 = tab.r_rx_e_m[gid]
+    dclk_tab = C_MPS * (tab.rcv_clock_s[gid] - tab.rcv_clock_s[ep0_g])
+    dt_true = (tab.t_epoch_s[gid] - tab.t_epoch_s[ep0_g]) - dclk_tab / C_MPS
 
-    # A receiver clock step of whole ms between the two epochs of an interval may be a
-    # real step of the sampling instant (the code-derived clock is then right) or a
-    # step of the numbers only (the sampling instant did not move): solve the interval
-    # both ways and keep the hypothesis with the smaller weighted residual sum.
-    dclk = clk[c] - clk[p]
-    rate = float(np.nanmedian(dclk / dt)) if dclk.size else 0.0
-    k_ms = np.round((dclk - rate * dt) / 1e-3)
-    near = np.abs(dclk - rate * dt - k_ms * 1e-3) < 5e-5
-    cand = (k_ms != 0) & near
-    code_jump = np.zeros(sol.gid.size, dtype=np.int64)
-    if cand.any():
-        cand_groups = np.unique(grp[cand])
-        m = np.isin(grp, cand_groups)
-        clk_alt = clk[c[m]] - k_ms[m] * 1e-3
-        st_alt = satellite_states(eph, sat[c[m]], t[c[m]], r_safe[c[m]], clk_alt,
-                                  rows=rows[c[m]])
-        geo_alt = _interval_geometry(ctx, c[m], p[m], dt[m], st_alt.r_e_m, st_alt.clk_s,
-                                     clk[p[m]])
-        alt = _solve_groups(geo_alt, grp[m], cfg)
-        where = np.searchsorted(sol.gid, alt.gid)
-        better = (alt.score < sol.score[where]) & alt.good
-        sol.take_from(alt, where[better], np.flatnonzero(better))
-        code_jump[where] = pd.Series(k_ms[m]).groupby(grp[m]).first().reindex(
-            alt.gid).to_numpy().astype(np.int64)
-        # interval rows of replaced groups: use the alternative geometry in the table
-        rep = np.isin(grp, alt.gid[better])
-        geo.replace_rows(rep, geo_alt, np.isin(grp[m], alt.gid[better]))
+    def grid(v: FloatArray, fill: float = 0.0) -> FloatArray:
+        out = np.full((n_g, n_s, *v.shape[1:]), fill)
+        out[g, slot] = v[sel]
+        return out
 
-    t1g = t_ep[sol.gid]
-    dtg = sol.dt
-    t0g = t1g - dtg
-    good = sol.good
-    v_e = np.where(good[:, None], sol.x[:, :3] / dtg[:, None], np.nan)
-    drift = np.where(good, sol.x[:, 3] / dtg, np.nan)
-    cov = sol.ninv / (dtg[:, None, None] ** 2)
+    Z, SG = grid(iv.z_m), grid(iv.sigma_m, 1.0)
+    RS0, RS1 = grid(iv.r_s0_e_m), grid(iv.r_s1_e_m)
+    DDTS, DDEL = grid(iv.ddts_m), grid(iv.ddelay_m)
+    V = np.zeros((n_g, n_s), dtype=bool)
+    V[g, slot] = True
+    ok_g = np.all(np.isfinite(r0), axis=1) & np.all(np.isfinite(r1), axis=1)
+    V &= ok_g[:, None]
+    r0s = np.where(ok_g[:, None], r0, 0.0)
+    d0 = np.where(ok_g[:, None], r1 - r0, 0.0)  # prior displacement (0 for a static position)
+    excluded = np.zeros_like(V)
+    x, sol = _gauss_newton(Z, SG, RS0, RS1, DDTS, DDEL, V, r0s, d0, excluded, cfg)
+    good = np.all(np.isfinite(x), axis=1) & (sol.used.sum(axis=1) >= 4) & ~sol.failed & ok_g
+
+    # A receiver clock step of whole ms between the two epochs (in the code-derived clock)
+    # may be a step of the sampling instant (the satellites from the pseudoranges are
+    # right) or of the code numbers only (the sampling instant did not move: the later
+    # satellites are k ms earlier than the code says).  Solve such intervals both ways
+    # and keep the hypothesis with more observations, then the smaller residuals.
+    rate = (pd.Series(dclk_tab / dt_true).rolling(11, center=True, min_periods=1).median()
+            .to_numpy(dtype=np.float64))  # the local drift of the clock (it may change)
+    k_ms = np.round((dclk_tab - rate * dt_true) / LIGHT_MS_M)
+    cand = np.flatnonzero((k_ms != 0) & (np.abs(dclk_tab - rate * dt_true - k_ms * LIGHT_MS_M)
+                                         < 15.0) & ok_g)
+    if cand.size:
+        rows1 = np.where(V[cand], np.where(V, grid(iv.row1.astype(np.float64), -1.0),
+                                           -1.0)[cand], -1.0).astype(np.int64)
+        m = rows1 >= 0
+        rs1_alt = RS1[cand].copy()
+        ddts_alt = DDTS[cand].copy()
+        shift = np.broadcast_to(k_ms[cand][:, None], m.shape)[m] * LIGHT_MS_M
+        r_alt, clk_alt = tab.satellite_states_of(rows1[m], tab.pr_m[rows1[m]] - shift)
+        rs1_alt[m] = r_alt
+        ddts_alt[m] = DDTS[cand][m] + C_MPS * (clk_alt - tab.clk_s[rows1[m]])
+        exc_alt = np.zeros_like(V[cand])
+        x_alt, sol_alt = _gauss_newton(Z[cand], SG[cand], RS0[cand], rs1_alt, ddts_alt,
+                                       DDEL[cand], V[cand], r0s[cand], d0[cand], exc_alt, cfg)
+        good_alt = (np.all(np.isfinite(x_alt), axis=1) & (sol_alt.used.sum(axis=1) >= 4)
+                    & ~sol_alt.failed)
+        better = good_alt & (_score(sol_alt, good_alt) < _score(sol, good)[cand])
+        if better.any():
+            c = cand[better]
+            x[c] = x_alt[better]
+            good[c] = True
+            for name in ("ninv", "v", "used", "excluded", "dof", "omega", "failed"):
+                getattr(sol, name)[c] = getattr(sol_alt, name)[better]
+            excluded[c] = exc_alt[better]
+            if sol.H is not None and sol_alt.H is not None:
+                sol.H[c] = sol_alt.H[better]
+
+    t1g = tab.t_epoch_s[gid]
+    t0g = tab.t_epoch_s[ep0_g]
+    v_e = np.where(good[:, None], x[:, :3] / dt_true[:, None], np.nan)
+    drift = np.where(good, x[:, 3] / dt_true, np.nan)
+    cov = sol.ninv / (dt_true[:, None, None] ** 2)
     cov[~good] = np.nan
-    v_n, cne = _ned(v_e, sol.r0)
-    jump = _clock_jumps(sol.x[:, 3], dtg, good)
-    jump = np.where(jump != 0, jump, code_jump)
+    v_n, cne = _ned(v_e, r0)
+    jump = _clock_jumps(x[:, 3], dt_true, good)
     sigma0 = np.where(sol.dof > 0, np.sqrt(sol.omega / np.maximum(sol.dof, 1)), np.nan)
-
-    gi = np.searchsorted(sol.gid, grp)
-    slot = sol.slot
-    used = sol.used[gi, slot]
-    exc = sol.excluded[gi, slot]
+    used = sol.used[g, slot]
+    exc = sol.excluded[g, slot]
     resid = pd.DataFrame({
-        "t0_gps_s": t[p], "t1_gps_s": t[c], "sat": sat[c], "signal": sel["signal"].to_numpy()[c],
-        "row": pos_in[c], "resid_m": np.where(geo.vis, sol.v[gi, slot], np.nan),
-        "sigma": geo.sig, "el_rad": geo.el1, "used": used, "excluded": exc,
+        "t0_gps_s": tab.t_rx_s[iv.row0[sel]], "t1_gps_s": tab.t_rx_s[iv.row1[sel]],
+        "sat": tab.sat_ids[iv.row1[sel]], "signal": tab.signal[iv.row1[sel]],
+        "row": tab.row[iv.row1[sel]], "resid_m": np.where(V[g, slot], sol.v[g, slot], np.nan),
+        "sigma": iv.sigma_m[sel], "el_rad": tab.el_rad[iv.row1[sel]], "used": used,
+        "excluded": exc,
         "reasons": np.where(exc, int(SlipReason.TDCP_RESIDUAL), 0).astype(np.uint8),
     })
     return VelocityResult(
@@ -519,124 +498,45 @@ def velocity_tdcp(
         v_n_mps=v_n, clk_drift_mps=drift, cov_e=cov,
         n_used=sol.used.sum(axis=1).astype(np.int64),
         n_excluded=sol.excluded.sum(axis=1).astype(np.int64), sigma0=sigma0, ok=good,
-        dof=sol.dof, clock_jump_ms=jump, residuals=resid, slips=slips, C_ne=cne, config=cfg)
+        dof=sol.dof, clock_jump_ms=jump, residuals=resid, slips=slips, C_ne=cne, config=cfg,
+        gain=None if sol.H is None else _gain(sol.H, SG, sol.used, sol.ninv, dt_true),
+        row0=np.where(sol.used, grid(iv.row0.astype(np.float64), -1.0), -1.0).astype(np.int64),
+        row1=np.where(sol.used, grid(iv.row1.astype(np.float64), -1.0), -1.0).astype(np.int64),
+        phase_var0_m2=grid(tab.sigma_cp_m[iv.row0] ** 2),
+        rate_sd_m=grid(tdcp_rate_sigma_m(tab.config, tab.el_rad[iv.row1], dt_tag)))
 
 
-@dataclass(frozen=True)
-class _Ctx:
-    """Per-row inputs shared by the TDCP steps."""
-
-    eph: pd.DataFrame
-    sat: npt.NDArray[np.str_]
-    t: FloatArray
-    freq: FloatArray
-    lam: FloatArray
-    r: FloatArray
-    rows: IntArray
-    cp: FloatArray
-    cfg: VelocityConfig
-    alpha: FloatArray | None
-    beta: FloatArray | None
+def _score(sol: _Wls, good: BoolArray) -> FloatArray:
+    """Lower is better: more observations kept by the residual test first, then the
+    smaller a-posteriori variance factor."""
+    n = sol.used.sum(axis=1)
+    s0 = sol.omega / np.maximum(sol.dof, 1)
+    return np.where(good, np.nan_to_num(s0, nan=1e6) - 1e6 * n, np.inf)
 
 
-@dataclass
-class _Geo:
-    """Per-interval TDCP observation and model terms (M intervals)."""
-
-    z: FloatArray       # λΔΦ, m
-    known: FloatArray   # −|r_s0 − r0| − cΔδt_s + ΔT − ΔI, m
-    sig: FloatArray     # 1σ, m
-    vis: BoolArray      # above the mask at both epochs, finite
-    rs1: FloatArray     # (M, 3) satellite at the later epoch
-    r0: FloatArray      # (M, 3) receiver prior, earlier epoch
-    r1: FloatArray      # (M, 3) receiver prior, later epoch
-    dt: FloatArray
-    el1: FloatArray
-
-    def replace_rows(self, dst: BoolArray, src: _Geo, src_rows: BoolArray) -> None:
-        for name in ("z", "known", "sig", "vis", "rs1", "r0", "r1", "dt", "el1"):
-            getattr(self, name)[dst] = getattr(src, name)[src_rows]
-
-
-def _interval_geometry(ctx: _Ctx, c: IntArray, p: IntArray, dt: FloatArray, rs1: FloatArray,
-                       dts1: FloatArray, clk_p: FloatArray) -> _Geo:
-    """Model terms of the intervals (p → c); the earlier end with the later ephemeris."""
-    cfg = ctx.cfg
-    st0 = satellite_states(ctx.eph, ctx.sat[p], ctx.t[p], ctx.r[p], clk_p, rows=ctx.rows[c])
-    rs0, dts0 = st0.r_e_m, st0.clk_s
-    r0, r1 = ctx.r[p], ctx.r[c]
-    el0, trop0, ion0 = _atmosphere(r0, rs0, ctx.t[p], ctx.freq[p], cfg, ctx.alpha, ctx.beta)
-    el1, trop1, ion1 = _atmosphere(r1, rs1, ctx.t[c], ctx.freq[c], cfg, ctx.alpha, ctx.beta)
-    mask = np.deg2rad(cfg.elev_mask_deg)
-    vis = (el0 >= mask) & (el1 >= mask) & np.isfinite(dts0) & np.isfinite(dts1)
-    z = (ctx.cp[c] - ctx.cp[p]) * ctx.lam[c]
-    known = (-np.linalg.norm(rs0 - r0, axis=1) - C_MPS * (dts1 - dts0)
-             + (trop1 - trop0) - (ion1 - ion0))
-    sig = np.sqrt(elevation_sigma_m(el0, cfg.phase_sigma_a_m, cfg.phase_sigma_b_m) ** 2
-                  + elevation_sigma_m(el1, cfg.phase_sigma_a_m, cfg.phase_sigma_b_m) ** 2
-                  + elevation_sigma_m(el1, 0.0, cfg.phase_sigma_rate_mps * dt) ** 2)
-    vis &= np.isfinite(z) & np.isfinite(known)
-    return _Geo(z, np.where(vis, known, 0.0), sig, vis, rs1.copy(), r0.copy(), r1.copy(),
-                dt.copy(), el1)
-
-
-@dataclass
-class _GroupSol:
-    """TDCP solutions of G intervals (groups of observations sharing an epoch pair)."""
-
-    gid: IntArray        # (G,) later-epoch index
-    x: FloatArray        # (G, 4) displacement d (m, ECEF), clock change c·Δδt (m)
-    ninv: FloatArray     # (G, 4, 4)
-    v: FloatArray        # (G, S) residuals
-    used: BoolArray
-    excluded: BoolArray
-    dof: IntArray
-    omega: FloatArray
-    good: BoolArray
-    dt: FloatArray       # (G,)
-    r0: FloatArray       # (G, 3)
-    slot: IntArray       # (M,) slot of each input interval within its group
-
-    @property
-    def score(self) -> FloatArray:
-        """Lower is better: more observations kept by the residual test first, then the
-        smaller a-posteriori variance factor."""
-        n = self.used.sum(axis=1)
-        s0 = self.omega / np.maximum(self.dof, 1)
-        return np.where(self.good, s0 - 1e6 * n, np.inf)
-
-    def take_from(self, other: _GroupSol, dst: IntArray, src: IntArray) -> None:
-        """Replace groups ``dst`` with ``other``'s groups ``src`` (same slot layout)."""
-        ns = min(self.v.shape[1], other.v.shape[1])
-        for name in ("x", "ninv", "dof", "omega", "good", "dt", "r0"):
-            getattr(self, name)[dst] = getattr(other, name)[src]
-        for name in ("v", "used", "excluded"):
-            a = getattr(self, name)
-            a[dst] = 0
-            a[dst, :ns] = getattr(other, name)[src, :ns]
-
-
-def _solve_groups(geo: _Geo, grp: IntArray, cfg: VelocityConfig) -> _GroupSol:
-    """Gauss-Newton + w-test solution of every epoch pair (see the module docstring)."""
-    g, slot, n_g, n_s, gid, first = _pack(grp)
-    Z = np.zeros((n_g, n_s))
-    KN = np.zeros((n_g, n_s))
-    SG = np.ones((n_g, n_s))
-    V = np.zeros((n_g, n_s), dtype=bool)
-    RS1 = np.zeros((n_g, n_s, 3))
-    Z[g, slot], KN[g, slot], SG[g, slot], V[g, slot] = geo.z, geo.known, geo.sig, geo.vis
-    RS1[g, slot] = geo.rs1
-    R0 = geo.r0[first]
-    DT = geo.dt[first]
-    d = geo.r1[first] - R0  # prior displacement (0 for a static position)
-    excluded = np.zeros_like(V)
-    sol: _Wls | None = None
+def _gauss_newton(Z: FloatArray, SG: FloatArray, RS0: FloatArray, RS1: FloatArray,
+                  DDTS: FloatArray, DDEL: FloatArray, V: BoolArray, r0: FloatArray,
+                  d0: FloatArray, excluded: BoolArray, cfg: VelocityConfig
+                  ) -> tuple[FloatArray, _Wls]:
+    """Gauss-Newton + w-test solution of (G, S) TDCP groups on the layer's model:
+    unknowns the displacement d (r_a1 = r_a0 + d) and the clock change c Δδt_r.
+    Returns (G, 4) [d, cΔδt_r] (NaN where unsolvable) and the last WLS step."""
+    n_g, n_s = Z.shape
+    d = d0.copy()
+    b = np.zeros(n_g)
     H = np.zeros((n_g, n_s, 4))
     H[..., 3] = 1.0
-    b = np.zeros(n_g)
-    for _ in range(4):  # Gauss-Newton on |r_s1 − r0 − d|; 2 iterations suffice
-        rng, H[..., :3] = tdcp_range_jacobian(RS1, R0 + d)
-        y = Z - (rng + KN) - b[:, None]
+    flat = (n_g * n_s, 3)
+    ra0 = np.ascontiguousarray(np.repeat(r0, n_s, axis=0))
+    rs0 = np.ascontiguousarray(RS0.reshape(flat))
+    rs1 = np.ascontiguousarray(RS1.reshape(flat))
+    sol: _Wls | None = None
+    for _ in range(4):  # 2 iterations suffice
+        ra1 = np.ascontiguousarray(np.repeat(r0 + d, n_s, axis=0))
+        z_hat, _, g1 = tdcp_kernel(ra0, ra1, np.repeat(b, n_s), rs0, rs1, DDTS.reshape(-1),
+                                   DDEL.reshape(-1))
+        H[..., :3] = g1.reshape(n_g, n_s, 3)
+        y = Z - z_hat.reshape(n_g, n_s)
         sol = _wls(H, np.where(V, y, 0.0), SG, V, excluded, cfg.k_sigma, cfg.max_exclusions)
         step = np.nan_to_num(sol.x[:, :3])
         d = d + step
@@ -646,27 +546,17 @@ def _solve_groups(geo: _Geo, grp: IntArray, cfg: VelocityConfig) -> _GroupSol:
     assert sol is not None
     x = np.column_stack([d, b])
     x[~np.all(np.isfinite(sol.x), axis=1)] = np.nan
-    good = np.all(np.isfinite(x), axis=1) & (sol.used.sum(axis=1) >= 4) & ~sol.failed
-    return _GroupSol(gid=gid, x=x, ninv=sol.ninv, v=sol.v, used=sol.used,
-                     excluded=sol.excluded, dof=sol.dof, omega=sol.omega, good=good, dt=DT,
-                     r0=R0, slot=slot)
+    sol.H = H  # the design matrix of the last step (for the gains)
+    return x, sol
 
 
-def tdcp_range_jacobian(rs1: FloatArray, r1: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Range |r_s1 − r1| of the later epoch and its Jacobian w.r.t. the displacement d.
-
-    With r1 = r0 + d the TDCP model is λΔΦ = |r_s1 − r0 − d| + c Δδt_r + known terms,
-    so ∂/∂d = −e1 (e1 the unit line of sight r1 → r_s1) and ∂/∂(c Δδt_r) = 1.
-
-    Args:
-        rs1: (G, S, 3) satellite ECEF positions at the later epoch (reception frame), m.
-        r1: (G, 3) receiver ECEF position at the later epoch, m.
-    Returns:
-        (G, S) range, m; (G, S, 3) ∂range/∂d.
-    """
-    los = rs1 - r1[:, None, :]
-    rng = np.linalg.norm(los, axis=2)
-    return rng, -los / np.where(rng > 0, rng, 1.0)[..., None]
+def _gain(H: FloatArray, sig: FloatArray, used: BoolArray, ninv: FloatArray,
+          dt: FloatArray) -> FloatArray:
+    """(G, S, 4) ∂x̂/∂z of each interval's solution (v, drift per m of observation):
+    N⁻¹ Hᵀ W / Δt, zero for unused slots (to propagate correlated observation errors)."""
+    w = np.where(used, 1.0 / sig**2, 0.0)
+    k = np.einsum("gij,gsj,gs->gsi", ninv, H, w)
+    return np.asarray(k / dt[:, None, None])
 
 
 def _clock_jumps(dclk_m: FloatArray, dt: FloatArray, good: BoolArray) -> IntArray:
@@ -699,7 +589,7 @@ def velocity_doppler(
             satellites).
         eph: :data:`~mavpost.log.EPHEMERIS` broadcast ephemerides.
         r_rcv_e_m: receiver ECEF position, m: (3,) or (M, 3) at ``t_pos_gps_s``.
-        config: :class:`VelocityConfig` (``doppler_sigma_*``, mask, residual test).
+        config: :class:`VelocityConfig` (the model's Doppler σ, mask, residual test).
         t_pos_gps_s: (M,) times of ``r_rcv_e_m`` / ``rcv_clk_s``.
         rcv_clk_s: receiver clock offset, s, or None (estimated from pseudoranges).
     Returns:
@@ -708,42 +598,37 @@ def velocity_doppler(
         DataError: no Doppler of the chosen signals, or no valid ephemeris.
     """
     cfg = config or VelocityConfig()
-    sel, pos_in = _select(obs, cfg, "dop_hz", "Doppler velocity")
-    if eph is None or len(eph) == 0:
-        raise coverage_error(eph, sel["sat"].to_numpy(), sel["t_gps_s"].to_numpy())
-    t = sel["t_gps_s"].to_numpy(dtype=np.float64)
-    sat = sel["sat"].to_numpy().astype("U3")
-    lam = C_MPS / sel["freq_hz"].to_numpy(dtype=np.float64)
-    ep_row, t_ep = epoch_index(t)
-    r_rcv = _interp_rows(t, r_rcv_e_m, t_pos_gps_s, "receiver position")
-    clk = (np.zeros(t.size) if rcv_clk_s is None
-           else _interp_rows(t, rcv_clk_s, t_pos_gps_s, "receiver clock").reshape(-1))
-    rows = select_ephemeris(eph, sat, t, galileo=cfg.galileo)
-    ok_row = (rows >= 0) & np.all(np.isfinite(r_rcv), axis=1)
-    if not ok_row.any():
-        raise coverage_error(eph, sat, t)
-    r_safe = np.where(ok_row[:, None], r_rcv, 0.0)
-    st = satellite_states(eph, sat, t, r_safe, clk, rows=rows)
-    if rcv_clk_s is None:
-        pr = sel["pr_m"].to_numpy(dtype=np.float64)
-        rng = np.linalg.norm(st.r_e_m - r_safe, axis=1)
-        clk = _rcv_clock(t, ep_row, np.where(ok_row, pr, np.nan), rng, st.clk_s)
-        st = satellite_states(eph, sat, t, r_safe, clk, rows=rows)
-    los = st.r_e_m - r_safe
-    e = los / np.linalg.norm(los, axis=1)[:, None]
-    el, _ = (np.atleast_1d(a) for a in elevation_azimuth(r_safe, st.r_e_m))
-    y = (-lam * sel["dop_hz"].to_numpy(dtype=np.float64) - np.einsum("ij,ij->i", e, st.v_e_mps)
-         + C_MPS * st.clk_drift_sps)
-    vis = ok_row & (el >= np.deg2rad(cfg.elev_mask_deg)) & np.isfinite(y)
-    sig = elevation_sigma_m(el, cfg.doppler_sigma_a_mps, cfg.doppler_sigma_b_mps)
+    tab = velocity_table(obs, eph, r_rcv_e_m, cfg, t_pos_gps_s=t_pos_gps_s,
+                         rcv_clk_s=rcv_clk_s, iono=None, slip_reasons=None)
+    return velocity_doppler_table(tab, cfg)
 
-    g, slot, n_g, n_s, gid, first = _pack(ep_row)
+
+def velocity_doppler_table(tab: CorrectedObs, config: VelocityConfig | None = None
+                           ) -> VelocityResult:
+    """Doppler velocity from a corrected-observation table with receiver columns."""
+    cfg = config or VelocityConfig()
+    i = tab.dop_idx
+    if i.size == 0:
+        raise DataError("Doppler velocity: no Doppler observations of the chosen signals "
+                        f"({', '.join(f'{s}: band {b}' for s, b in tab.band.items())}) above "
+                        "the elevation mask")
+    ep = tab.epoch[i]
+    r = tab.r_rx_e_m[ep]
+    n = i.size
+    z0, _, gv = doppler_kernel(np.ascontiguousarray(r), np.zeros((n, 3)), np.zeros(n),
+                               np.ascontiguousarray(tab.r_s_e_m[i]),
+                               np.ascontiguousarray(tab.v_s_e_mps[i]),
+                               C_MPS * tab.clk_drift_sps[i])
+    y = -tab.lam_m[i] * tab.dop_hz[i] - z0  # the model is linear in (v, drift)
+    sig = tab.sigma_dop_mps[i]
+    g, slot, n_g, n_s, gid, _ = _pack(ep)
     H = np.zeros((n_g, n_s, 4))
-    H[g, slot, :3] = -e
+    H[g, slot, :3] = gv
     H[g, slot, 3] = 1.0
     Y = np.zeros((n_g, n_s))
     SG = np.ones((n_g, n_s))
     V = np.zeros((n_g, n_s), dtype=bool)
+    vis = np.isfinite(y)
     Y[g, slot], SG[g, slot], V[g, slot] = np.where(vis, y, 0.0), sig, vis
     excluded = np.zeros_like(V)
     sol = _wls(H, Y, SG, V, excluded, cfg.k_sigma, cfg.max_exclusions)
@@ -752,14 +637,15 @@ def velocity_doppler(
     drift = np.where(good, sol.x[:, 3], np.nan)
     cov = sol.ninv.copy()
     cov[~good] = np.nan
-    v_n, cne = _ned(v_e, r_safe[first])
+    v_n, cne = _ned(v_e, tab.r_rx_e_m[gid])
     dof = sol.dof
     sigma0 = np.where(dof > 0, np.sqrt(sol.omega / np.maximum(dof, 1)), np.nan)
-    tg = t_ep[gid]
+    tg = tab.t_epoch_s[gid]
     resid = pd.DataFrame({
-        "t0_gps_s": t, "t1_gps_s": t, "sat": sat, "signal": sel["signal"].to_numpy(),
-        "row": pos_in, "resid_mps": np.where(V[g, slot], sol.v[g, slot], np.nan),
-        "sigma": sig, "el_rad": el, "used": sol.used[g, slot], "excluded": excluded[g, slot],
+        "t0_gps_s": tab.t_rx_s[i], "t1_gps_s": tab.t_rx_s[i], "sat": tab.sat_ids[i],
+        "signal": tab.signal[i], "row": tab.row[i],
+        "resid_mps": np.where(V[g, slot], sol.v[g, slot], np.nan), "sigma": sig,
+        "el_rad": tab.el_rad[i], "used": sol.used[g, slot], "excluded": excluded[g, slot],
     })
     return VelocityResult(
         method="doppler", t_gps_s=tg, t0_gps_s=tg, t1_gps_s=tg, v_e_mps=v_e, v_n_mps=v_n,

@@ -131,11 +131,12 @@ def test_walk_ephemeris_decoded_and_consistent_with_pseudoranges(walk: FlightLog
 
 
 def test_walk_spp_with_decoded_ephemeris_near_rtk_track(walk: FlightLog) -> None:
+    from mavpost.gnss.config import GnssModelConfig
     from mavpost.gnss.spp import SppConfig, spp
 
     obs, eph, pvt = walk.gnss_obs, walk.ephemeris, walk.receiver_pvt
     assert obs is not None and eph is not None and pvt is not None
-    cfg = SppConfig(systems=("G", "E"), iono="none")  # no GPS page 18 in 134 s
+    cfg = SppConfig(model=GnssModelConfig(systems=("G", "E"), iono="none"))  # no GPS page 18
     first = spp(obs, eph, walk.iono, cfg)
     r0 = np.nanmedian(first.r_e_m[first.ok], axis=0)
     sol = spp(obs, eph, walk.iono, cfg, r0_e_m=r0)

@@ -15,8 +15,8 @@ import pandas as pd
 from mavpost.geo.frames import ecef_from_lla, elevation_azimuth
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.atmosphere import klobuchar_delay, saastamoinen_delay
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.ephemeris import satellite_states
-from mavpost.gnss.spp import SppConfig
 from mavpost.log import EPHEMERIS, GNSS_OBS
 from tests.unit.gnss import navrecords as nr
 
@@ -78,7 +78,7 @@ def pseudoranges(
     # GPS L1: TGD; Galileo E1 with I/NAV records: BGD(E1,E5b) (both columns equal here)
     tgd = eph["tgd_s"].to_numpy()[np.where(st.valid, st.row, 0)]
     iono = klobuchar_delay(ALPHA, BETA, LAT, LON, el, az, tt)
-    tropo = saastamoinen_delay(LAT, H, el, mapping=SppConfig().tropo_mapping, t_gps_s=tt)
+    tropo = saastamoinen_delay(LAT, H, el, mapping=GnssModelConfig().tropo_mapping, t_gps_s=tt)
     pr = rho + C_MPS * (clk_rows + isb - (st.clk_s - tgd)) + iono + tropo
     if sigma_m > 0:
         assert rng is not None

@@ -1,104 +1,56 @@
-"""Design matrices of the GNSS solutions against central finite differences (house rule)."""
+"""The layer's range model against independent formulations (house rule: one model,
+checked; the per-epoch H against finite differences is in test_layer.py)."""
 
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
-from mavpost.geo.wgs84 import C_MPS
-from mavpost.gnss.ephemeris import geometric_range, satellite_states
-from mavpost.gnss.spp import SppConfig, _Batch, _geometry, _pack, _select_obs, design_matrix
-from mavpost.gnss.tdcp import tdcp_range_jacobian
+from mavpost.gnss.ephemeris import geometric_range, satellite_states, transmit_states
+from mavpost.gnss.models import range_kernel, range_rate_kernel
 from tests.unit.gnss import synth
 
 GPS = synth.constellation("G")
-GAL = synth.constellation("E", planes=3, per_plane=8)
-EPH = pd.concat([GPS, GAL], ignore_index=True)
 T0 = float(GPS["t_toe_s"].iloc[0])
 
 
-def _spp_batch() -> tuple[_Batch, SppConfig]:
-    cfg = SppConfig(systems=("G", "E"), iono="none", tropo="none")
-    t = T0 + np.array([0.0, 30.0])
-    obs = pd.concat([synth.pseudoranges(GPS, t, min_el_deg=5.0),
-                     synth.pseudoranges(GAL, t, isb_s={"E": 30e-9}, min_el_deg=5.0)],
-                    ignore_index=True)
-    sel, _ = _select_obs(obs, cfg)
-    batch, _, _, _ = _pack(sel, EPH, cfg)
-    return batch, cfg
-
-
-def _spp_model(b: _Batch, cfg: SppConfig, x: np.ndarray, clk: np.ndarray
-               ) -> np.ndarray:
-    """(E, S) modelled pseudorange without the satellite clock (atmosphere off)."""
-    onehot = (b.sysi[..., None] == np.arange(clk.shape[1])).astype(np.float64)
-    geo = _geometry(b, x, cfg, None, None)
-    return np.asarray(geo.rho + np.einsum("esk,ek->es", onehot, clk))
-
-
-def test_spp_design_matrix_matches_finite_differences() -> None:
-    """∂P/∂(r, c δt_G, c δt_E), Sagnac gradient included, to 1e-8 (two clocks)."""
-    b, cfg = _spp_batch()
-    n_ep, k = b.pr.shape[0], 2
-    x = np.tile(synth.R_TRUE + np.array([120.0, -80.0, 50.0]), (n_ep, 1))
-    clk = np.array([[3.0e4, 3.0e4 + 9.0]] * n_ep)
-    onehot = (b.sysi[..., None] == np.arange(k)).astype(np.float64)
-    geo = _geometry(b, x, cfg, None, None)
-    h_an = design_matrix(b.rs, geo.u, onehot)
-    step = 1.0
-    h_fd = np.zeros_like(h_an)
-    for j in range(3 + k):
-        dx = np.zeros(3 + k)
-        dx[j] = step
-        mp = _spp_model(b, cfg, x + dx[:3], clk + dx[3:])
-        mm = _spp_model(b, cfg, x - dx[:3], clk - dx[3:])
-        h_fd[..., j] = (mp - mm) / (2.0 * step)
-    v = b.valid
-    assert v.sum() > 20 and np.any(b.sysi[v] == 1)
-    np.testing.assert_allclose(h_an[v], h_fd[v], atol=1e-8)
-    # The Sagnac part (~6e-6) is really in it: the bare line of sight misses by more.
-    assert np.abs(-geo.u[v] - h_fd[v][:, :3]).max() > 1e-6
-
-
-def test_geometric_range_gradient_is_the_design_row() -> None:
-    """The public range function and the design matrix agree (one Sagnac model)."""
-    rs = np.array([[1.5e7, -1.2e7, 1.8e7]])
-    rr = synth.R_TRUE
-    u = (rs - rr) / np.linalg.norm(rs - rr)
-    h = design_matrix(rs[None], u[None], np.ones((1, 1, 1)))[0, 0, :3]
-    fd = np.array([(geometric_range(rs, rr + e) - geometric_range(rs, rr - e))[0] / 2.0
-                   for e in np.eye(3)])
-    np.testing.assert_allclose(h, fd, atol=1e-8)
-
-
-def test_tdcp_jacobian_matches_finite_differences() -> None:
-    """∂|r_s1 − r0 − d|/∂d = −e1 at a displaced receiver, to 1e-9."""
+def _states() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sats = GPS["sat"].to_numpy()
-    st = satellite_states(GPS, sats, T0, synth.R_TRUE)
-    rs1 = st.r_e_m[None]  # (1, S, 3)
-    r0 = synth.R_TRUE[None]
-    d = np.array([[35.0, -12.0, 4.0]])
-    _, jac = tdcp_range_jacobian(rs1, r0 + d)
-    fd = np.zeros_like(jac)
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = 1.0
-        fd[..., j] = (tdcp_range_jacobian(rs1, r0 + d + e)[0]
-                      - tdcp_range_jacobian(rs1, r0 + d - e)[0]) / 2.0
-    np.testing.assert_allclose(jac, fd, atol=1e-9)
+    rec = satellite_states(GPS, sats, T0, synth.R_TRUE)
+    rho = np.linalg.norm(rec.r_e_m - synth.R_TRUE, axis=1)
+    tx = transmit_states(GPS, sats, T0, rho + 299792458.0 * (0.0 - rec.clk_s))
+    return tx.r_e_m, tx.v_e_mps, rho
 
 
-def test_doppler_design_row_matches_finite_differences() -> None:
-    """−λD model e·(v_s − v_r) + c δṫ_r: ∂/∂v_r = −e, ∂/∂(c δṫ_r) = 1 (linear, exact)."""
-    sats = GPS["sat"].to_numpy()
-    st = satellite_states(GPS, sats, T0, synth.R_TRUE)
-    e = st.r_e_m - synth.R_TRUE
-    e /= np.linalg.norm(e, axis=1)[:, None]
+def test_range_kernel_is_the_public_range_and_its_gradient() -> None:
+    rs, _, _ = _states()
+    rr = np.tile(np.asarray(synth.R_TRUE, dtype=np.float64).reshape(3), (len(rs), 1))
+    rho, g = range_kernel(np.ascontiguousarray(rs), rr)
+    np.testing.assert_allclose(rho, geometric_range(rs, rr), rtol=0, atol=1e-6)
+    fd = np.column_stack([(geometric_range(rs, rr + e) - geometric_range(rs, rr - e)) / 2.0
+                          for e in np.eye(3)])
+    np.testing.assert_allclose(g, fd, atol=1e-8)
 
-    def model(p: np.ndarray) -> np.ndarray:
-        return np.asarray(np.einsum("ij,ij->i", e, st.v_e_mps - p[:3]) + p[3])
 
-    p0 = np.array([12.0, -3.0, 1.0, 0.3 * C_MPS * 1e-9])
-    h_an = np.column_stack([-e, np.ones(len(e))])
-    h_fd = np.column_stack([(model(p0 + q) - model(p0 - q)) / 2.0 for q in np.eye(4)])
-    np.testing.assert_allclose(h_an, h_fd, atol=1e-9)
+def test_transmission_frame_range_equals_the_reception_frame_range() -> None:
+    """ρ with first-order Sagnac on states at transmission (from the pseudorange) equals
+    the exact light-time solution in the reception frame to well below a millimetre."""
+    rs, _, rho_rx = _states()
+    rr = np.tile(np.asarray(synth.R_TRUE, dtype=np.float64).reshape(3), (len(rs), 1))
+    rho, _ = range_kernel(np.ascontiguousarray(rs), rr)
+    ok = np.isfinite(rho_rx)
+    assert ok.sum() > 20
+    np.testing.assert_allclose(rho[ok], rho_rx[ok], rtol=0, atol=5e-4)
+
+
+def test_range_rate_is_the_time_derivative_of_the_range() -> None:
+    """ρ̇ from the kernel against a central difference of ρ along the satellite's and a
+    moving receiver's motion (1 s steps; satellite acceleration makes it ≈ 1e-4 m/s)."""
+    rs, vs, _ = _states()
+    n = len(rs)
+    r0 = np.tile(np.asarray(synth.R_TRUE, dtype=np.float64).reshape(3), (n, 1))
+    v_r = np.tile([25.0, -10.0, 3.0], (n, 1))
+    rate, _, _ = range_rate_kernel(np.ascontiguousarray(rs), np.ascontiguousarray(vs), r0, v_r)
+    h = 0.5
+    rp, _ = range_kernel(np.ascontiguousarray(rs + h * vs), r0 + h * v_r)
+    rm, _ = range_kernel(np.ascontiguousarray(rs - h * vs), r0 - h * v_r)
+    np.testing.assert_allclose(rate, (rp - rm) / (2 * h), atol=1e-3)

@@ -59,7 +59,7 @@ def _table(systems: tuple[str, ...] = ("G", "E")):
 def test_config_rejects_bad_values_in_user_words(kw: dict, words: str) -> None:
     with pytest.raises(ConfigError, match=words) as err:
         GnssModelConfig(**kw)
-    assert "(" not in str(err.value).split(":")[-1] or "=" not in str(err.value)
+    assert "Config(" not in str(err.value) and "=" not in str(err.value)  # no code as advice
 
 
 def test_default_beidou_signals_are_bands_with_a_group_delay() -> None:

@@ -10,11 +10,13 @@ from mavpost.errors import ConfigError, DataError
 from mavpost.formats.rtklib_pos import read_pos
 from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.spp import SppConfig, SppFlag, spp, spp_log
 from tests.datapaths import shared_data
 from tests.unit.gnss import synth
 
 GPS = synth.constellation("G")
+GE = SppConfig(model=GnssModelConfig(systems=("G", "E")))
 T0 = float(GPS["t_toe_s"].iloc[0])
 T = T0 + np.arange(-60, 60) * 60.0  # ±1 h about toe, 120 epochs
 
@@ -46,9 +48,9 @@ def test_each_model_term_matters(what: str) -> None:
     eph = GPS
     cfg = SppConfig()
     if what == "iono":
-        cfg = SppConfig(iono="none")
+        cfg = SppConfig(model=GnssModelConfig(iono="none"))
     elif what == "tropo":
-        cfg = SppConfig(tropo="none")
+        cfg = SppConfig(model=GnssModelConfig(tropo="none"))
     else:
         eph = GPS.assign(tgd_s=0.0)
     res = spp(obs, eph, synth.IONO, cfg)
@@ -60,8 +62,8 @@ def test_noisy_solution_error_and_covariance_are_consistent() -> None:
     sig = 0.5
     obs = synth.pseudoranges(GPS, T, sigma_m=sig, rng=rng)
     # With the true σ and no model-error terms: NEES ≈ 3 on average.
-    cfg = SppConfig(weight="equal", sigma_a_m=sig, iono_frac=0.0, tropo_frac=0.0,
-                    use_ura=False)
+    cfg = SppConfig(model=GnssModelConfig(code_sigma="equal", code_a_m=sig, iono_frac=0.0,
+                                          tropo_frac=0.0, sisre_m=()))
     res = spp(obs, GPS, synth.IONO, cfg)
     d = res.r_e_m - synth.R_TRUE
     nees = np.einsum("ei,eij,ej->e", d, np.linalg.inv(res.cov_e_m2), d)
@@ -126,7 +128,7 @@ def test_two_constellations_need_one_more_satellite() -> None:
     obs = pd.concat([synth.pseudoranges(GPS, T[:10], min_el_deg=12.0),
                      synth.pseudoranges(gal, T[:10], isb_s={"E": 30e-9}, min_el_deg=12.0)],
                     ignore_index=True)
-    res = spp(obs, eph, synth.IONO, SppConfig(systems=("G", "E")))
+    res = spp(obs, eph, synth.IONO, GE)
     assert res.systems == ("G", "E")
     assert _err(res).max() < 0.01
     np.testing.assert_allclose(res.clk_s[:, 1] - res.clk_s[:, 0], 30e-9, atol=1e-11)
@@ -136,10 +138,10 @@ def test_two_constellations_need_one_more_satellite() -> None:
     e0 = t == T[0]
     g_rows, e_rows = np.flatnonzero(e0 & (sysc == "G")), np.flatnonzero(e0 & (sysc == "E"))
     drop = np.concatenate([g_rows[3:], e_rows[1:]])
-    res = spp(obs.drop(index=drop), eph, synth.IONO, SppConfig(systems=("G", "E")))
+    res = spp(obs.drop(index=drop), eph, synth.IONO, GE)
     assert res.flags[0] & SppFlag.TOO_FEW_SATS
     drop = np.concatenate([g_rows[4:], e_rows])
-    res = spp(obs.drop(index=drop), eph, synth.IONO, SppConfig(systems=("G", "E")))
+    res = spp(obs.drop(index=drop), eph, synth.IONO, GE)
     assert res.ok[0] and np.isnan(res.clk_s[0, 1])
 
 
@@ -208,13 +210,14 @@ def test_navigation_of_another_day_is_a_clear_error() -> None:
 
 def test_missing_inputs_are_clear_errors() -> None:
     obs = synth.pseudoranges(GPS, T[:5])
-    with pytest.raises(DataError, match="gps_alpha"):
-        spp(obs, GPS, {})
-    spp(obs, GPS, {}, SppConfig(iono="none"))  # fine without coefficients
+    with pytest.raises(ConfigError, match="ionosphere coefficients"):
+        spp(obs, GPS, {}, SppConfig(model=GnssModelConfig(iono="klobuchar")))
+    spp(obs, GPS, {}, SppConfig(model=GnssModelConfig(iono="none")))  # fine without coefficients
+    assert spp(obs, GPS, {}).config.model.iono == "none"  # auto: decided from the log
     with pytest.raises(DataError, match="systems present"):
-        spp(obs, GPS, synth.IONO, SppConfig(systems=("E",)))
+        spp(obs, GPS, synth.IONO, SppConfig(model=GnssModelConfig(systems=("E",))))
     with pytest.raises(ConfigError):
-        SppConfig(systems=("R",))
+        GnssModelConfig(systems=("R",))
     with pytest.raises(ConfigError):
         SppConfig(raim_alpha=0.0)
 
@@ -247,16 +250,18 @@ def test_nya1_first_hour_accuracy(nya1_hour: tuple[object, object]) -> None:
     rms = np.sqrt(np.mean(_err(res, NYA1_SINEX) ** 2))
     assert rms < 2.0  # measured 1.3 m (RTKLIB: 1.3 m over the same hour)
     # Without the broadcast ionosphere the height is off by metres: the bound bites.
-    no_iono = spp_log(log, SppConfig(iono="none"))  # type: ignore[arg-type]
+    no_iono = spp_log(log, SppConfig(model=GnssModelConfig(iono="none")))  # type: ignore
     assert np.sqrt(np.mean(_err(no_iono, NYA1_SINEX) ** 2)) > 2.0
-    no_tropo = spp_log(log, SppConfig(tropo="none"))  # type: ignore[arg-type]
+    no_tropo = spp_log(log, SppConfig(model=GnssModelConfig(tropo="none")))  # type: ignore
     assert np.sqrt(np.mean(_err(no_tropo, NYA1_SINEX) ** 2)) > 2.0
 
 
 def test_nya1_first_hour_matches_rtklib_epoch_by_epoch(nya1_hour: tuple[object, object]) -> None:
-    """With RTKLIB's models (1/sin tropo mapping) the epochs agree to decimetres."""
+    """With RTKLIB's models (1/sin tropo mapping, the broadcast URA in the weights) the
+    epochs agree to decimetres."""
     log, rt = nya1_hour
-    res = spp_log(log, SppConfig(tropo_mapping="sin"))  # type: ignore[arg-type]
+    rtklib = GnssModelConfig(tropo_mapping="sin", ura_scale=1.0)
+    res = spp_log(log, SppConfig(model=rtklib))  # type: ignore
     d = np.linalg.norm(res.r_e_m - rt, axis=1)  # type: ignore[operator]
     assert np.median(d) < 0.15
     assert np.percentile(d, 95) < 0.4

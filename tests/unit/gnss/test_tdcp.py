@@ -10,6 +10,7 @@ from mavpost.formats import ubx
 from mavpost.formats.rtklib_pos import read_pos
 from mavpost.geo.frames import C_en, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.ephemeris import satellite_states
 from mavpost.gnss.obsindex import epoch_index
 from mavpost.gnss.tdcp import VelocityConfig, _wls, velocity_doppler, velocity_tdcp
@@ -127,10 +128,11 @@ def test_tdcp_on_the_walk_against_the_rtk_track() -> None:
     lg = ubx.read(shared_data("gnss_imu_walk_0827/gnss_1730.ubx"))
     obs, eph = lg.gnss_obs, lg.ephemeris
     assert obs is not None and eph is not None
-    scfg = SppConfig(systems=("G", "E"), iono="none")
+    model = GnssModelConfig(systems=("G", "E"), iono="none")
+    scfg = SppConfig(model=model)
     first = spp(obs, eph, lg.iono, scfg)
     sp = spp(obs, eph, lg.iono, scfg, r0_e_m=np.nanmedian(first.r_e_m[first.ok], axis=0))
-    cfg = VelocityConfig(systems=("G", "E"), iono="none")
+    cfg = VelocityConfig(model=model)
     res = velocity_tdcp(obs, eph, sp.r_e_m, cfg, t_pos_gps_s=sp.t_gps_s, rcv_clk_s=sp.clk_s[:, 0])
     assert res.ok.mean() > 0.95
     t, r, q, _ = _pos_track(str(shared_data("gnss_imu_walk_0827/gnss_1730_sf.pos")))
@@ -167,8 +169,8 @@ def test_wls_excludes_the_outlier() -> None:
 
 def test_errors_speak() -> None:
     obs, eph, _ = nya1(0.5)
-    with pytest.raises(DataError, match="no cp_cyc observations"):
-        velocity_tdcp(obs, eph, NYA1_R_E_M, VelocityConfig(systems=("E",)))
+    with pytest.raises(DataError, match="systems present"):
+        velocity_tdcp(obs, eph, NYA1_R_E_M, VelocityConfig(model=GnssModelConfig(systems=("E",))))
     with pytest.raises(DataError, match="values for"):
         velocity_tdcp(obs, eph, np.zeros((5, 3)), t_pos_gps_s=np.zeros(4))
     with pytest.raises(DataError):
