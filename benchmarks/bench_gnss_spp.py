@@ -37,9 +37,9 @@ from mavpost.formats.rinex import read_nav
 from mavpost.formats.rtklib_pos import read_pos
 from mavpost.geo.frames import ned_from_ecef
 from mavpost.geo.time import from_week_tow
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.ephemeris import sat_pos_vel_clk, select_ephemeris
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
-from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.spp import SppConfig, SppFlag, SppResult, spp_log
 from mavpost.log import FlightLog
 

@@ -33,8 +33,8 @@ from mavpost.formats import ubx
 from mavpost.formats.rinex_nav import read_nav
 from mavpost.formats.rinex_obs import read_obs
 from mavpost.formats.rtklib_pos import read_pos
-from mavpost.gnss.slips import SlipReason, detect_slips
 from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.slips import SlipReason, detect_slips
 from mavpost.gnss.spp import SppConfig, spp
 from mavpost.gnss.tdcp import VelocityConfig, velocity_doppler, velocity_tdcp
 from mavpost.log import LLI_LOSS_OF_LOCK
