@@ -22,7 +22,8 @@ metadata); see :meth:`GnssModelConfig.resolve_iono`.
 
 **σ model** (1σ of one observation, independent between satellites):
 
-* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)², σ_meas from
+* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)² (the errors
+  independent between satellites: see the attributes), σ_meas from
   the elevation model a² + b²/sin²el (or SIGMA-ε C/N0, or equal), σ_orbit the broadcast
   signal-in-space range error (``sisre_m`` per system, or the broadcast URA scaled by
   ``ura_scale``);
@@ -90,8 +91,11 @@ class GnssModelConfig:
         code_a_m, code_b_m: elevation-model coefficients of the code, m.
         sisre_m: per system the broadcast orbit + clock range error, m (1σ).
         ura_scale: > 0: use the broadcast URA/SISA × this instead of ``sisre_m``.
-        iono_frac, tropo_frac: relative errors of the applied ionosphere and
-            troposphere corrections.
+        iono_frac, tropo_frac: the part of the applied ionosphere and troposphere
+            corrections that is an independent error of each satellite.  Klobuchar
+            leaves ≈ 50 % of the delay, about half of it common to the satellites of an
+            epoch (it goes into the clock, not the position): 0.25; the standard
+            atmosphere's zenith delay is good to ≈ 3 %: 0.03.
         phase_a_m, phase_b_m: elevation model of one carrier phase, m.
         phase_rate_mps: unmodelled change of the phase range per second (mapped
             with 1/sin el) added to a TDCP observation's variance.
@@ -112,8 +116,8 @@ class GnssModelConfig:
     code_b_m: float = 0.3
     sisre_m: tuple[tuple[str, float], ...] = SISRE_M
     ura_scale: float = 0.0
-    iono_frac: float = 0.5
-    tropo_frac: float = 0.1
+    iono_frac: float = 0.25
+    tropo_frac: float = 0.03
     phase_a_m: float = 0.003
     phase_b_m: float = 0.003
     phase_rate_mps: float = 2e-4

@@ -283,6 +283,8 @@ class CorrectedObs:
     dop_start: IntArray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
     iv: TdcpRows | None = None
     iv_start: IntArray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    pr: PseudorangeRows | None = None
+    dop: DopplerRows | None = None
 
     def __len__(self) -> int:
         return len(self.row)
@@ -385,11 +387,23 @@ class CorrectedObs:
         keep = np.isfinite(iv.z_m) & np.isfinite(iv.ddts_m) & np.all(
             np.isfinite(iv.r_s0_e_m), axis=1)
         iv = TdcpRows(*(getattr(iv, f)[keep] for f in TdcpRows.__dataclass_fields__))
+        c3 = np.ascontiguousarray
+        i = pr_idx
+        pr = PseudorangeRows(row=i.astype(np.int64), sat=self.sat[i], sys=self.sys[i],
+                             pr_m=self.pr_m[i], r_s_e_m=c3(self.r_s_e_m[i]),
+                             dts_m=self.dts_code_m[i], delay_m=self.iono_m[i] + self.tropo_m[i],
+                             sigma_m=self.sigma_pr_m[i])
+        i = dop_idx
+        dop = DopplerRows(row=i.astype(np.int64), sat=self.sat[i], sys=self.sys[i],
+                          z_mps=-self.lam_m[i] * self.dop_hz[i], r_s_e_m=c3(self.r_s_e_m[i]),
+                          v_s_e_mps=c3(self.v_s_e_mps[i]),
+                          dts_rate_mps=C_MPS * self.clk_drift_sps[i],
+                          sigma_mps=self.sigma_dop_mps[i])
         return replace(self, pr_idx=pr_idx.astype(np.int64),
                        pr_start=_offsets(self.epoch[pr_idx], n_ep),
                        dop_idx=dop_idx.astype(np.int64),
                        dop_start=_offsets(self.epoch[dop_idx], n_ep), iv=iv,
-                       iv_start=_offsets(self.epoch[iv.row1], n_ep))
+                       iv_start=_offsets(self.epoch[iv.row1], n_ep), pr=pr, dop=dop)
 
     def _intervals(self, cur: IntArray, prv: IntArray) -> TdcpRows:
         """TDCP rows of the intervals prv → cur (earlier end with the later record)."""
@@ -431,31 +445,27 @@ class CorrectedObs:
                             "compute an approximate position first (e.g. SPP)")
 
     def pseudorange_rows(self, e: int) -> PseudorangeRows:
-        """The pseudorange rows of epoch ``e`` (above the mask, valid ephemeris)."""
+        """The pseudorange rows of epoch ``e`` (above the mask, valid ephemeris): views
+        into the compact arrays :attr:`pr` (no copy)."""
         self._need_receiver()
-        i = self.pr_idx[self.pr_start[e]:self.pr_start[e + 1]]
-        return PseudorangeRows(row=i, sat=self.sat[i], sys=self.sys[i], pr_m=self.pr_m[i],
-                               r_s_e_m=np.ascontiguousarray(self.r_s_e_m[i]),
-                               dts_m=self.dts_code_m[i], delay_m=self.iono_m[i] + self.tropo_m[i],
-                               sigma_m=self.sigma_pr_m[i])
+        assert self.pr is not None
+        a, b = int(self.pr_start[e]), int(self.pr_start[e + 1])
+        return PseudorangeRows(*(getattr(self.pr, f)[a:b] for f in _PR_FIELDS))
 
     def doppler_rows(self, e: int) -> DopplerRows:
-        """The range-rate rows (z = −λD) of epoch ``e``."""
+        """The range-rate rows (z = −λD) of epoch ``e`` (views into :attr:`dop`)."""
         self._need_receiver()
-        i = self.dop_idx[self.dop_start[e]:self.dop_start[e + 1]]
-        return DopplerRows(row=i, sat=self.sat[i], sys=self.sys[i],
-                           z_mps=-self.lam_m[i] * self.dop_hz[i],
-                           r_s_e_m=np.ascontiguousarray(self.r_s_e_m[i]),
-                           v_s_e_mps=np.ascontiguousarray(self.v_s_e_mps[i]),
-                           dts_rate_mps=C_MPS * self.clk_drift_sps[i],
-                           sigma_mps=self.sigma_dop_mps[i])
+        assert self.dop is not None
+        a, b = int(self.dop_start[e]), int(self.dop_start[e + 1])
+        return DopplerRows(*(getattr(self.dop, f)[a:b] for f in _DOP_FIELDS))
 
     def tdcp_rows(self, e: int) -> TdcpRows:
-        """The TDCP rows of the interval ending at epoch ``e`` (from epoch e − 1)."""
+        """The TDCP rows of the interval ending at epoch ``e`` (from epoch e − 1; views
+        into :attr:`iv`)."""
         self._need_receiver()
         assert self.iv is not None
         a, b = int(self.iv_start[e]), int(self.iv_start[e + 1])
-        return TdcpRows(*(getattr(self.iv, f)[a:b] for f in TdcpRows.__dataclass_fields__))
+        return TdcpRows(*(getattr(self.iv, f)[a:b] for f in _TDCP_FIELDS))
 
     def satellites_per_system(self, used: BoolArray | None = None) -> dict[str, int]:
         """Distinct satellites per system among the rows (or the ``used`` ones)."""
@@ -464,6 +474,11 @@ class CorrectedObs:
         for i, s in enumerate(self.config.systems):
             out[s] = int(np.unique(self.sat[m & (self.sys == i)]).size)
         return out
+
+
+_PR_FIELDS = tuple(PseudorangeRows.__dataclass_fields__)
+_DOP_FIELDS = tuple(DopplerRows.__dataclass_fields__)
+_TDCP_FIELDS = tuple(TdcpRows.__dataclass_fields__)
 
 
 def _light_time_states(eph: pd.DataFrame, rows: IntArray, t_rx: FloatArray, r_rx: FloatArray,

@@ -288,7 +288,15 @@ def pseudorange_model(r_ea_e: npt.ArrayLike, clk_m: npt.ArrayLike, rows: Pseudor
     h = np.zeros((n, 3 + clk.size))
     h[:, :3] = g
     h[np.arange(n), 3 + rows.sys] = 1.0
-    return z, h, np.diag(rows.sigma_m ** 2)
+    return z, h, _diag(rows.sigma_m)
+
+
+def _diag(sigma: FloatArray) -> FloatArray:
+    """(n, n) diag(σ²)."""
+    n = sigma.size
+    r = np.zeros((n, n))
+    r.flat[:: n + 1] = sigma * sigma
+    return r
 
 
 def doppler_model(r_ea_e: npt.ArrayLike, v_ea_e: npt.ArrayLike, drift_mps: float,
@@ -305,7 +313,7 @@ def doppler_model(r_ea_e: npt.ArrayLike, v_ea_e: npt.ArrayLike, drift_mps: float
     n = rows.z_mps.size
     z, gr, gv = doppler_kernel(_rows3(r_ea_e, n), _rows3(v_ea_e, n), np.full(n, drift_mps),
                                rows.r_s_e_m, rows.v_s_e_mps, rows.dts_rate_mps)
-    return z, np.column_stack([gr, gv, np.ones(n)]), np.diag(rows.sigma_mps ** 2)
+    return z, np.column_stack([gr, gv, np.ones(n)]), _diag(rows.sigma_mps)
 
 
 def tdcp_model(r_ea0_e: npt.ArrayLike, r_ea1_e: npt.ArrayLike, dclk_m: float,
@@ -325,7 +333,7 @@ def tdcp_model(r_ea0_e: npt.ArrayLike, r_ea1_e: npt.ArrayLike, dclk_m: float,
     dd = rows.ddelay_m if windup_m is None else rows.ddelay_m + np.asarray(windup_m)
     z, g0, g1 = tdcp_kernel(_rows3(r_ea0_e, n), _rows3(r_ea1_e, n), np.full(n, dclk_m),
                             rows.r_s0_e_m, rows.r_s1_e_m, rows.ddts_m, dd)
-    return z, np.column_stack([g0, g1, np.ones(n)]), np.diag(rows.sigma_m ** 2)
+    return z, np.column_stack([g0, g1, np.ones(n)]), _diag(rows.sigma_m)
 
 
 def pseudorange_model_body(r_eb_e: npt.ArrayLike, C_eb: npt.ArrayLike, l_ba_b: npt.ArrayLike,
