@@ -132,3 +132,53 @@ def test_doppler_test_catches_single_cycle_slips_in_the_sample_flight() -> None:
         new = res.slip & ~clean.slip
         new[rows] = False
         assert not new.any()
+
+
+# --- one clock, one table; the epoch velocity's variance -----------------------------------
+
+
+def _white_phase_log(seed: int = 3, n: int = 240, sigma_m: float = 0.003) -> FlightLog:
+    """A static receiver at synth.R_TRUE, 1 s epochs, noise-free code and white phase
+    noise of ``sigma_m`` (no Doppler)."""
+    from mavpost.geo.wgs84 import C_MPS
+    from tests.unit.gnss import synth
+
+    gps = synth.constellation("G")
+    t = float(gps["t_toe_s"].iloc[0]) + np.arange(n, dtype=float)
+    obs = synth.pseudoranges(gps, t, min_el_deg=12.0)
+    lam = C_MPS / obs["freq_hz"].to_numpy()
+    rng = np.random.default_rng(seed)
+    obs["cp_cyc"] = (obs["pr_m"].to_numpy() + sigma_m * rng.standard_normal(len(obs))) / lam
+    return FlightLog(gnss_obs=obs, ephemeris=gps, iono=synth.IONO)
+
+
+def test_epoch_velocity_sigma_accounts_for_the_shared_epoch() -> None:
+    """With white phase noise only, the mean of the two intervals around an epoch is
+    (φ₊ − φ₋)/2Δt: the shared epoch cancels.  Its σ must say so (error/σ std ≈ 1; with
+    the intervals taken as independent it would be 1/√2 ≈ 0.71)."""
+    from mavpost.gnss.config import GnssModelConfig
+    from mavpost.gnss.spp import SppConfig
+    from mavpost.gnss.tdcp import VelocityConfig
+
+    model = GnssModelConfig(phase_a_m=0.003, phase_b_m=0.0, phase_rate_mps=0.0)
+    cfg = GnssConfig(spp=SppConfig(model=model), velocity="tdcp",
+                     velocity_options=VelocityConfig(slips=None, k_sigma=10.0))
+    sol = gnss_solution(_white_phase_log(), cfg)
+    v = sol.table[["vn_mps", "ve_mps", "vd_mps"]].to_numpy()
+    sd = sol.table[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()
+    ok = np.all(np.isfinite(v), axis=1)
+    assert ok.sum() > 200
+    z = (v[ok] / sd[ok]).std(axis=0)
+    assert np.all((z > 0.85) & (z < 1.2)), z
+
+
+def test_gnss_measurements_carry_the_spp_clock_into_the_epochs_table() -> None:
+    from mavpost.gnss.pipeline import gnss_measurements, with_receiver_clock
+
+    log = _white_phase_log(n=30)
+    tab = gnss_measurements(log)
+    np.testing.assert_allclose(tab.rcv_clock_s, 1.0e-4, atol=1e-10)  # synth's clock
+    assert tab.tdcp_rows(5).z_m.size >= 4
+    ep = with_receiver_clock(log, tab).gnss_epochs
+    assert ep is not None and len(ep) == 30
+    np.testing.assert_allclose(ep["rcv_clock_s"], 1.0e-4, atol=1e-10)
