@@ -47,7 +47,7 @@ from mavpost.gnss.ephemeris import (
 )
 from mavpost.gnss.models import DopplerRows, PseudorangeRows, TdcpRows, range_kernel
 from mavpost.gnss.obsindex import ObservationIndex, observation_index
-from mavpost.gnss.weights import MIN_SIN_EL, cn0_sigma_m
+from mavpost.gnss.weights import cn0_sigma_m, elevation_sigma_m
 from mavpost.log import GNSS_OBS, require_columns
 
 FloatArray = npt.NDArray[np.float64]
@@ -153,8 +153,8 @@ def slant_delays(config: GnssModelConfig, coeffs: Mapping[str, Sequence[float]] 
 
 
 def _el_term(el: npt.ArrayLike, a: float, b: npt.ArrayLike) -> FloatArray:
-    s = np.maximum(np.sin(np.asarray(el, dtype=np.float64)), MIN_SIN_EL)
-    return np.asarray(a * a + (np.asarray(b, dtype=np.float64) / s) ** 2)
+    """Variance a² + b²/sin²el of the elevation model (:mod:`~mavpost.gnss.weights`)."""
+    return np.asarray(elevation_sigma_m(el, a, b) ** 2)
 
 
 def code_sigma_m(config: GnssModelConfig, el_rad: npt.ArrayLike, *,

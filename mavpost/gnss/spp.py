@@ -10,7 +10,7 @@ with ρ the geometric range with the Sagnac term (:func:`~mavpost.gnss.ephemeris
 group delay of the signal, I the Klobuchar ionosphere (GPS coefficients, scaled by
 (f_L1/f)² for other frequencies and used for every system), T the Saastamoinen
 troposphere.  The unknowns (r, c δt_1..K) are found by iterated weighted least
-squares with weights 1/σ² from :func:`~mavpost.gnss.weights.code_sigma`.
+squares with weights 1/σ² from :func:`~mavpost.gnss.corrected.code_sigma_m`.
 
 All epochs are solved together: the observations are packed into (E, S) arrays
 (epochs × satellites) and every step (satellite states, atmosphere, normal equations,

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from mavpost.errors import ConfigError
 from mavpost.geo.time import gps_seconds
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.atmosphere import (
@@ -16,9 +17,10 @@ from mavpost.gnss.atmosphere import (
     saastamoinen_delay,
     saastamoinen_zenith,
 )
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import code_sigma_m
 from mavpost.gnss.weights import (
     cn0_sigma_m,
-    code_sigma,
     elevation_sigma_m,
     elevation_weight,
 )
@@ -134,10 +136,13 @@ def test_weights() -> None:
     assert np.all(np.diff(s) > 0)
     assert elevation_weight(np.radians(30.0)) == pytest.approx(1 / s[1] ** 2)
     assert cn0_sigma_m(45.0) == pytest.approx(np.sqrt(1.61e4 * 10**-4.5))
-    tot = code_sigma(np.pi / 2, ura_m=2.0, iono_m=4.0, tropo_m=2.3)
+    # The layer's one code σ model (mavpost.gnss.corrected.code_sigma_m).
+    cfg = GnssModelConfig(iono_frac=0.5, tropo_frac=0.1)
+    tot = code_sigma_m(cfg, np.pi / 2, orbit_m=2.0, iono_m=4.0, tropo_m=2.3)
     assert tot == pytest.approx(np.sqrt(0.18 + 4.0 + 4.0 + 0.23**2))
-    c = code_sigma(np.radians([30.0, 30.0]), cn0_dbhz=np.array([45.0, np.nan]), model="cn0")
+    c = code_sigma_m(GnssModelConfig(code_sigma="cn0", iono_frac=0.0, tropo_frac=0.0),
+                     np.radians([30.0, 30.0]), cn0_dbhz=np.array([45.0, np.nan]))
     assert c[0] == pytest.approx(np.sqrt(0.09 + 1.61e4 * 10**-4.5))
     assert c[1] == pytest.approx(elevation_sigma_m(np.radians(30.0)))
-    with pytest.raises(ValueError):
-        code_sigma(0.5, model="magic")
+    with pytest.raises(ConfigError):
+        GnssModelConfig(code_sigma="magic")
