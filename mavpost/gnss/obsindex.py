@@ -182,8 +182,8 @@ class ObservationIndex:
 
 
 def observation_index(obs: pd.DataFrame, slip_reasons: npt.ArrayLike | None = None,
-                      max_gap_s: float = 120.0, codes: SignalCodes | None = None
-                      ) -> ObservationIndex:
+                      max_gap_s: float = 120.0, codes: SignalCodes | None = None,
+                      intervals: Intervals | None = None) -> ObservationIndex:
     """The :class:`ObservationIndex` of ``obs`` (:data:`~mavpost.log.GNSS_OBS`).
 
     Args:
@@ -193,11 +193,14 @@ def observation_index(obs: pd.DataFrame, slip_reasons: npt.ArrayLike | None = No
             new track.  None: tracks break only at gaps.
         max_gap_s: longest interval within a track, s.
         codes: the :class:`SignalCodes` of ``obs`` when already computed.
+        intervals: its :func:`phase_intervals` with ``max_gap_s`` when already computed
+            (e.g. by the slip detection).
     """
     n = len(obs)
     ep, t_ep = epoch_index(obs["t_gps_s"].to_numpy())
     tr = codes if codes is not None else signal_codes(obs)
-    iv = phase_intervals(obs, max_gap_s, "cp_cyc", tr, ep, t_ep)
+    iv = intervals if intervals is not None else phase_intervals(obs, max_gap_s, "cp_cyc",
+                                                                 tr, ep, t_ep)
     slip = (np.zeros(n, dtype=np.uint8) if slip_reasons is None
             else np.asarray(slip_reasons, dtype=np.uint8).reshape(n))
     prev = np.full(n, -1, dtype=np.int64)

@@ -41,7 +41,7 @@ from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.corrected import CorrectedObs, corrected_observations
-from mavpost.gnss.obsindex import observation_index, signal_codes
+from mavpost.gnss.obsindex import epoch_index, observation_index, phase_intervals, signal_codes
 from mavpost.gnss.slips import SlipConfig, SlipResult, detect_slips_coded
 from mavpost.gnss.spp import SppConfig, SppResult, spp_log
 from mavpost.gnss.tdcp import (
@@ -99,8 +99,11 @@ def prepare_table(log: FlightLog, model: GnssModelConfig, slips: SlipConfig | No
                         "none: give a RINEX observation file (or a raw receiver log)")
     obs = log.gnss_obs
     codes = signal_codes(obs)
-    sl = detect_slips_coded(obs, slips, codes) if slips is not None else None
-    index = observation_index(obs, None if sl is None else sl.reasons, codes=codes)
+    ep, t_ep = epoch_index(obs["t_gps_s"].to_numpy())
+    gap = slips.max_gap_s if slips is not None else SlipConfig().max_gap_s
+    iv = phase_intervals(obs, gap, "cp_cyc", codes, ep, t_ep)  # once, for slips and index
+    sl = detect_slips_coded(obs, slips, codes, iv) if slips is not None else None
+    index = observation_index(obs, None if sl is None else sl.reasons, gap, codes, iv)
     table = corrected_observations(obs, log.ephemeris, log.iono, model, index=index,
                                    source=", ".join(log.meta.sources))
     return table, sl

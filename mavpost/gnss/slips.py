@@ -419,12 +419,15 @@ def detect_slips(obs: pd.DataFrame, config: SlipConfig | None = None) -> SlipRes
     return detect_slips_coded(obs, cfg, signal_codes(obs))
 
 
-def detect_slips_coded(obs: pd.DataFrame, cfg: SlipConfig, tracks: SignalCodes) -> SlipResult:
+def detect_slips_coded(obs: pd.DataFrame, cfg: SlipConfig, tracks: SignalCodes,
+                       intervals: Intervals | None = None) -> SlipResult:
     """:func:`detect_slips` with the satellite and signal codes of ``obs`` given
-    (:func:`~mavpost.gnss.obsindex.signal_codes`)."""
+    (:func:`~mavpost.gnss.obsindex.signal_codes`) and, optionally, its phase intervals
+    (:func:`~mavpost.gnss.obsindex.phase_intervals` with ``cfg.max_gap_s``)."""
     n = len(obs)
     reasons = np.zeros(n, dtype=np.uint8)
-    iv = phase_intervals(obs, cfg.max_gap_s, "cp_cyc", tracks)
+    iv = intervals if intervals is not None else phase_intervals(obs, cfg.max_gap_s, "cp_cyc",
+                                                                 tracks)
     tested = np.zeros(n, dtype=bool)
     tested[iv.cur] = True
     if cfg.use_lli:
