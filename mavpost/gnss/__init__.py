@@ -1,4 +1,11 @@
-"""GNSS: broadcast ephemerides → satellite states, atmosphere, weights, SPP.
+"""GNSS: broadcast ephemerides → satellite states, atmosphere, the measurement layer, SPP.
+
+The measurement layer every estimator shares: :mod:`~mavpost.gnss.config`
+(:class:`GnssModelConfig`), :mod:`~mavpost.gnss.obsindex` (integer epoch, satellite,
+signal, track and interval ids), :mod:`~mavpost.gnss.corrected` (the corrected-observation
+table with per-epoch slices), :mod:`~mavpost.gnss.models` (per-epoch pseudorange, Doppler
+and TDCP models: predicted observation, H, R) and :mod:`~mavpost.gnss.windup` (carrier
+phase wind-up).
 
 Modules: :mod:`~mavpost.gnss.ephemeris` (selection, satellite position/velocity/clock,
 light time and Earth rotation, group delays), :mod:`~mavpost.gnss.atmosphere`
@@ -10,6 +17,8 @@ Doppler), :mod:`~mavpost.gnss.slips` (cycle-slip and receiver clock-jump detecti
 """
 
 from mavpost.gnss.atmosphere import klobuchar_delay, saastamoinen_delay
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import CorrectedObs, corrected_observations
 from mavpost.gnss.ephemeris import (
     SatStates,
     geometric_range,
@@ -19,16 +28,22 @@ from mavpost.gnss.ephemeris import (
     select_ephemeris,
     transmit_states,
 )
+from mavpost.gnss.obsindex import ObservationIndex, observation_index
 from mavpost.gnss.spp import SppConfig, SppFlag, SppResult, spp, spp_log
 
 __all__ = [
+    "CorrectedObs",
+    "GnssModelConfig",
+    "ObservationIndex",
     "SatStates",
     "SppConfig",
     "SppFlag",
     "SppResult",
+    "corrected_observations",
     "geometric_range",
     "group_delay_s",
     "klobuchar_delay",
+    "observation_index",
     "saastamoinen_delay",
     "sat_pos_vel_clk",
     "satellite_states",
