@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -43,20 +45,79 @@ def test_round_trip(tmp_path: Path, sol: NavSolution) -> None:
 
 
 def test_layout(tmp_path: Path, sol: NavSolution) -> None:
-    lines = write_solution_csv(tmp_path / "s.csv", sol).read_text().splitlines()
-    assert lines[0] == (f"# mavpost {__version__} solution eskf20; "
-                        'config: {"filter": "eskf20", "q": [0.001, 2.5], "n": 3}')
-    cols = lines[1].split(",")
-    assert cols[:8] == ["t_gps_s", "lat_deg", "lat_sigma_m", "lon_deg", "lon_sigma_m", "h_m",
-                        "h_sigma_m", "vn_mps"]
+    path = write_solution_csv(tmp_path / "s.csv", sol)
+    lines = path.read_text().splitlines()
+    cols = lines[0].split(",")  # the header is the first line: no comment above it
+    assert cols[:10] == ["t_gps_s", "gps_week", "tow_s", "lat_deg", "lat_sigma_m", "lon_deg",
+                         "lon_sigma_m", "h_m", "h_sigma_m", "vn_mps"]
     assert cols[-2:] == ["bg_x_rps", "clk_m"]
     assert {"roll_sigma_deg", "yaw_deg", "vd_sigma_mps"} <= set(cols)
-    first = dict(zip(cols, lines[2].split(","), strict=True))
+    assert not any(ln.startswith("#") for ln in lines)
+    first = dict(zip(cols, lines[1].split(","), strict=True))
     row = sol.table.iloc[0]
     assert float(first["lat_deg"]) == np.degrees(row["lat_rad"])
     assert float(first["lat_sigma_m"]) == row["pn_sigma_m"]
     assert float(first["t_gps_s"]) == row["t_gps_s"]
-    assert lines[5].split(",")[cols.index("yaw_deg")] == "nan"
+    week, tow = divmod(row["t_gps_s"], 604800.0)
+    assert int(first["gps_week"]) == int(week)
+    assert float(first["tow_s"]) == pytest.approx(tow, abs=1e-9)
+    assert lines[4].split(",")[cols.index("yaw_deg")] == "nan"
+    # the configuration sits in the sidecar SOLUTION.json beside the CSV
+    side = json.loads((tmp_path / "s.json").read_text())
+    assert side["solution"] == "eskf20" and side["csv"] == "s.csv"
+    assert side["config"] == {"filter": "eskf20", "q": [0.001, 2.5], "n": 3}
+    assert side["mavpost"] == __version__ and side["rows"] == len(sol)
+    assert side["columns"]["gps_week"] and side["columns"]["lat_sigma_m"]
+
+
+def test_a_plain_csv_reader_reads_it(tmp_path: Path, sol: NavSolution) -> None:
+    path = write_solution_csv(tmp_path / "s.csv", sol)
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(sol)
+    assert float(rows[0]["lat_deg"]) == np.degrees(sol.table["lat_rad"].iloc[0])
+    df = pd.read_csv(path)  # pandas defaults, no options
+    assert len(df) == len(sol) and df["gps_week"].dtype.kind == "i"
+    t = df["gps_week"].to_numpy() * 604800.0 + df["tow_s"].to_numpy()
+    np.testing.assert_allclose(t, sol.table["t_gps_s"].to_numpy(), rtol=0, atol=1e-6)
+
+
+def test_sidecar_other_names(tmp_path: Path, sol: NavSolution) -> None:
+    assert sc.sidecar_path(tmp_path / "a.csv") == tmp_path / "a.json"
+    assert sc.sidecar_path(tmp_path / "a.txt") == tmp_path / "a.json"
+    assert sc.sidecar_path(tmp_path / "a.json") == tmp_path / "a.json.json"
+    write_solution_csv(tmp_path / "x.json", sol)
+    assert read_solution_csv(tmp_path / "x.json").config == dict(sol.config)
+
+
+def test_without_its_sidecar_the_csv_still_reads(tmp_path: Path, sol: NavSolution) -> None:
+    path = write_solution_csv(tmp_path / "s.csv", sol)
+    (tmp_path / "s.json").unlink()
+    back = read_solution_csv(path)
+    assert back.name == "s" and back.config == {} and len(back) == len(sol)
+
+
+def test_a_sidecar_of_another_file_is_ignored(tmp_path: Path, sol: NavSolution) -> None:
+    path = write_solution_csv(tmp_path / "s.csv", sol)
+    (tmp_path / "s.json").write_text('{"comment": "some other tool\'s file"}')
+    back = read_solution_csv(path)
+    assert back.name == "s" and back.config == {}
+
+
+def test_bad_sidecar_names_the_sidecar(tmp_path: Path, sol: NavSolution) -> None:
+    path = write_solution_csv(tmp_path / "s.csv", sol)
+    (tmp_path / "s.json").write_text('{"csv": "s.csv", "config": [1, 2')
+    with pytest.raises(FormatError, match=r"s\.json: .*JSON"):
+        read_solution_csv(path)
+
+
+def test_files_of_the_earlier_layout_still_read(tmp_path: Path) -> None:
+    p = tmp_path / "old.csv"
+    p.write_text("# mavpost 0.1.0 solution spp; config: {\"filter\": \"spp\"}\n"
+                 "t_gps_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,"
+                 "yaw_deg\n1000.5,10,20,30,1,2,3,0,0,90\n")
+    s = read_solution_csv(p)
+    assert s.name == "spp" and s.config == {"filter": "spp"} and len(s) == 1
 
 
 def test_missing_sigmas_and_other_tools(tmp_path: Path) -> None:
@@ -92,14 +153,14 @@ def test_truncated_last_line(tmp_path: Path, sol: NavSolution) -> None:
     cut.write_text(text[: len(text) - 40])
     n_lines = len(text[: len(text) - 40].splitlines())
     with pytest.raises(FormatError, match=rf"cut\.csv, line {n_lines}: \d+ fields where the "
-                       r"header has 21 \(truncated"):
+                       r"header has 23 \(truncated"):
         read_solution_csv(cut)
 
 
 def test_not_a_number(tmp_path: Path, sol: NavSolution) -> None:
     lines = write_solution_csv(tmp_path / "s.csv", sol).read_text().splitlines()
     fields = lines[7].split(",")
-    fields[3] = "12.3.4"
+    fields[5] = "12.3.4"
     lines[7] = ",".join(fields)
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(lines) + "\n")
