@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mavpost.errors import SchemaError
+from mavpost.errors import DataError, SchemaError
 from mavpost.geo.frames import ecef_from_lla
 
 
@@ -433,15 +433,73 @@ _TABLE_SCHEMAS: dict[str, Schema] = {
 }
 
 
-def merge_logs(logs: Iterable[FlightLog]) -> FlightLog:
+RECEIVER_DISTANCE_M = 100e3
+"""Approximate positions of two observation files further apart than this are two
+receivers (a moving receiver's files of one flight lie closer)."""
+
+
+def receiver_identity(log: FlightLog) -> dict[str, Any]:
+    """What identifies the receiver of ``log``'s GNSS observations: the non-empty ones of
+    ``marker``, ``receiver``, ``antenna`` (``meta.extra``) and ``approx_r_e_m``."""
+    m = log.meta
+    out: dict[str, Any] = {}
+    for key, value in (("marker", m.marker), ("receiver", m.receiver),
+                       ("antenna", m.extra.get("antenna", ""))):
+        if isinstance(value, str) and value.strip():
+            out[key] = value.strip()
+    if m.approx_r_e_m is not None and np.any(np.asarray(m.approx_r_e_m) != 0):
+        out["approx_r_e_m"] = tuple(float(v) for v in m.approx_r_e_m)
+    return out
+
+
+def _receiver_difference(a: Mapping[str, Any], b: Mapping[str, Any]) -> str | None:
+    for key in ("marker", "receiver", "antenna"):
+        if key in a and key in b and a[key].upper() != b[key].upper():
+            return f"{key} {a[key]!r} vs {b[key]!r}"
+    if "approx_r_e_m" in a and "approx_r_e_m" in b:
+        d = float(np.linalg.norm(np.subtract(a["approx_r_e_m"], b["approx_r_e_m"])))
+        if d > RECEIVER_DISTANCE_M:
+            return f"approximate positions {d / 1e3:.0f} km apart"
+    return None
+
+
+def check_same_receiver(logs: Iterable[FlightLog]) -> None:
+    """Raise :class:`DataError` when the logs holding GNSS observations come from
+    different receivers (marker, receiver type, antenna type differ, or approximate
+    positions more than :data:`RECEIVER_DISTANCE_M` apart; fields a file leaves empty
+    are not compared)."""
+    with_obs = [lg for lg in logs if lg.gnss_obs is not None]
+    for i, a in enumerate(with_obs):
+        ida = receiver_identity(a)
+        for b in with_obs[i + 1:]:
+            diff = _receiver_difference(ida, receiver_identity(b))
+            if diff:
+                name_a = ", ".join(a.meta.sources) or "one log"
+                name_b = ", ".join(b.meta.sources) or "another log"
+                raise DataError(
+                    f"{name_a} and {name_b} hold observations of different receivers "
+                    f"({diff}); process each receiver on its own, or give "
+                    "--mixed-receivers if they really are one receiver")
+
+
+def merge_logs(logs: Iterable[FlightLog], *, mixed_receivers: bool = False) -> FlightLog:
     """Combine logs read from several files of one flight into one.
 
     Tables of the same channel are concatenated and sorted by time; metadata fields
     are taken from the first log that sets them; sources are joined.
+
+    Args:
+        logs: the logs.
+        mixed_receivers: allow GNSS observations of different receivers (see
+            :func:`check_same_receiver`), which are refused otherwise.
+    Raises:
+        DataError: observations of different receivers without ``mixed_receivers``.
     """
     logs = list(logs)
     if not logs:
         return FlightLog()
+    if not mixed_receivers:
+        check_same_receiver(logs)
     fields: dict[str, Any] = {}
     for name in _TABLE_SCHEMAS:
         parts = [getattr(lg, name) for lg in logs if getattr(lg, name) is not None]

@@ -1,7 +1,9 @@
 """Entry point of the ``mavpost`` command and the error boundary.
 
 Library errors (:class:`mavpost.errors.MavpostError`) become one line on stderr and
-their exit code; anything else is a bug and says so.  ``--debug`` shows tracebacks.
+their exit code; an operating-system error on a named file (disk full, permission
+denied while writing) becomes one line and exit code 74; anything else is a bug and
+says so.  ``--debug`` shows tracebacks.
 """
 
 from __future__ import annotations
@@ -29,10 +31,14 @@ class _Root(click.Group):
             ctx.exit(130)
         except (click.ClickException, click.exceptions.Exit, click.exceptions.Abort):
             raise
-        except Exception as err:  # a bug: one line unless --debug
+        except Exception as err:
             if ctx.obj and ctx.obj.get("debug"):
                 raise
-            click.echo(
+            if isinstance(err, OSError) and err.filename:  # the file system said no
+                click.echo(f"mavpost: error: {err.filename}: {err.strerror or err}; check "
+                           "the path, its permissions and the free space", err=True)
+                ctx.exit(74)
+            click.echo(  # a bug: one line unless --debug
                 f"mavpost: internal error: {type(err).__name__}: {err} "
                 "(run again with --debug for the traceback, and please report it)",
                 err=True,

@@ -11,7 +11,7 @@ def simulate() -> None:
 
 
 @simulate.command("flight")
-@click.argument("outdir", type=click.Path(file_okay=False))
+@click.argument("outdir", type=click.Path())
 @click.option("--seed", type=int, default=1, show_default=True)
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False),
               help="TOML file overriding any subset of the configuration.")
@@ -24,14 +24,19 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
     """Simulate the sample flight (or another) into OUTDIR.
 
     Writes flight.mcap (IMU, temperature, laser, reference), flight.obs and flight.nav
-    (RINEX 3), reference.csv, truth.npz and truth.json (never read by processing) and
-    config.toml (the full configuration).  The default configuration and seed 1 give
-    the bundled sample flight.
+    (RINEX 3), reference.csv (with reference.json), truth.npz and truth.json (never
+    read by processing) and config.toml (the full configuration).  The default
+    configuration and seed 1 give the bundled sample flight.  OUTDIR is created if
+    missing; the folder above it must exist.
     """
+    from mavpost.fileio import check_output_dir, check_output_file
     from mavpost.sim.config import SimConfig, load_config
     from mavpost.sim.flight import FlightResult
     from mavpost.sim.flight import simulate_flight as run
 
+    check_output_dir(outdir, what="OUTDIR")
+    if figure_path:
+        check_output_file(figure_path, what="--figure")
     cfg = load_config(config_path) if config_path else SimConfig()
     kept: list[FlightResult] = []
     paths = run(cfg, seed, outdir, progress=progress,

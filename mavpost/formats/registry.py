@@ -210,20 +210,22 @@ def open_file(path: str | Path, format: str | None = None) -> Opened:
     return Opened(p, name, log, sols, header)
 
 
-def open_log(paths: Sequence[str | Path]) -> FlightLog:
+def open_log(paths: Sequence[str | Path], *, mixed_receivers: bool = False) -> FlightLog:
     """Read the files (and folders) of one flight into one FlightLog.
 
     Each file is sniffed and read by its reader; the logs are merged with
     :func:`mavpost.log.merge_logs`.  Solutions stored in MCAP files are not part of
     a FlightLog (use :func:`open_file`); a solution CSV becomes the log's reference.
     Files skipped in folders are listed in ``meta.extra["skipped_files"]``.
+    ``mixed_receivers``: see :func:`~mavpost.log.merge_logs`.
 
     Raises:
         FormatError: see :func:`expand_paths` and the readers.
+        DataError: observations of different receivers (see :func:`merge_logs`).
     """
     exp = expand_paths(paths)
     logs = [READERS[name].read(p) for p, name in exp.files]
-    log = merge_logs(logs)
+    log = merge_logs(logs, mixed_receivers=mixed_receivers)
     if exp.skipped:
         extra = {**log.meta.extra, "skipped_files": [str(s) for s in exp.skipped]}
         log = log.replace(meta=dataclasses.replace(log.meta, extra=extra))
