@@ -11,19 +11,27 @@ count, longest, total missing time and the first :data:`MAX_GAPS_LISTED`).  GNSS
 observations add epochs, systems, satellites, signals and the RINEX 3 observation types
 present (``C`` pseudorange, ``L`` phase, ``D`` Doppler, ``S`` C/N0 + band + attribute, as
 counted: a type is listed when at least one value is not NaN) and the mean number of
-satellites per epoch; ephemerides their records per system.
+satellites per epoch; ephemerides their records per system.  Solutions (and a reference)
+add their position outages: runs of rows without a position (count, rows, longest and
+where, the first :data:`MAX_GAPS_LISTED`), which the time gaps of the rows do not show.
+
+:func:`find_inputs` and :func:`summarise_input` are the library side of ``inspect`` on
+many paths: folders searched (recursively by default), files no reader claims skipped,
+files that cannot be read reported with the reason instead of stopping the others.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from mavpost.errors import FormatError, MavpostError
 from mavpost.fileio import jsonable
 from mavpost.geo.frames import lla_from_ecef
 from mavpost.geo.time import datetime_from_gps
@@ -155,9 +163,52 @@ def _laser(laser: LaserScans) -> dict[str, Any]:
     return out
 
 
+def position_outages(t_gps_s: Any, has_position: Any) -> dict[str, Any]:
+    """Runs of rows without a position.
+
+    Args:
+        t_gps_s: (N,) row times, s (any order).
+        has_position: (N,) True where the row has a position.
+    Returns:
+        ``{"count", "rows", "longest_s", "longest_start_gps_s", "longest_start_utc",
+        "first": [{"start_gps_s", "start_utc", "rows", "length_s"}, ...]}``; an outage's
+        length is the time from the last position before it to the first after it, less
+        one nominal interval (= rows × interval for regular rows); at either end of the
+        solution, its rows' span plus one interval.
+    """
+    t = np.asarray(t_gps_s, dtype=np.float64)
+    ok = np.asarray(has_position, dtype=bool)
+    order = np.argsort(t, kind="stable")
+    t, ok = t[order], ok[order]
+    dt = np.diff(t)
+    nominal = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+    edges = np.diff(np.concatenate(([0], (~ok).astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    runs = []
+    for i0, i1 in zip(starts.tolist(), ends.tolist(), strict=True):
+        if i0 > 0 and i1 < len(t) - 1:
+            length = float(t[i1 + 1] - t[i0 - 1]) - nominal
+        else:
+            length = float(t[i1] - t[i0]) + nominal
+        runs.append({"start_gps_s": float(t[i0]), "start_utc": _iso(float(t[i0]), "utc"),
+                     "rows": i1 - i0 + 1, "length_s": length})
+    out: dict[str, Any] = {"count": len(runs), "rows": int((~ok).sum())}
+    if runs:
+        longest = max(runs, key=lambda r: r["length_s"])
+        out.update({"longest_s": longest["length_s"],
+                    "longest_start_gps_s": longest["start_gps_s"],
+                    "longest_start_utc": longest["start_utc"],
+                    "first": runs[:MAX_GAPS_LISTED]})
+    return out
+
+
 def _solution(sol: NavSolution) -> dict[str, Any]:
     out = time_stats(sol.table["t_gps_s"])
     out["name"] = sol.name
+    tab = sol.table
+    has = np.isfinite(tab[["lat_rad", "lon_rad", "h_m"]].to_numpy(np.float64)).all(axis=1)
+    out["positions"] = int(has.sum())
+    out["position_outages"] = position_outages(tab["t_gps_s"], has)
     out["extra_columns"] = [str(c) for c in sol.table.columns if c not in NAV_SOLUTION.names]
     return out
 
@@ -271,6 +322,18 @@ def _block(title: str, st: Mapping[str, Any], count: str) -> list[str]:
     return [head, *("  " + s for s in _span(st))]
 
 
+def _outage_lines(st: Mapping[str, Any]) -> list[str]:
+    o = st.get("position_outages")
+    if o is None or not st.get("rows"):
+        return []
+    if not o["count"]:
+        return ["  positions: every row"]
+    first = ", ".join(f"{g['length_s']:g} s from {g['start_utc']}" for g in o["first"])
+    return [f"  positions: {st['positions']} of {st['rows']} rows; {o['count']} outage"
+            f"{'s' if o['count'] > 1 else ''} ({o['rows']} rows without a position), longest "
+            f"{o['longest_s']:g} s from {o['longest_start_utc']}; first: {first}"]
+
+
 def _types_lines(label: str, types: Mapping[str, Any]) -> list[str]:
     return [f"  {label} {s}: {' '.join(v)}" for s, v in types.items()]
 
@@ -331,8 +394,10 @@ def format_summary(summary: Mapping[str, Any]) -> str:
     if "reference" in ch:
         st = ch["reference"]
         out += _block(f"reference '{st['name']}'", st, f"{st['rows']} rows")
+        out += _outage_lines(st)
     for key, st in summary.get("solutions", {}).items():
         out += _block(f"solution {key} ('{st['name']}')", st, f"{st['rows']} rows")
+        out += _outage_lines(st)
     if summary.get("iono"):
         out.append(f"iono: {' '.join(summary['iono'])}")
     meta = summary.get("meta", {})
@@ -401,3 +466,102 @@ def summarise_file(path: str | Path, format: str | None = None) -> dict[str, Any
     opened = open_file(path, format)
     return {"path": str(opened.path), "format": opened.format,
             **summarise(opened.log, opened.solutions, opened.header)}
+
+
+# --- many paths ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What :func:`find_inputs` found.
+
+    Attributes:
+        files: ``(path, format name or None)`` to read, in order; None for a file named
+            directly (its reader is told when it is read, or the error says why not).
+        skipped: files inside folders that no reader claims.
+        folders: the folders searched.
+        unsearched: sub-folders left out (not recursive).
+    """
+
+    files: tuple[tuple[Path, str | None], ...]
+    skipped: tuple[Path, ...] = ()
+    folders: tuple[Path, ...] = ()
+    unsearched: tuple[Path, ...] = ()
+
+
+def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Inputs:
+    """The files to summarise: files as named, folders searched for the files a reader
+    claims (sorted by name; hidden entries and links to folders left out; into
+    sub-folders when ``recursive``)."""
+    from mavpost.formats.registry import sniff
+
+    files: list[tuple[Path, str | None]] = []
+    skipped: list[Path] = []
+    folders: list[Path] = []
+    unsearched: list[Path] = []
+
+    def walk(folder: Path) -> None:
+        folders.append(folder)
+        try:
+            children = sorted(folder.iterdir())
+        except OSError as err:
+            raise FormatError(folder, "", f"cannot list this folder ({err.strerror})") from err
+        for child in children:
+            if child.name.startswith("."):
+                continue
+            if child.is_dir():
+                if child.is_symlink():
+                    continue
+                if recursive:
+                    walk(child)
+                else:
+                    unsearched.append(child)
+            elif child.is_file():
+                try:
+                    name = sniff(child)
+                except (MavpostError, OSError):  # e.g. a multi-file zip (.npz) beside logs
+                    name = None
+                if name is None:
+                    skipped.append(child)
+                else:
+                    files.append((child, name))
+
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            walk(p)
+        else:
+            files.append((p, None))
+    return Inputs(tuple(files), tuple(skipped), tuple(folders), tuple(unsearched))
+
+
+def summarise_input(path: Path, format: str | None = None
+                    ) -> tuple[dict[str, Any] | None, MavpostError | None]:
+    """:func:`summarise_file`, with the error returned instead of raised: ``(summary,
+    None)`` or ``(None, error)`` (a file system error becomes a :class:`FormatError`)."""
+    try:
+        return summarise_file(path, format), None
+    except MavpostError as err:
+        return None, err
+    except OSError as err:
+        return None, FormatError(path, "", f"cannot read it ({err.strerror or err})")
+
+
+def nothing_read_reason(found: Inputs, errors: Sequence[MavpostError]) -> str:
+    """One clause saying why nothing could be read from what :func:`find_inputs` found."""
+    parts = []
+    if errors:
+        parts.append("; ".join(str(e) for e in errors))
+    if found.skipped:
+        names = ", ".join(p.name for p in found.skipped[:8])
+        more = f" and {len(found.skipped) - 8} more" if len(found.skipped) > 8 else ""
+        parts.append(f"{len(found.skipped)} file{'s' if len(found.skipped) > 1 else ''} no "
+                     f"reader claims ({names}{more})")
+    if found.unsearched:
+        n = len(found.unsearched)
+        parts.append(f"{n} sub-folder{'s' if n > 1 else ''} not searched (run without "
+                     "--no-recursive to search them)")
+    if not parts:
+        where = ", ".join(str(f) for f in found.folders) or "the paths given"
+        parts.append(f"{where} holds no files")
+    return "; ".join(parts)

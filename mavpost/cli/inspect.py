@@ -4,30 +4,73 @@ from __future__ import annotations
 
 import click
 
+from mavpost.cli.common import Progress, progress_option
+from mavpost.errors import MavpostError
+
+
+class NothingReadableError(MavpostError):
+    """None of the paths given holds a file mavpost could read."""
+
+    exit_code = 2
+
 
 @click.command()
 @click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
-def inspect(paths: tuple[str, ...], as_json: bool) -> None:
+@click.option("--recursive/--no-recursive", default=True, show_default=True,
+              help="Search folders and their sub-folders (the default), or only the "
+                   "files directly in a folder.")
+@progress_option
+def inspect(paths: tuple[str, ...], as_json: bool, recursive: bool,
+            progress: bool | None) -> None:
     """Summarise any readable log: channels, rates, durations, satellites, gaps.
 
-    Each file is summarised on its own (a folder stands for the files in it).
+    Each file is summarised on its own.  A folder stands for the files in it and, by
+    default, in its sub-folders; files no reader claims are listed as skipped.  Files
+    that cannot be read are listed with the reason, and the others are still
+    summarised: the exit code is non-zero only when nothing could be read.
     """
     import json
 
-    from mavpost.formats.registry import expand_paths
-    from mavpost.summary import format_summary, summarise_file
+    from mavpost.summary import (
+        find_inputs,
+        format_summary,
+        nothing_read_reason,
+        summarise_input,
+    )
 
-    found = expand_paths(paths)
+    found = find_inputs(paths, recursive=recursive)
+    summaries: list[dict] = []
+    errors: list[MavpostError] = []
+    failed: list[str] = []
+    with Progress("inspect", len(found.files), progress) as bar:
+        for p, fmt in found.files:
+            with bar.step(p.name):
+                s, err = summarise_input(p, fmt)
+            if s is not None:
+                summaries.append(s)
+                if not as_json:
+                    click.echo(("\n" if len(summaries) > 1 else "")
+                               + f"== {s['path']} ({s['format']}) ==")
+                    click.echo(format_summary(s))
+            elif err is not None:
+                errors.append(err)
+                failed.append(str(p))
     skipped = [str(p) for p in found.skipped]
     if as_json:
-        files = [summarise_file(p, fmt) for p, fmt in found.files]
-        click.echo(json.dumps({"files": files, "skipped": skipped}, indent=1,
-                              ensure_ascii=False, allow_nan=False))
+        unreadable = [{"path": p, "error": str(e)} for p, e in zip(failed, errors, strict=True)]
+        click.echo(json.dumps({"files": summaries, "unreadable": unreadable,
+                               "skipped": skipped}, indent=1, ensure_ascii=False,
+                              allow_nan=False))
+    if not summaries:
+        if len(errors) == 1 and not skipped and not found.unsearched:
+            raise errors[0]
+        raise NothingReadableError(f"nothing could be read: {nothing_read_reason(found, errors)}")
+    if as_json:
         return
-    for i, (p, fmt) in enumerate(found.files):
-        s = summarise_file(p, fmt)
-        click.echo(("\n" if i else "") + f"== {s['path']} ({s['format']}) ==")
-        click.echo(format_summary(s))
+    if errors:
+        click.echo("\nunreadable:")
+        for err in errors:
+            click.echo(f"  {err}")
     if skipped:
         click.echo(f"\nskipped (no reader claims them): {', '.join(skipped)}")

@@ -178,8 +178,11 @@ def expand_paths(paths: Sequence[str | Path]) -> Expanded:
                     found += 1
             if not found:
                 listed = ", ".join(c.name for c in skipped if c.parent == p) or "none"
+                subs = sum(1 for c in p.iterdir() if c.is_dir() and not c.name.startswith("."))
+                inner = (f"; its {subs} sub-folder{'s' if subs > 1 else ''} are not searched, "
+                         "name them") if subs else ""
                 raise FormatError(p, "", f"no file in this folder is a log mavpost reads "
-                                  f"(files: {listed})")
+                                  f"(files: {listed}{inner})")
             continue
         name = sniff(p)
         if name is None:

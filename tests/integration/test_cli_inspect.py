@@ -268,3 +268,71 @@ def test_rinex_truncated_gzip(tmp_path: Path) -> None:
     src = shared_data("igs_nya1_2024124/NYA100NOR_S_20241240000_01D_GN.rnx.gz").read_bytes()
     p = _broken(tmp_path, "cut.rnx.gz", src[: len(src) // 2])
     assert_one_line_error(*run(str(p)), name="cut.rnx.gz", where="")
+
+
+# --- many paths: what can be read is summarised, what cannot is listed with the reason -----
+
+NAV_FILE = Path(__file__).resolve().parents[2] / "sample_data" / "flight.nav"
+
+
+def test_an_unreadable_file_does_not_stop_the_others(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(b"ULog\x01\x12\x35" + bytes(100))
+    code, out, err = run(str(bad), str(NAV_FILE))
+    assert code == 0, err
+    assert f"== {NAV_FILE} (rinex) ==" in out and "ephemeris:" in out
+    assert f"unreadable:\n  {bad}, byte 0: unknown format" in out
+    code, out, err = run(str(bad), str(NAV_FILE), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert [f["path"] for f in doc["files"]] == [str(NAV_FILE)]
+    assert [u["path"] for u in doc["unreadable"]] == [str(bad)]
+    assert "unknown format" in doc["unreadable"][0]["error"]
+
+
+def test_nothing_readable_exits_non_zero_listing_each(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.bin", tmp_path / "b.ulg"
+    a.write_bytes(bytes(range(64)))
+    b.write_bytes(b"ULog\x01" + bytes(64))
+    code, out, err = run(str(a), str(b), "--json")
+    assert code == 2
+    doc = json.loads(out)  # the JSON still says what could not be read, and why
+    assert doc["files"] == [] and [u["path"] for u in doc["unreadable"]] == [str(a), str(b)]
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "nothing could be read" in lines[0]
+    assert "a.bin" in lines[0] and "b.ulg" in lines[0]
+
+
+def test_folders_are_searched_recursively(flight: dict[str, Path], tmp_path: Path) -> None:
+    top = tmp_path / "flights"
+    (top / "day1" / "gnss").mkdir(parents=True)
+    (top / "day2").mkdir()
+    (top / "day1" / "gnss" / "flight.nav").write_bytes(NAV_FILE.read_bytes())
+    (top / "day2" / "eskf.csv").write_bytes(flight["csv"].read_bytes())
+    (top / "day2" / "notes.txt").write_text("calm\n")
+    header = NAV_FILE.read_text().splitlines(keepends=True)[:3]  # cut inside the header
+    (top / "day2" / "cut.nav").write_text("".join(header))
+    code, out, err = run(str(top), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert [Path(f["path"]).name for f in doc["files"]] == ["flight.nav", "eskf.csv"]
+    assert [Path(u["path"]).name for u in doc["unreadable"]] == ["cut.nav"]
+    assert "line 4" in doc["unreadable"][0]["error"]
+    assert [Path(s).name for s in doc["skipped"]] == ["notes.txt"]
+    code, out, err = run(str(top), "--no-recursive")
+    assert code == 2 and "files: none" not in err
+    assert "2 sub-folders" in err and "without --no-recursive" in err
+
+
+def test_empty_folder_tree_says_so(tmp_path: Path) -> None:
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    code, _, err = run(str(tmp_path))
+    assert code == 2 and "files: none" not in err
+    assert "holds no files" in err
+
+
+def test_progress_goes_to_stderr_only(flight: dict[str, Path]) -> None:
+    quiet = run(str(flight["csv"]))
+    code, out, err = run(str(flight["csv"]), "--progress")
+    assert code == 0 and out == quiet[1]
+    assert "inspect: 1/1" in err and "eskf.csv" not in out.split("==")[0]

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from mavpost.log import EPHEMERIS, GNSS_OBS, FlightLog
+from mavpost.log import EPHEMERIS, GNSS_OBS, FlightLog, NavSolution
 from mavpost.summary import format_summary, summarise, time_stats
-from tests.unit.formats.sample_logs import T0, full_log
+from tests.unit.formats.sample_logs import T0, full_log, solution
 
 
 def test_time_stats_rate_and_gaps() -> None:
@@ -117,3 +117,44 @@ def test_empty_log() -> None:
     s = summarise(FlightLog(gnss_obs=GNSS_OBS.empty()))
     assert s["channels"]["gnss_obs"]["epochs"] == 0
     assert "no data" in format_summary(s)
+
+
+def _with_outages(n: int = 400, dt: float = 0.25) -> NavSolution:
+    sol = solution(T0 + np.arange(n) * dt, np.random.default_rng(5), "spp")
+    tab = sol.table.copy()
+    empty = np.zeros(n, dtype=bool)
+    empty[[0, 1]] = True            # no position before the first fix (2 rows)
+    empty[50:86] = True             # 36 rows: 9 s
+    empty[200] = True               # one row: 0.25 s
+    empty[300:312] = True           # 12 rows: 3 s
+    tab.loc[empty, ["lat_rad", "lon_rad", "h_m"]] = np.nan
+    return NavSolution(tab, name="spp")
+
+
+def test_solution_position_outages_are_reported() -> None:
+    s = summarise(FlightLog(), {"spp": _with_outages()})
+    st = s["solutions"]["spp"]
+    assert st["rows"] == 400 and st["gaps"]["count"] == 0  # every row is there ...
+    out = st["position_outages"]                           # ... but not every position
+    assert st["positions"] == 400 - 51
+    assert out["count"] == 4 and out["rows"] == 51
+    assert out["longest_s"] == pytest.approx(9.0)
+    assert out["longest_start_gps_s"] == pytest.approx(T0 + 50 * 0.25)
+    assert [g["rows"] for g in out["first"]] == [2, 36, 1, 12]
+    assert [g["length_s"] for g in out["first"]] == pytest.approx([0.5, 9.0, 0.25, 3.0])
+    assert out["first"][1]["start_utc"] == "2024-05-02T23:59:54.500Z"
+    json.dumps(s, allow_nan=False)
+    text = format_summary(s)
+    assert "no gaps" not in text.split("solution spp")[1].split("positions")[1]
+    assert ("positions: 349 of 400 rows; 4 outages (51 rows without a position), longest "
+            "9 s from 2024-05-02T23:59:54.500Z") in text
+
+
+def test_solution_without_outages_and_reference_outages() -> None:
+    sol = solution(T0 + np.arange(10.0), np.random.default_rng(5), "eskf20")
+    st = summarise(FlightLog(), {"a": sol})["solutions"]["a"]
+    assert st["positions"] == 10 and st["position_outages"]["count"] == 0
+    assert "positions: every row" in format_summary(summarise(FlightLog(), {"a": sol}))
+    s = summarise(FlightLog(reference=_with_outages()))
+    assert s["channels"]["reference"]["position_outages"]["count"] == 4
+    assert "4 outages" in format_summary(s)

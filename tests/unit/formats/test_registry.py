@@ -158,3 +158,10 @@ def test_rinex_is_registered_with_header_facts() -> None:
     log = open_log([obs, nav])  # one flight: observations + ephemerides merged
     assert log.gnss_obs is not None and log.ephemeris is not None
     assert log.meta.sources == (str(obs), str(nav))
+
+
+def test_a_folder_of_folders_says_its_sub_folders_are_not_searched(tmp_path: Path) -> None:
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    with pytest.raises(FormatError, match="its 2 sub-folders are not searched, name them"):
+        expand_paths([tmp_path])
