@@ -184,7 +184,7 @@ def position_outages(t_gps_s: Any, has_position: Any) -> dict[str, Any]:
     nominal = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
     edges = np.diff(np.concatenate(([0], (~ok).astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    runs = []
+    runs: list[dict[str, Any]] = []
     for i0, i1 in zip(starts.tolist(), ends.tolist(), strict=True):
         if i0 > 0 and i1 < len(t) - 1:
             length = float(t[i1 + 1] - t[i0 - 1]) - nominal
