@@ -221,11 +221,12 @@ def read_solution_csv(path: str | Path) -> NavSolution:
     missing = [c for c in REQUIRED if c not in columns]
     if missing:
         raise FormatError(p, f"line {header_no}",
-                          f"not a solution CSV: missing columns {missing} "
-                          f"(the header has {columns[:12]}{' ...' if len(columns) > 12 else ''})")
+                          f"not a solution CSV: missing columns {', '.join(missing)} "
+                          f"(the header has {', '.join(columns[:12])}"
+                          f"{' ...' if len(columns) > 12 else ''})")
     if len(set(columns)) != len(columns):
         dup = sorted({c for c in columns if columns.count(c) > 1})
-        raise FormatError(p, f"line {header_no}", f"duplicate columns {dup}")
+        raise FormatError(p, f"line {header_no}", f"duplicate columns {', '.join(dup)}")
     n_sep = len(columns) - 1
     data_lines = lines[n_comment + 1:]
     for i, line in enumerate(data_lines):

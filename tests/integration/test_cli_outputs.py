@@ -168,3 +168,32 @@ def test_observations_of_two_receivers_are_refused_unless_asked(tmp_path: Path) 
     assert len(line.splitlines()) == 1 and "different receivers" in line
     assert "flight.obs" in line and nya1.name in line and "--mixed-receivers" in line
     assert not out.exists()
+
+
+# --- progress: on stderr, only when asked or on a terminal ----------------------------------
+
+
+def test_process_log_progress_is_on_stderr_only(tmp_path: Path) -> None:
+    geonet = shared_data("rtklib_geonet_0759_3040")
+    args = ("process", "log", str(geonet / "30400920.05o"), str(geonet / "30400920.05n"),
+            "--filter", "spp")
+    code, quiet_out, quiet_err = run(*args, "-o", str(tmp_path / "a.csv"))
+    assert code == 0 and quiet_err == ""  # not a terminal: no progress
+    code, out, err = run(*args, "-o", str(tmp_path / "b.csv"), "--progress")
+    assert code == 0, err
+    assert out == quiet_out.replace("a.csv", "b.csv")
+    assert "process log: 3/3" in err and "positions and velocities of 120 epochs" in err
+
+
+def test_demo_progress_says_the_first_run_compiles(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from mavpost.demo import DemoResult
+
+    def fake(outdir: str) -> DemoResult:
+        return DemoResult(Path(outdir), (), {}, {"gnss": 7})
+    monkeypatch.setattr("mavpost.demo.run_demo", fake)
+    code, out, err = run("demo", "-o", str(tmp_path / "d"), "--progress")
+    assert code == 0 and out.startswith("sample flight: 7 GNSS epochs")
+    assert "the first run on this machine also compiles" in err and "demo: 1/1" in err
+    code, out, err = run("demo", "-o", str(tmp_path / "d"))
+    assert code == 0 and err == ""

@@ -141,7 +141,7 @@ def test_missing_columns(tmp_path: Path) -> None:
     p = tmp_path / "pos.csv"
     p.write_text("% rtklib\ntime,lat,lon\n1,2,3\n")
     with pytest.raises(FormatError, match=r"pos\.csv, line 1: not a solution CSV: missing "
-                       r"columns \['t_gps_s', 'lat_deg'") as err:
+                       r"columns t_gps_s, lat_deg, .* \(the header has % rtklib\)") as err:
         read_solution_csv(p)
     assert "yaw_deg" in str(err.value)
     assert not sc.sniff(p, p.read_bytes())
