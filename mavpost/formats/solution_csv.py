@@ -83,7 +83,8 @@ _COLUMN_DOCS = {
     "roll_deg": "roll, 3-2-1 Euler angles of C_nb, deg", "pitch_deg": "pitch, deg",
     "yaw_deg": "yaw (heading), deg",
     "pl_m": "3-D protection level: the largest position error one undetected faulty "
-            "satellite could cause, m",
+            "satellite could cause without the residual test seeing it, m (nan without "
+            "redundancy)",
     "spp_flags": "bit flags of the position fix: 1 no position, 2 too few satellites, "
                  "4 not converged, 8 DOP too high, 16 no redundancy (untested), "
                  "32 a satellite excluded by the fault test, 64 residual test failed, "

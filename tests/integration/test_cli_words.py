@@ -37,3 +37,14 @@ def test_help_has_no_plan_names_or_code(argv: tuple[str, ...]) -> None:
 def test_readme_has_no_plan_names() -> None:
     text = README.read_text()
     assert not PLAN_NAMES.search(text), PLAN_NAMES.search(text)
+
+
+def test_readme_examples_write_into_a_scratch_folder() -> None:
+    """No example writes into the clone (or wherever the reader happens to be)."""
+    blocks = re.findall(r"```bash\n(.*?)```", README.read_text(), flags=re.S)
+    lines = [ln for b in blocks for ln in b.splitlines() if ln.startswith("mavpost ")]
+    outputs = [m.group(1) for ln in lines for m in re.finditer(r"(?:-o|flight) (\S+)", ln)]
+    assert outputs, lines
+    for out in outputs:
+        assert out.startswith('"$scratch/'), out
+    assert any("scratch=$(mktemp -d)" in b for b in blocks)
