@@ -494,6 +494,7 @@ def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Input
     claims (sorted by name; hidden entries and links to folders left out; into
     sub-folders when ``recursive``)."""
     from mavpost.formats.registry import sniff
+    from mavpost.formats.solution_csv import sidecar_path
 
     files: list[tuple[Path, str | None]] = []
     skipped: list[Path] = []
@@ -532,6 +533,8 @@ def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Input
             walk(p)
         else:
             files.append((p, None))
+    sidecars = {sidecar_path(f) for f, fmt in files if fmt == "solution_csv"}
+    skipped = [s for s in skipped if s not in sidecars]  # read with their solution CSV
     return Inputs(tuple(files), tuple(skipped), tuple(folders), tuple(unsearched))
 
 

@@ -22,6 +22,7 @@ def demo(outdir: str, progress: bool | None) -> None:
     """
     from mavpost.demo import run_demo
     from mavpost.fileio import check_output_dir
+    from mavpost.formats.solution_csv import sidecar_path
 
     check_output_dir(outdir, what="-o")
     with Progress("demo", 1, progress) as bar:
@@ -38,3 +39,5 @@ def demo(outdir: str, progress: bool | None) -> None:
                    f"{rms(('dvn_mps', 'dve_mps', 'dvd_mps'))} m/s")
     for p in res.files:
         click.echo(f"wrote {p}")
+        if p.suffix == ".csv" and sidecar_path(p).is_file():
+            click.echo(f"wrote {sidecar_path(p)}")

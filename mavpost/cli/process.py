@@ -108,4 +108,5 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, systems: 
             path = write_solution_csv(output, sol)
     n_vel = int(tab["vn_mps"].notna().sum())
     click.echo(f"{path}: {len(tab)} epochs, {n_pos} positions (SPP {''.join(sys_t)}), "
-               f"{n_vel} velocities ({sol.config['velocity_method'].split(' ')[0]})")
+               f"{n_vel} velocities ({sol.config['velocity_method'].split(' ')[0]}); "
+               f"configuration in {sidecar_path(path).name}")

@@ -30,6 +30,7 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
     missing; the folder above it must exist.
     """
     from mavpost.fileio import check_output_dir, check_output_file
+    from mavpost.formats.solution_csv import sidecar_path
     from mavpost.sim.config import SimConfig, load_config
     from mavpost.sim.flight import FlightResult
     from mavpost.sim.flight import simulate_flight as run
@@ -43,6 +44,8 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
                 on_result=kept.append if figure_path else None)
     for p in paths.all():
         click.echo(f"{p}  ({p.stat().st_size / 1e6:.2f} MB)")
+        if p.suffix == ".csv" and sidecar_path(p).is_file():
+            click.echo(f"{sidecar_path(p)}  (its configuration)")
     if figure_path:
         from mavpost.reports.figures import flight_roll_and_satellites, save_png
 

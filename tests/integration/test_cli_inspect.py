@@ -309,6 +309,7 @@ def test_folders_are_searched_recursively(flight: dict[str, Path], tmp_path: Pat
     (top / "day2").mkdir()
     (top / "day1" / "gnss" / "flight.nav").write_bytes(NAV_FILE.read_bytes())
     (top / "day2" / "eskf.csv").write_bytes(flight["csv"].read_bytes())
+    (top / "day2" / "eskf.json").write_bytes(flight["csv"].with_suffix(".json").read_bytes())
     (top / "day2" / "notes.txt").write_text("calm\n")
     header = NAV_FILE.read_text().splitlines(keepends=True)[:3]  # cut inside the header
     (top / "day2" / "cut.nav").write_text("".join(header))

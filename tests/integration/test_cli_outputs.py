@@ -181,7 +181,7 @@ def test_process_log_progress_is_on_stderr_only(tmp_path: Path) -> None:
     assert code == 0 and quiet_err == ""  # not a terminal: no progress
     code, out, err = run(*args, "-o", str(tmp_path / "b.csv"), "--progress")
     assert code == 0, err
-    assert out == quiet_out.replace("a.csv", "b.csv")
+    assert out == quiet_out.replace("a.csv", "b.csv").replace("a.json", "b.json")
     assert "process log: 3/3" in err and "positions and velocities of 120 epochs" in err
 
 
