@@ -33,8 +33,14 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; on success rename it onto ``path``.
 
     On an exception the temporary file is removed and ``path`` is left untouched.
+
+    Raises:
+        ConfigError: ``path`` names a folder (see :func:`check_output_file` to check
+            a location before the work).
     """
     target = Path(path)
+    if target.name in ("", ".", "..") or target.is_dir():
+        raise ConfigError(f"{path}: names a folder, not a file; give a file name")
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
         yield tmp

@@ -197,3 +197,11 @@ def test_demo_progress_says_the_first_run_compiles(tmp_path: Path,
     assert "the first run on this machine also compiles" in err and "demo: 1/1" in err
     code, out, err = run("demo", "-o", str(tmp_path / "d"))
     assert code == 0 and err == ""
+
+
+def test_library_writers_refuse_a_folder_in_one_line(tmp_path: Path) -> None:
+    from mavpost.fileio import atomic_output
+
+    for bad in (tmp_path, Path(".")):
+        with pytest.raises(ConfigError, match="names a folder"), atomic_output(bad):
+            pass
