@@ -47,7 +47,7 @@ class Progress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, desc=desc, file=sys.stderr, leave=True,
-                             bar_format="{desc}: {n}/{total} {bar} {postfix} [{elapsed}]")
+                             bar_format="{desc}: {n}/{total} |{bar:12}|{postfix} [{elapsed}]")
             self._ticker = threading.Thread(target=self._tick, daemon=True)
             self._ticker.start()
 
