@@ -7,6 +7,7 @@
   holds what you name must already exist and be writable; mavpost creates the output
   folder you name (``demo -o``, ``simulate flight``) but never the folders above it, so a
   typo cannot scatter folders over the file system.
+* :func:`sidecar_path` — where the JSON sidecar of an output file goes.
 * :func:`jsonable` — turn configuration and metadata values (numpy scalars and arrays,
   tuples, paths, dataclasses) into plain JSON values; non-finite floats become ``null``
   so the text is strict JSON (what Foxglove and other tools parse).
@@ -22,8 +23,6 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from mavpost.errors import ConfigError, SchemaError
 
@@ -48,6 +47,13 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def sidecar_path(path: str | Path) -> Path:
+    """The JSON sidecar beside the output file ``path`` (e.g. a solution's configuration):
+    its suffix replaced by ``.json``, or ``.json`` appended when it already ends so."""
+    p = Path(path)
+    return p.with_name(p.name + ".json") if p.suffix == ".json" else p.with_suffix(".json")
 
 
 def _probe_writable(folder: Path, target: Path, what: str) -> None:
@@ -145,6 +151,8 @@ def jsonable(value: Any, where: str = "value", *,
     ``default`` is given (e.g. ``str``, as for ``json.dumps``) and otherwise raises
     :class:`SchemaError` naming ``where``.
     """
+    import numpy as np  # here, so that checking an output location stays light
+
     if value is None or isinstance(value, bool | str):
         return value
     if isinstance(value, int | np.integer):

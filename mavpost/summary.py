@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from mavpost.errors import FormatError, MavpostError
-from mavpost.fileio import jsonable
+from mavpost.fileio import jsonable, sidecar_path
 from mavpost.geo.frames import lla_from_ecef
 from mavpost.geo.time import datetime_from_gps
 from mavpost.log import NAV_SOLUTION, FlightLog, LaserScans, NavSolution
@@ -494,7 +494,6 @@ def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Input
     claims (sorted by name; hidden entries and links to folders left out; into
     sub-folders when ``recursive``)."""
     from mavpost.formats.registry import sniff
-    from mavpost.formats.solution_csv import sidecar_path
 
     files: list[tuple[Path, str | None]] = []
     skipped: list[Path] = []

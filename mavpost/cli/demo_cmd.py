@@ -18,13 +18,13 @@ def demo(outdir: str, progress: bool | None) -> None:
     Today that is the GNSS-only solution (SPP positions, TDCP velocities); the
     integrated GPS/INS filters and the HTML report join as they are built.  It takes
     some seconds; the first run on a machine also compiles mavpost's numerical code
-    once (up to a minute more).
+    once, which can take a minute or more.
     """
-    from mavpost.demo import run_demo
-    from mavpost.fileio import check_output_dir
-    from mavpost.formats.solution_csv import sidecar_path
+    from mavpost.fileio import check_output_dir, sidecar_path
 
     check_output_dir(outdir, what="-o")
+    from mavpost.demo import run_demo
+
     with Progress("demo", 1, progress) as bar:
         bar.note("demo: processing the sample flight (the first run on this machine also "
                  "compiles the numerical code once)")

@@ -74,8 +74,7 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, systems: 
 
     A run that gives no position at any epoch writes nothing and exits with code 3.
     """
-    from mavpost.fileio import check_output_file
-    from mavpost.formats.solution_csv import sidecar_path
+    from mavpost.fileio import check_output_file, sidecar_path
 
     check_output_file(output, what="-o", inputs=paths)
     check_output_file(sidecar_path(output), what="the configuration file beside -o",

@@ -29,15 +29,15 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
     configuration and seed 1 give the bundled sample flight.  OUTDIR is created if
     missing; the folder above it must exist.
     """
-    from mavpost.fileio import check_output_dir, check_output_file
-    from mavpost.formats.solution_csv import sidecar_path
-    from mavpost.sim.config import SimConfig, load_config
-    from mavpost.sim.flight import FlightResult
-    from mavpost.sim.flight import simulate_flight as run
+    from mavpost.fileio import check_output_dir, check_output_file, sidecar_path
 
     check_output_dir(outdir, what="OUTDIR")
     if figure_path:
         check_output_file(figure_path, what="--figure")
+    from mavpost.sim.config import SimConfig, load_config
+    from mavpost.sim.flight import FlightResult
+    from mavpost.sim.flight import simulate_flight as run
+
     cfg = load_config(config_path) if config_path else SimConfig()
     kept: list[FlightResult] = []
     paths = run(cfg, seed, outdir, progress=progress,

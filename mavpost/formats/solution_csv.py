@@ -6,7 +6,7 @@ Layout: the column header is the first line, one line per epoch below it, nothin
     1398729600.0,2312,345600.0,78.92911,0.012,11.86508,0.011,...
 
 and beside it the sidecar ``SOLUTION.json`` (same name, suffix ``.json``; see
-:func:`sidecar_path`) with the producing configuration::
+:func:`mavpost.fileio.sidecar_path`) with the producing configuration::
 
     {"mavpost": "0.1.0", "solution": "spp", "csv": "spp.csv", "rows": 3279,
      "config": {...}, "columns": {"t_gps_s": "...", ...}}
@@ -46,7 +46,7 @@ import pandas as pd
 
 from mavpost import __version__
 from mavpost.errors import FormatError
-from mavpost.fileio import atomic_output, jsonable
+from mavpost.fileio import atomic_output, jsonable, sidecar_path
 from mavpost.formats._io import open_bytes
 from mavpost.geo.time import week_tow
 from mavpost.log import NAV_SOLUTION, FlightLog, Metadata, NavSolution
@@ -90,13 +90,6 @@ _COLUMN_DOCS = {
                  "32 a satellite excluded by the fault test, 64 residual test failed, "
                  "128 protection level above the limit",
 }
-
-
-def sidecar_path(path: str | Path) -> Path:
-    """The sidecar JSON of the solution CSV ``path``: its suffix replaced by ``.json``
-    (``.json`` appended when the CSV itself is named ``*.json``)."""
-    p = Path(path)
-    return p.with_name(p.name + ".json") if p.suffix == ".json" else p.with_suffix(".json")
 
 
 def _column_docs(columns: list[str]) -> dict[str, str]:

@@ -205,3 +205,19 @@ def test_library_writers_refuse_a_folder_in_one_line(tmp_path: Path) -> None:
     for bad in (tmp_path, Path(".")):
         with pytest.raises(ConfigError, match="names a folder"), atomic_output(bad):
             pass
+
+
+def test_a_bad_output_is_refused_before_loading_the_numerical_libraries() -> None:
+    """The check comes first: it costs the start-up, not the imports of the work."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom mavpost.cli.main import cli\n"
+            "try:\n    cli.main(sys.argv[1:], prog_name='mavpost')\n"
+            "except SystemExit as e:\n    print(e.code, 'pandas' in sys.modules, "
+            "'numpy' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", code, "process", "log", OBS, NAV, "--filter",
+                        "spp", "-o", "/nonexistent_dir/out.csv"],
+                       capture_output=True, text=True, check=False, timeout=120)
+    assert p.stdout.split() == ["2", "False", "False"], p.stdout + p.stderr
+    assert "does not exist" in p.stderr
