@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import click
 
-from mavpost.cli.common import not_built
+from mavpost.cli.common import (
+    Progress,
+    echo_warnings,
+    not_built,
+    progress_option,
+    reader_options,
+    reader_options_from,
+)
 from mavpost.errors import DataError
 
 
@@ -13,17 +22,55 @@ def process() -> None:
     """Turn a log into a navigation solution."""
 
 
+def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
+    """Why a GNSS solution has no position at any epoch, from its ``spp_flags`` and
+    ``n_sat`` columns (one clause a user can act on)."""
+    from mavpost.gnss.spp import SppFlag
+
+    n = len(table)
+    if n == 0:
+        return "the logs hold no observation epoch"
+    flags = table["spp_flags"].to_numpy().astype(int) if "spp_flags" in table else None
+    if flags is None:
+        return "no epoch had a solution"
+    n_sat = table["n_sat"].to_numpy() if "n_sat" in table else None
+    most = int(n_sat.max()) if n_sat is not None and len(n_sat) else 0
+    if (flags & SppFlag.TOO_FEW_SATS).sum() * 2 >= n:
+        return (f"too few satellites above the {elev_mask_deg:g}° elevation mask with systems "
+                f"{systems} (at most {most} at one epoch, 4 are needed); lower --elev-mask "
+                "or add systems")
+    if (flags & SppFlag.HIGH_DOP).sum() * 2 >= n:
+        return "the satellite geometry was too weak at every epoch (DOP above the limit)"
+    if (flags & SppFlag.NOT_CONVERGED).sum() * 2 >= n:
+        return "the position did not converge at any epoch (check the observation file)"
+    return "every epoch's fix failed the fault test (check the observations and options)"
+
+
 @process.command("log")
 @click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option(
     "--filter",
     "filter_name",
-    type=click.Choice(["spp", "eskf17", "eskf20", "smoother"]),
-    default="eskf20",
+    type=click.Choice(["tdcp20", "tdcp17", "doppler20", "doppler17", "loose", "gnss", "spp"]),
+    default="tdcp20",
     show_default=True,
-    help="Estimator to run.",
+    help="Estimator: the GNSS/INS filter with 20 or 17 states aided by time-differenced "
+         "carrier phase (tdcp*) or Doppler (doppler*), or GNSS alone (spp).",
 )
-@click.option("-o", "--output", type=click.Path(), required=True, help="Solution file (.csv).")
+@click.option("-o", "--output", type=click.Path(), required=True,
+              help="Solution file (.csv or .mcap; the folder must exist).  A CSV solution's "
+                   "configuration goes beside it (.json); the filters also write "
+                   "NAME.measurements.csv beside it.")
+@click.option("--smoother", type=click.Choice(["none", "rts", "gtsam"]), default="none",
+              show_default=True, help="Smoother run over the forward filter.")
+@click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False),
+              default=None, help="Filter profile (TOML) with the sensors' datasheet figures; "
+                                 "overrides the figures the log carries.")
+@click.option("--gnss-outage", "outages", multiple=True, metavar="START:DURATION",
+              help="Withhold GNSS aiding from START for DURATION seconds (from the log "
+                   "start); repeatable.")
+@click.option("--rate", "rate_hz", type=float, default=None,
+              help="Output rate of the filter solution, Hz (default: every IMU sample).")
 @click.option("--systems", default="G", show_default=True,
               help="GNSS constellations: letters of G (GPS), E (Galileo), C (BeiDou), "
                    "J (QZSS), e.g. G, GE, GEC.")
@@ -36,34 +83,114 @@ def process() -> None:
 @click.option("--velocity", type=click.Choice(["auto", "tdcp", "doppler", "none"]),
               default="auto", show_default=True,
               help="Velocity for --filter spp: TDCP where carrier phase exists, else Doppler.")
-def process_log(paths: tuple[str, ...], filter_name: str, output: str, systems: str,
-                elev_mask_deg: float, iono: str, velocity: str) -> None:
-    """Process the log files PATHS (RINEX obs/nav, MCAP, UBX, ...) into a solution."""
+@click.option("--mixed-receivers", is_flag=True,
+              help="Accept observation files of different receivers (marker, receiver, "
+                   "antenna or approximate position differ), refused otherwise.")
+@reader_options
+@progress_option
+def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
+                config_path: str | None, outages: tuple[str, ...], rate_hz: float | None,
+                systems: str, elev_mask_deg: float, iono: str, velocity: str,
+                mixed_receivers: bool, imu_mapping: str | None, imu_axes: str | None,
+                imu_mount_rpy: str | None, topics: tuple[str, ...],
+                progress: bool | None) -> None:
+    """Process the log files PATHS (RINEX obs/nav, MCAP, UBX, ULog, ...) into a solution.
+
+    A run that gives no solution writes nothing and exits with code 3.
+    """
+    from mavpost.fileio import check_output_file, sidecar_path
+
+    check_output_file(output, what="-o", inputs=paths)
+    check_output_file(sidecar_path(output), what="the configuration file beside -o",
+                      inputs=paths)
     from mavpost.gnss.config import GnssModelConfig, parse_systems
 
     # The GNSS measurement model is validated before any file is read.
     model = GnssModelConfig(systems=parse_systems(systems), elev_mask_deg=elev_mask_deg,
                             iono=iono)
+    options = reader_options_from(imu_mapping, imu_axes, imu_mount_rpy, topics)
     if filter_name != "spp":
-        raise not_built(f"process log --filter {filter_name}")
+        _process_filter(paths, filter_name, output, smoother, config_path, outages, rate_hz,
+                        options, mixed_receivers, progress)
+        return
     from mavpost.formats.registry import open_log
     from mavpost.formats.solution_csv import write_solution_csv
     from mavpost.gnss.pipeline import GnssConfig, gnss_solution
     from mavpost.gnss.spp import SppConfig
 
     cfg = GnssConfig(spp=SppConfig(model=model), velocity=velocity)
-    sol = gnss_solution(open_log(paths), cfg)
-    tab = sol.table
-    n_pos = int(tab["lat_rad"].notna().sum())
-    if n_pos == 0:
-        raise DataError(f"no epoch of the {len(tab)} got a position (too few satellites "
-                        "above the elevation mask, or no usable signal): nothing was written; "
-                        "lower the elevation mask or choose more systems")
-    for note in sol.config.get("warnings", []):
-        click.echo(f"mavpost: warning: {note}", err=True)
-    path = write_solution_csv(output, sol)
+    with Progress("process log", 3, progress) as bar:
+        with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
+            log = open_log(paths, options, mixed_receivers=mixed_receivers)
+        echo_warnings(log)
+        n_ep = 0 if log.gnss_epochs is None else len(log.gnss_epochs)
+        with bar.step(f"positions and velocities of {n_ep} epochs"):
+            sol = gnss_solution(log, cfg)
+        tab = sol.table
+        n_pos = int(tab["lat_rad"].notna().sum())
+        if n_pos == 0:
+            raise DataError(f"no position at any of the {len(tab)} epochs: "
+                            f"{no_solution_reason(tab, elev_mask_deg, ''.join(model.systems))}"
+                            "; nothing was written")
+        for note in sol.config.get("warnings", []):
+            click.echo(f"mavpost: warning: {note}", err=True)
+        with bar.step("writing"):
+            path = write_solution_csv(output, sol)
     n_vel = int(tab["vn_mps"].notna().sum())
     used = ", ".join(f"{s} {n}" for s, n in sol.config["satellites_used"].items())
     click.echo(f"{path}: {len(tab)} epochs, {n_pos} positions (SPP {''.join(model.systems)}; "
                f"satellites used {used}), "
-               f"{n_vel} velocities ({sol.config['velocity_method'].split(' ')[0]})")
+               f"{n_vel} velocities ({sol.config['velocity_method'].split(' ')[0]}); "
+               f"configuration in {sidecar_path(path).name}")
+
+
+def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
+                    config_path: str | None, outages: tuple[str, ...],
+                    rate_hz: float | None, options: dict[str, Any], mixed_receivers: bool,
+                    progress: bool | None) -> None:
+    """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
+    if filter_name in ("loose", "gnss"):
+        raise not_built(f"process log --filter {filter_name}")
+    if smoother == "rts":
+        raise not_built(f"process log --smoother {smoother}")
+    from mavpost.formats.registry import open_log
+    from mavpost.fusion.config import load_config
+    from mavpost.fusion.filter import parse_outage, resample, run_filter
+    from mavpost.fusion.output import check_output_path, write_result
+
+    check_output_path(output)
+    windows = [parse_outage(o) for o in outages]
+    with Progress("process log", 3 if smoother == "none" else 4, progress) as bar:
+        with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
+            log = open_log(paths, options, mixed_receivers=mixed_receivers)
+        echo_warnings(log)
+        cfg = load_config(filter_name, log.meta.sensor_specs, config_path)
+        with bar.step(f"{filter_name} filter"):
+            result = run_filter(log, cfg, windows)
+        if smoother == "gtsam":
+            from mavpost.fusion.smoother import run_smoother
+
+            with bar.step("GTSAM smoother"):
+                res = run_smoother(log, filter_result=result, outages=windows)
+            with bar.step("writing"):
+                sol_path, meas_path = write_result(output, res)  # type: ignore[arg-type]
+            m = res.measurements
+            counts = m["status"].value_counts()
+            click.echo(f"{sol_path}: {len(res.solution.table)} epochs (gtsam smoother, "
+                       f"{res.stats.iterations} iterations, {res.timings['total']:.1f} s); "
+                       f"{meas_path}: {int(counts.get('used', 0))} used, "
+                       f"{int(counts.get('down-weighted', 0))} down-weighted, "
+                       f"{int(counts.get('rejected', 0))} rejected of {len(m)} measurements")
+            return
+        if rate_hz is not None:
+            result = resample(result, rate_hz)
+        with bar.step("writing"):
+            sol_path, meas_path = write_result(output, result)
+    tab = result.solution.table
+    m = result.measurements
+    th = result.config["t_heading_valid_gps_s"]
+    click.echo(f"{sol_path}: {len(tab)} rows ({result.solution.name}, "
+               f"{result.config['states']} states, "
+               f"{result.config['alignment']} alignment, heading valid from "
+               f"{th - float(tab['t_gps_s'].iloc[0]):.2f} s); {meas_path}: "
+               f"{int(m['used'].sum())} of {len(m)} measurements used")

@@ -11,7 +11,7 @@ def simulate() -> None:
 
 
 @simulate.command("flight")
-@click.argument("outdir", type=click.Path(file_okay=False))
+@click.argument("outdir", type=click.Path())
 @click.option("--seed", type=int, default=1, show_default=True)
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False),
               help="TOML file overriding any subset of the configuration.")
@@ -24,10 +24,16 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
     """Simulate the sample flight (or another) into OUTDIR.
 
     Writes flight.mcap (IMU, temperature, laser, reference), flight.obs and flight.nav
-    (RINEX 3), reference.csv, truth.npz and truth.json (never read by processing) and
-    config.toml (the full configuration).  The default configuration and seed 1 give
-    the bundled sample flight.
+    (RINEX 3), reference.csv (with reference.json), truth.npz and truth.json (never
+    read by processing) and config.toml (the full configuration).  The default
+    configuration and seed 1 give the bundled sample flight.  OUTDIR is created if
+    missing; the folder above it must exist.
     """
+    from mavpost.fileio import check_output_dir, check_output_file, sidecar_path
+
+    check_output_dir(outdir, what="OUTDIR")
+    if figure_path:
+        check_output_file(figure_path, what="--figure")
     from mavpost.sim.config import SimConfig, load_config
     from mavpost.sim.flight import FlightResult
     from mavpost.sim.flight import simulate_flight as run
@@ -38,6 +44,8 @@ def simulate_flight(outdir: str, seed: int, config_path: str | None, figure_path
                 on_result=kept.append if figure_path else None)
     for p in paths.all():
         click.echo(f"{p}  ({p.stat().st_size / 1e6:.2f} MB)")
+        if p.suffix == ".csv" and sidecar_path(p).is_file():
+            click.echo(f"{sidecar_path(p)}  (its configuration)")
     if figure_path:
         from mavpost.reports.figures import flight_roll_and_satellites, save_png
 

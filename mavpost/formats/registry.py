@@ -178,8 +178,11 @@ def expand_paths(paths: Sequence[str | Path]) -> Expanded:
                     found += 1
             if not found:
                 listed = ", ".join(c.name for c in skipped if c.parent == p) or "none"
+                subs = sum(1 for c in p.iterdir() if c.is_dir() and not c.name.startswith("."))
+                inner = (f"; its {subs} sub-folder{'s' if subs > 1 else ''} are not searched, "
+                         "name them") if subs else ""
                 raise FormatError(p, "", f"no file in this folder is a log mavpost reads "
-                                  f"(files: {listed})")
+                                  f"(files: {listed}{inner})")
             continue
         name = sniff(p)
         if name is None:
@@ -210,20 +213,22 @@ def open_file(path: str | Path, format: str | None = None) -> Opened:
     return Opened(p, name, log, sols, header)
 
 
-def open_log(paths: Sequence[str | Path]) -> FlightLog:
+def open_log(paths: Sequence[str | Path], *, mixed_receivers: bool = False) -> FlightLog:
     """Read the files (and folders) of one flight into one FlightLog.
 
     Each file is sniffed and read by its reader; the logs are merged with
     :func:`mavpost.log.merge_logs`.  Solutions stored in MCAP files are not part of
     a FlightLog (use :func:`open_file`); a solution CSV becomes the log's reference.
     Files skipped in folders are listed in ``meta.extra["skipped_files"]``.
+    ``mixed_receivers``: see :func:`~mavpost.log.merge_logs`.
 
     Raises:
         FormatError: see :func:`expand_paths` and the readers.
+        DataError: observations of different receivers (see :func:`merge_logs`).
     """
     exp = expand_paths(paths)
     logs = [READERS[name].read(p) for p, name in exp.files]
-    log = merge_logs(logs)
+    log = merge_logs(logs, mixed_receivers=mixed_receivers)
     if exp.skipped:
         extra = {**log.meta.extra, "skipped_files": [str(s) for s in exp.skipped]}
         log = log.replace(meta=dataclasses.replace(log.meta, extra=extra))
