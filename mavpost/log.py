@@ -437,7 +437,8 @@ def merge_logs(logs: Iterable[FlightLog]) -> FlightLog:
     """Combine logs read from several files of one flight into one.
 
     Tables of the same channel are concatenated and sorted by time; metadata fields
-    are taken from the first log that sets them; sources are joined.
+    are taken from the first log that sets them; sources and the readers' warnings
+    (``meta.extra["warnings"]``, one line each) are joined.
     """
     logs = list(logs)
     if not logs:
@@ -469,5 +470,8 @@ def merge_logs(logs: Iterable[FlightLog]) -> FlightLog:
                 meta_fields[f.name] = v
                 break
     meta_fields["sources"] = tuple(s for lg in logs for s in lg.meta.sources)
+    warnings = [w for lg in logs for w in lg.meta.extra.get("warnings", ())]
+    if warnings:  # every file's warnings, not only the first file's
+        meta_fields["extra"] = {**meta_fields.get("extra", {}), "warnings": warnings}
     fields["meta"] = Metadata(**meta_fields)
     return FlightLog(**fields)

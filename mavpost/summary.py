@@ -184,6 +184,8 @@ def _meta(log: FlightLog) -> dict[str, Any]:
         out["sensor_specs"] = jsonable(m.sensor_specs, "sensor_specs")
     if "skipped_files" in m.extra:
         out["skipped_files"] = [str(s) for s in m.extra["skipped_files"]]
+    if m.extra.get("warnings"):
+        out["warnings"] = [str(w) for w in m.extra["warnings"]]
     return out
 
 
@@ -356,6 +358,7 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         out.append("meta: " + "; ".join(facts))
     if meta.get("skipped_files"):
         out.append(f"skipped (not a known format): {', '.join(meta['skipped_files'])}")
+    out += [f"warning: {w}" for w in meta.get("warnings", ())]
     if "header" in summary:
         out += _header_lines(summary["header"])
     if not ch and not summary.get("solutions"):
@@ -387,8 +390,10 @@ def _header_lines(header: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def summarise_file(path: str | Path, format: str | None = None) -> dict[str, Any]:
-    """Read one file with the registry and summarise it.
+def summarise_file(path: str | Path, format: str | None = None,
+                   options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """Read one file with the registry (``options``: reader options by format name) and
+    summarise it.
 
     Returns:
         :func:`summarise` of its log, solutions and header, plus ``"path"`` and
@@ -398,6 +403,6 @@ def summarise_file(path: str | Path, format: str | None = None) -> dict[str, Any
     """
     from mavpost.formats.registry import open_file
 
-    opened = open_file(path, format)
+    opened = open_file(path, format, options)
     return {"path": str(opened.path), "format": opened.format,
             **summarise(opened.log, opened.solutions, opened.header)}

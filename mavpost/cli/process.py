@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from mavpost.cli.common import not_built
+from mavpost.cli.common import echo_warnings, not_built, reader_options, reader_options_from
 from mavpost.errors import ConfigError
 
 
@@ -35,8 +35,11 @@ def process() -> None:
 @click.option("--velocity", type=click.Choice(["auto", "tdcp", "doppler", "none"]),
               default="auto", show_default=True,
               help="Velocity for --filter spp: TDCP where carrier phase exists, else Doppler.")
+@reader_options
 def process_log(paths: tuple[str, ...], filter_name: str, output: str, systems: str,
-                elev_mask_deg: float, iono: str, velocity: str) -> None:
+                elev_mask_deg: float, iono: str, velocity: str, imu_mapping: str | None,
+                imu_axes: str | None, imu_mount_rpy: str | None,
+                topics: tuple[str, ...]) -> None:
     """Process the log files PATHS (RINEX obs/nav, MCAP, UBX, ...) into a solution."""
     if filter_name != "spp":
         raise not_built(f"process log --filter {filter_name}")
@@ -50,7 +53,9 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, systems: 
         raise ConfigError("--systems is empty; give e.g. G or GE")
     cfg = GnssConfig(spp=SppConfig(systems=sys_t, elev_mask_deg=elev_mask_deg, iono=iono),
                      velocity=velocity)
-    sol = gnss_solution(open_log(paths), cfg)
+    log = open_log(paths, reader_options_from(imu_mapping, imu_axes, imu_mount_rpy, topics))
+    echo_warnings(log)
+    sol = gnss_solution(log, cfg)
     path = write_solution_csv(output, sol)
     tab = sol.table
     n_pos = int(tab["lat_rad"].notna().sum())

@@ -43,6 +43,11 @@ class Reader:
             formats that also hold solutions (MCAP, solution CSV).
         header: optional ``header(path) -> dict | None``: JSON-able header facts as the
             file states them (e.g. a RINEX observation header), for ``inspect``.
+        sniff_with: optional ``sniff_with(path, head, options) -> bool`` used instead of
+            ``sniff`` when reader options are given for this format (a mapping given on
+            the command line can make a file readable that its content alone does not
+            identify, e.g. an IMU CSV).  Readers that take options accept them as keyword
+            arguments of ``read``/``read_all`` (see :func:`open_log`).
     """
 
     name: str
@@ -51,6 +56,12 @@ class Reader:
     read: Callable[[Path], FlightLog]
     read_all: Callable[[Path], tuple[FlightLog, dict[str, NavSolution]]] | None = None
     header: Callable[[Path], Mapping[str, Any] | None] | None = None
+    sniff_with: Callable[[Path, bytes, Mapping[str, Any]], bool] | None = None
+
+
+ReaderOptions = Mapping[str, Mapping[str, Any]]
+"""Options for readers by format name, passed as keyword arguments to its ``read``, e.g.
+``{"imu_csv": {"mapping": ImuCsvMapping(...)}, "rosbag": {"topics": {"imu": "/imu"}}}``."""
 
 
 @dataclass(frozen=True)
@@ -92,8 +103,8 @@ def register(reader: Reader, *, before: str | None = None) -> None:
 def _lazy(module: str, attr: str) -> Callable[..., Any]:
     """A function that imports ``module`` on first call and calls its ``attr``."""
 
-    def call(*args: Any) -> Any:
-        return getattr(importlib.import_module(module), attr)(*args)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        return getattr(importlib.import_module(module), attr)(*args, **kwargs)
 
     call.__name__ = attr
     call.__qualname__ = f"{module}.{attr}"
@@ -113,15 +124,22 @@ def _check_file(path: Path) -> None:
         raise FormatError(path, "", "not a regular file")
 
 
-def sniff(path: str | Path) -> str | None:
-    """The name of the first reader that claims ``path``, or None."""
+def sniff(path: str | Path, options: ReaderOptions | None = None) -> str | None:
+    """The name of the first reader that claims ``path``, or None.
+
+    A reader with options in ``options`` (and a ``sniff_with``) is asked with them.
+    """
     p = Path(path)
     _check_file(p)
     head = _head(p)
     if not head:
         return None
     for reader in READERS.values():
-        if reader.sniff(p, head):
+        opts = (options or {}).get(reader.name)
+        if opts and reader.sniff_with is not None:
+            if reader.sniff_with(p, head, opts):
+                return reader.name
+        elif reader.sniff(p, head):
             return reader.name
     return None
 
@@ -130,8 +148,10 @@ def _unknown(path: Path) -> FormatError:
     head = _head(path)
     if not head:
         return FormatError(path, "", "empty file")
+    from mavpost.formats.signatures import unknown_message
+
     known = ", ".join(r.description for r in READERS.values())
-    return FormatError(path, "byte 0", f"unknown format: not {known}; first bytes {head[:24]!r}")
+    return FormatError(path, "byte 0", unknown_message(head, known))
 
 
 @dataclass(frozen=True)
@@ -147,7 +167,8 @@ class Expanded:
     skipped: tuple[Path, ...] = ()
 
 
-def expand_paths(paths: Sequence[str | Path]) -> Expanded:
+def expand_paths(paths: Sequence[str | Path],
+                 options: ReaderOptions | None = None) -> Expanded:
     """Resolve files and folders to the files to read and their formats.
 
     A folder stands for the files in it (not recursive; hidden files skipped), sorted by
@@ -168,7 +189,7 @@ def expand_paths(paths: Sequence[str | Path]) -> Expanded:
                 if child.name.startswith(".") or not child.is_file():
                     continue
                 try:
-                    name = sniff(child)
+                    name = sniff(child, options)
                 except FormatError:  # e.g. a multi-file zip (.npz) beside the logs
                     name = None
                 if name is None:
@@ -181,48 +202,54 @@ def expand_paths(paths: Sequence[str | Path]) -> Expanded:
                 raise FormatError(p, "", f"no file in this folder is a log mavpost reads "
                                   f"(files: {listed})")
             continue
-        name = sniff(p)
+        name = sniff(p, options)
         if name is None:
             raise _unknown(p)
         files.append((p, name))
     return Expanded(tuple(files), tuple(skipped))
 
 
-def open_file(path: str | Path, format: str | None = None) -> Opened:
+def open_file(path: str | Path, format: str | None = None,
+              options: ReaderOptions | None = None) -> Opened:
     """Read one file as what it is: its log, its solutions and its header facts.
 
     Args:
         path: the file.
         format: the reader to use; sniffed from the content when None.
+        options: reader options by format name (:data:`ReaderOptions`).
     Raises:
         FormatError: unknown format, or what the reader raises for a broken file.
     """
     p = Path(path)
-    name = format or sniff(p)
+    name = format or sniff(p, options)
     if name is None:
         raise _unknown(p)
     reader = READERS[name]
+    kw = dict((options or {}).get(name) or {})
     if reader.read_all is not None:
-        log, sols = reader.read_all(p)
+        log, sols = reader.read_all(p, **kw)
     else:
-        log, sols = reader.read(p), {}
+        log, sols = reader.read(p, **kw), {}
     header = reader.header(p) if reader.header is not None else None
     return Opened(p, name, log, sols, header)
 
 
-def open_log(paths: Sequence[str | Path]) -> FlightLog:
+def open_log(paths: Sequence[str | Path], options: ReaderOptions | None = None) -> FlightLog:
     """Read the files (and folders) of one flight into one FlightLog.
 
     Each file is sniffed and read by its reader; the logs are merged with
     :func:`mavpost.log.merge_logs`.  Solutions stored in MCAP files are not part of
     a FlightLog (use :func:`open_file`); a solution CSV becomes the log's reference.
-    Files skipped in folders are listed in ``meta.extra["skipped_files"]``.
+    Files skipped in folders are listed in ``meta.extra["skipped_files"]``.  ``options``
+    (:data:`ReaderOptions`) go to the readers they name as keyword arguments.  What the
+    readers had to skip or assume is in ``meta.extra["warnings"]`` (one line each).
 
     Raises:
         FormatError: see :func:`expand_paths` and the readers.
     """
-    exp = expand_paths(paths)
-    logs = [READERS[name].read(p) for p, name in exp.files]
+    exp = expand_paths(paths, options)
+    logs = [READERS[name].read(p, **dict((options or {}).get(name) or {}))
+            for p, name in exp.files]
     log = merge_logs(logs)
     if exp.skipped:
         extra = {**log.meta.extra, "skipped_files": [str(s) for s in exp.skipped]}
@@ -260,4 +287,10 @@ register(Reader(
     sniff=_lazy("mavpost.formats.rtklib_pos", "sniff"),
     read=_lazy("mavpost.formats.rtklib_pos", "read"),
     read_all=_lazy("mavpost.formats.rtklib_pos", "read_all"),
+))
+register(Reader(
+    "imu_csv", "IMU CSV (with a column mapping or an RTKLIB .tag time-tag file)",
+    sniff=_lazy("mavpost.formats.imu_csv", "sniff"),
+    read=_lazy("mavpost.formats.imu_csv", "read"),
+    sniff_with=_lazy("mavpost.formats.imu_csv", "sniff_with"),
 ))

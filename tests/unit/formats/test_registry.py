@@ -97,7 +97,7 @@ def test_unknown_and_missing(tmp_path: Path) -> None:
     junk = tmp_path / "junk.dat"
     junk.write_bytes(b"\x00\x01\x02garbage" * 10)
     with pytest.raises(FormatError, match=r"junk\.dat, byte 0: unknown format: not MCAP "
-                       r"\(mavpost container\), .*solution CSV, RTKLIB solution \(\.pos\); "
+                       r"\(mavpost container\), .*solution CSV, RTKLIB solution \(\.pos\).*; "
                        r"first bytes b'\\x00\\x01"):
         open_log([junk])
     empty = tmp_path / "empty.o"
