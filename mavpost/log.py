@@ -247,6 +247,27 @@ AIRSPEED = Schema(
     "Airspeed samples.",
 )
 
+ODOMETRY = Schema(
+    "odometry",
+    _cols(
+        ("t_gps_s", "f8", "sample time, GPS time"),
+        ("x_o_m", "f8", "position in the odometry frame o (x forward at the start, y right, "
+         "z down)"),
+        ("y_o_m", "f8", "position y in o"),
+        ("z_o_m", "f8", "position z in o"),
+        ("roll_rad", "f8", "Euler roll of C_ob (3-2-1)"),
+        ("pitch_rad", "f8", "Euler pitch of C_ob"),
+        ("yaw_rad", "f8", "Euler yaw of C_ob"),
+        ("vx_b_mps", "f8", "velocity, body frame, x", False),
+        ("vy_b_mps", "f8", "velocity, body frame, y", False),
+        ("vz_b_mps", "f8", "velocity, body frame, z", False),
+        ("wx_b_rps", "f8", "angular rate, body frame, x", False),
+        ("wy_b_rps", "f8", "angular rate, body frame, y", False),
+        ("wz_b_rps", "f8", "angular rate, body frame, z", False),
+    ),
+    "Wheel or visual odometry: pose in a local frame fixed at its start, twist in the body.",
+)
+
 # --- navigation solution ------------------------------------------------------
 
 NAV_SOLUTION = Schema(
@@ -398,6 +419,7 @@ class FlightLog:
     laser: LaserScans | None = None
     baro: pd.DataFrame | None = None
     airspeed: pd.DataFrame | None = None
+    odometry: pd.DataFrame | None = None
     reference: NavSolution | None = None
     meta: Metadata = field(default_factory=Metadata)
 
@@ -430,6 +452,7 @@ _TABLE_SCHEMAS: dict[str, Schema] = {
     "receiver_pvt": RECEIVER_PVT,
     "baro": BARO,
     "airspeed": AIRSPEED,
+    "odometry": ODOMETRY,
 }
 
 

@@ -217,7 +217,7 @@ def summarise(log: FlightLog, solutions: Mapping[str, NavSolution] | None = None
         ch["ephemeris"] = _ephemeris(log.ephemeris)
     if log.glonass_ephemeris is not None:
         ch["glonass_ephemeris"] = _ephemeris(log.glonass_ephemeris)
-    for name in ("receiver_pvt", "baro", "airspeed"):
+    for name in ("receiver_pvt", "baro", "airspeed", "odometry"):
         df = getattr(log, name)
         if df is not None:
             ch[name] = time_stats(df["t_gps_s"])
@@ -317,7 +317,7 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             span = (f"; toc {st['first_toc_gpst']} – {st['last_toc_gpst']} GPST"
                     if "first_toc_gpst" in st else "")
             out.append(f"{name}: {st['records']} records: {per}{span}")
-    for name in ("receiver_pvt", "baro", "airspeed"):
+    for name in ("receiver_pvt", "baro", "airspeed", "odometry"):
         if name in ch:
             out += _block(name, ch[name], f"{ch[name]['rows']} samples")
     if "laser" in ch:

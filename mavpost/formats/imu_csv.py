@@ -66,8 +66,9 @@ import numpy as np
 import pandas as pd
 
 from mavpost.errors import ConfigError, FormatError
+from mavpost.formats.notes import cut_warning
 from mavpost.geo.rotations import C_from_euler
-from mavpost.geo.time import UNIX_MINUS_GPS_EPOCH_S, datetime_from_gps, gps_from_unix
+from mavpost.geo.time import UNIX_MINUS_GPS_EPOCH_S, gps_from_unix
 from mavpost.log import IMU, FlightLog, Metadata
 
 TAG_MAGIC = b"TIMETAG RTKLIB"
@@ -263,11 +264,6 @@ def sidecar_mapping(path: Path) -> Path | None:
     return None
 
 
-def gpst_text(t_gps_s: float) -> str:
-    """A GPS time for messages: ``2025-08-28 17:32:55.226 GPST``."""
-    return datetime_from_gps(t_gps_s, "gps").isoformat(" ", timespec="milliseconds") + " GPST"
-
-
 # --- time tags ------------------------------------------------------------------------
 
 
@@ -461,8 +457,8 @@ def read_imu_csv(path: str | Path, mapping: ImuCsvMapping | None = None) -> Flig
     if skipped_first and lo > first:
         extra["skipped_first_line"] = True
     if skipped_last:
-        warnings.append(f"{p}: the file ends inside a line at byte {int(starts[hi])} "
-                        f"(after {gpst_text(float(t[-1]))}); read up to the last complete line")
+        warnings.append(cut_warning(p, int(starts[hi]), None, "a line",
+                                    "read up to the last complete line", last_gps_s=float(t[-1])))
 
     acc_scale = mapping.g_mps2 if mapping.acc_unit == "g" else 1.0
     gyro_scale = _GYRO_UNITS[mapping.gyro_unit]

@@ -294,3 +294,8 @@ register(Reader(
     read=_lazy("mavpost.formats.imu_csv", "read"),
     sniff_with=_lazy("mavpost.formats.imu_csv", "sniff_with"),
 ))
+register(Reader(
+    "rosbag", "ROS 1 bag or ROS 2 bag/MCAP",
+    sniff=_lazy("mavpost.formats.rosbag", "sniff"),
+    read=_lazy("mavpost.formats.rosbag", "read"),
+), before="mcap")

@@ -96,7 +96,7 @@ def test_folder_skips_and_reports(files: dict, tmp_path: Path) -> None:
 def test_unknown_and_missing(tmp_path: Path) -> None:
     junk = tmp_path / "junk.dat"
     junk.write_bytes(b"\x00\x01\x02garbage" * 10)
-    with pytest.raises(FormatError, match=r"junk\.dat, byte 0: unknown format: not MCAP "
+    with pytest.raises(FormatError, match=r"junk\.dat, byte 0: unknown format: not .*MCAP "
                        r"\(mavpost container\), .*solution CSV, RTKLIB solution \(\.pos\).*; "
                        r"first bytes b'\\x00\\x01"):
         open_log([junk])
@@ -134,7 +134,7 @@ def test_register_order_and_replace(tmp_path: Path) -> None:
         def read(path: Path) -> FlightLog:
             return FlightLog()
 
-        register(Reader("magic", "magic test format", claim, read), before="mcap")
+        register(Reader("magic", "magic test format", claim, read), before=next(iter(READERS)))
         assert next(iter(READERS)) == "magic"
         f = tmp_path / "m"
         f.write_bytes(b"MAGIC and more")
