@@ -85,6 +85,7 @@ hour of 100 Hz IMU, against ~1 µs here.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -101,6 +102,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError, SchemaError
 from mavpost.fileio import atomic_output, jsonable
 from mavpost.formats._io import compression_of, open_bytes
+from mavpost.formats.notes import cut_warning
 from mavpost.log import (
     AIRSPEED,
     BARO,
@@ -838,8 +840,11 @@ class _Chan:
             [self.data[i] for i in order]
 
 
-def _scan_records(path: Path, f: BinaryIO) -> tuple[dict[str, str], dict[str, _Chan]]:
-    """Every message of the file by topic, and the mavpost metadata record."""
+def _scan_records(path: Path, f: BinaryIO
+                  ) -> tuple[dict[str, str], dict[str, _Chan], int | None]:
+    """Every message of the file by topic, the mavpost metadata record, and the byte where
+    the file ends inside a record (None when it is complete)."""
+    from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
@@ -869,12 +874,28 @@ def _scan_records(path: Path, f: BinaryIO) -> tuple[dict[str, str], dict[str, _C
                 meta = dict(rec.metadata)
     except FormatError:
         raise
+    except (EndOfFile, struct.error):  # the file ends inside a record: cut off
+        return meta, {c.topic: c for c in chans.values()}, pos
     except Exception as err:
         # a garbled file makes mcap raise many types (McapError, zstd, struct, CRC, ...)
         raise FormatError(path, f"byte {pos}",
                           f"corrupt MCAP record ({type(err).__name__}: {err}); "
-                          "the file is garbled or was cut short") from err
-    return meta, {c.topic: c for c in chans.values()}
+                          "the file is garbled") from err
+    return meta, {c.topic: c for c in chans.values()}, None
+
+
+def _trim_to_complete_time(chans: Mapping[str, _Chan]) -> int | None:
+    """Drop the messages of the last log time of a cut file (its ties may be partly cut);
+    returns the last log time kept (ns), or None."""
+    last = max((max(c.ns) for c in chans.values() if c.ns), default=None)
+    if last is None:
+        return None
+    for c in chans.values():
+        keep = [i for i, t in enumerate(c.ns) if t < last]
+        c.seq = [c.seq[i] for i in keep]
+        c.ns = [c.ns[i] for i in keep]
+        c.data = [c.data[i] for i in keep]
+    return max((max(c.ns) for c in chans.values() if c.ns), default=None)
 
 
 def _json_rows(path: Path, ch: _Chan) -> tuple[np.ndarray, list[dict[str, Any]]]:
@@ -1030,8 +1051,10 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         ``(log, solutions)``: the FlightLog (reference solution in ``log.reference``)
         and the other solutions by the keys they were written with.
     Raises:
-        FormatError: not an MCAP file, truncated (no closing magic), corrupt records
-            (with the byte offset), or an MCAP file not written by mavpost.
+        FormatError: not an MCAP file, cut before its first chunk of messages, corrupt
+            records (with the byte offset), or an MCAP file not written by mavpost.  A
+            file cut later (a power loss) is read up to its last complete chunk, with a
+            warning in ``meta.extra["warnings"]``.
     """
     p = Path(path)
     try:
@@ -1046,17 +1069,21 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         head = f.read(len(MAGIC))
         if head != MAGIC:
             raise FormatError(p, "byte 0", f"not an MCAP file (first bytes {head!r})")
-        size = f.seek(0, 2)
-        f.seek(max(size - len(MAGIC), 0))
-        if size < 2 * len(MAGIC) + 9 or f.read(len(MAGIC)) != MAGIC:
-            raise FormatError(p, f"byte {size}",
-                              "truncated MCAP: the file ends without the closing magic "
-                              "(the writer did not finish or the copy was cut short)")
         f.seek(0)
-        meta, chans = _scan_records(p, f)
+        meta, chans, cut = _scan_records(p, f)
+    warnings: list[str] = []
+    if cut is not None:
+        if not any(c.ns for c in chans.values()):
+            raise FormatError(p, f"byte {cut}", "truncated MCAP: the file ends before its "
+                              "first complete chunk of messages; nothing can be read")
+        last_ns = _trim_to_complete_time(chans)
+        warnings.append(cut_warning(p, cut, None, "an MCAP record",
+                                    "read up to the last complete chunk",
+                                    last_gps_s=None if last_ns is None
+                                    else float(gps_from_ns(np.array([last_ns]))[0])))
     if meta.get("format") != FORMAT_NAME:
         raise FormatError(p, "", "MCAP file not written by mavpost (no 'mavpost' metadata "
-                          "record); other MCAP/ROS 2 bags are not read yet")
+                          "record) and not a ROS 2 recording; mavpost does not read it")
     if meta.get("format_version") != FORMAT_VERSION:
         raise FormatError(p, "", f"mavpost MCAP format version {meta.get('format_version')!r}; "
                           f"this mavpost reads version {FORMAT_VERSION}")
@@ -1084,7 +1111,11 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
             fields["reference"] = _read_solution(p, chans, "/reference", tables["reference"])
         solutions = {key: _read_solution(p, chans, info["topic"], info)
                      for key, info in tables.get("solutions", {}).items()}
-        log = FlightLog(**fields, iono=iono, meta=_meta_from_json(meta_d, p))
+        meta_obj = _meta_from_json(meta_d, p)
+        if warnings:
+            meta_obj = dataclasses.replace(meta_obj, extra={
+                **meta_obj.extra, "warnings": [*meta_obj.extra.get("warnings", ()), *warnings]})
+        log = FlightLog(**fields, iono=iono, meta=meta_obj)
     except (_CdrError, KeyError, ValueError, TypeError) as err:
         raise FormatError(p, "", f"inconsistent mavpost MCAP content "
                           f"({type(err).__name__}: {err}); the file is damaged — "

@@ -18,13 +18,14 @@ def gpst_text(t_gps_s: float) -> str:
     return datetime_from_gps(t_gps_s, "gps").isoformat(" ", timespec="milliseconds") + " GPST"
 
 
-def cut_warning(path: str | Path, byte: int, last_unix_ns: int | None, unit: str,
+def cut_warning(path: str | Path, byte: int | str, last_unix_ns: int | None, unit: str,
                 what_was_read: str, *, last_gps_s: float | None = None) -> str:
     """The warning for a file that ends inside a ``unit`` (a record, chunk, frame, line).
 
     Args:
         path: the file.
-        byte: where the incomplete unit starts.
+        byte: where the incomplete unit starts (a number, or text such as
+            ``"1234 of the expanded text"``).
         last_unix_ns: POSIX (UTC) time of the last complete data, ns, or None.
         unit: what was cut, with its article, e.g. ``"a ROS bag record"``.
         what_was_read: e.g. ``"read up to the last complete chunk"``.

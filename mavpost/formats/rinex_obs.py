@@ -33,6 +33,7 @@ import pandas as pd
 
 from mavpost.errors import FormatError
 from mavpost.formats._io import decompress_file
+from mavpost.formats.notes import cut_warning
 from mavpost.formats.rinex_common import (
     RawHeader,
     gps_from_calendar,
@@ -494,6 +495,7 @@ class _Walk:
     sats_v2: list[str] = field(default_factory=list)  # satellite ids (RINEX 2 only)
     events: list[dict[str, Any]] = field(default_factory=list)
     n_slip_records: int = 0
+    cut_line: int | None = None  # body line index of the incomplete last epoch record
 
 
 class _Ctx:
@@ -510,6 +512,13 @@ class _Ctx:
         self.starts, self.ends = line_bounds(self.buf, raw.body_offset)
         self.segments: list[dict[str, tuple[str, ...]]] = [dict(header.obs_types)]
         self.scales: list[Mapping[str, Mapping[str, float]]] = [header.scale_factors]
+
+    def complete_lines(self) -> int:
+        """Lines that end with a newline (a file cut by a power loss ends inside one)."""
+        n = len(self.starts)
+        if n and self.data and not self.data.endswith(b"\n"):
+            return n - 1
+        return n
 
     def where(self, i: int) -> str:
         """'line N' of body line index i (of the expanded text for Hatanaka files)."""
@@ -589,19 +598,22 @@ def _walk_v3(ctx: _Ctx) -> _Walk:
     seg = 0
     pos = 0
     k = 0
+    full = ctx.complete_lines()
     while pos < nlines:
         while cand[k] < pos:
             k += 1
+        if pos >= full:  # a cut epoch line: the end of a file cut by a power loss
+            w.cut_line = pos
+            break
         if cand[k] != pos:
             raise ctx.fail(pos, f"expected an epoch record ('>' line), found "
                            f"{ctx.text(pos)[:40]!r}; a satellite line is extra or the epoch "
                            "line before it announces too few satellites — repair the file")
         t, flag, n, clock = _epoch_fields(ctx, pos, True)
         end = pos + 1 + n
-        if end > nlines:
-            raise ctx.fail(nlines - 1, f"the file ends inside the epoch record of "
-                           f"{ctx.where(pos)} ({nlines - pos - 1} of {n} lines present); "
-                           "it is truncated — re-download it")
+        if end > full:  # the file ends inside this record: keep the complete ones
+            w.cut_line = pos
+            break
         if (flag <= 1 or flag == 6) and cand[k + 1] < end:
             raise ctx.fail(pos, f"the epoch record announces {n} satellites but a new "
                            f"epoch starts after {cand[k + 1] - pos - 1} satellite lines, "
@@ -636,15 +648,18 @@ def _walk_v2(ctx: _Ctx) -> _Walk:
     nobs = len(next(iter(ctx.segments[0].values())))
     per_sat = max(1, (nobs + 4) // 5)
     pos = 0
+    full = ctx.complete_lines()
     while pos < nlines:
+        if pos >= full:  # a cut epoch line: the end of a file cut by a power loss
+            w.cut_line = pos
+            break
         t, flag, n, clock = _epoch_fields(ctx, pos, False)
         if flag <= 1 or flag == 6:
             n_sat_lines = max(1, (n + 11) // 12)
             end = pos + n_sat_lines + n * per_sat
-            if end > nlines:
-                raise ctx.fail(nlines - 1, f"the file ends inside the epoch record of "
-                               f"{ctx.where(pos)} ({n} satellites announced); it is "
-                               "truncated — re-download it")
+            if end > full:  # the file ends inside this record: keep the complete ones
+                w.cut_line = pos
+                break
             if flag == 6:
                 w.n_slip_records += 1
                 pos = end
@@ -677,10 +692,9 @@ def _walk_v2(ctx: _Ctx) -> _Walk:
             pos = end
         else:
             end = pos + 1 + n
-            if end > nlines:
-                raise ctx.fail(nlines - 1, f"the file ends inside the event record of "
-                               f"{ctx.where(pos)} ({n} header lines announced); it is "
-                               "truncated — re-download it")
+            if end > full:
+                w.cut_line = pos
+                break
             lines = [ctx.text(j) for j in range(pos + 1, end)]
             w.events.append({"line": ctx.first_body_line + pos, "flag": flag, "t_cal_s": t,
                              "records": tuple(ln.rstrip() for ln in lines)})
@@ -921,6 +935,16 @@ def read_obs(path: str | Path) -> FlightLog:
     hdr = parse_obs_header(p, raw)
     ctx = _Ctx(p, data, hdr, raw, crx)
     w = _walk_v2(ctx) if hdr.is_v2 else _walk_v3(ctx)
+    warnings: list[str] = []
+    if w.cut_line is not None:
+        if not w.ep_t:
+            raise ctx.fail(w.cut_line, "the file ends inside its first epoch record; there "
+                           "is no complete epoch to read")
+        cut_byte = int(ctx.starts[w.cut_line])
+        t_last = float(gps_from_calendar(_cal_seconds(w.ep_t[-1:]), hdr.time_system)[0])
+        byte = f"{cut_byte} of the expanded text" if layers else cut_byte
+        warnings.append(cut_warning(p, byte, None, f"the epoch record of {ctx.where(w.cut_line)}",
+                                    "read up to the last complete epoch", last_gps_s=t_last))
     rec = _records(ctx, w)
     nobs = _nobs_per_record(ctx, rec)
     fpl, off = (5, 0) if hdr.is_v2 else (1 << 20, 3)
@@ -971,6 +995,7 @@ def read_obs(path: str | Path) -> FlightLog:
         "glonass_slots": dict(hdr.glonass_slots),
         "events": events,
         "n_cycle_slip_records": w.n_slip_records,
+        "warnings": warnings,
     }
     meta = Metadata(approx_r_e_m=hdr.approx_r_e_m, marker=hdr.marker, receiver=hdr.receiver,
                     sources=(str(p),), extra=extra)

@@ -212,14 +212,24 @@ def test_location_fix_content(tmp_path: Path, logs: tuple) -> None:
     assert fix["position_covariance"][4] == pytest.approx(row["pn_sigma_m"] ** 2)  # north in ENU
 
 
-def test_truncated_file(tmp_path: Path, logs: tuple) -> None:
-    log, _ = logs
+def test_truncated_file(tmp_path: Path) -> None:
+    # a recording cut by a power loss: read up to its last complete chunk, with a warning
+    log, _ = full_log(np.random.default_rng(8), n_imu=12000, n_scans=600)  # several chunks
     data = write_mcap(tmp_path / "f.mcap", log).read_bytes()
     bad = tmp_path / "cut.mcap"
     bad.write_bytes(data[: len(data) // 2])
-    with pytest.raises(FormatError, match=r"cut\.mcap, byte \d+: truncated MCAP") as err:
+    got = read_mcap(bad)[0]
+    warn = got.meta.extra["warnings"]
+    assert len(warn) == 1 and "cut.mcap: the file ends inside an MCAP record at byte" in warn[0]
+    assert "read up to the last complete chunk" in warn[0] and "GPST" in warn[0]
+    n = len(got.imu)
+    assert 0 < n < len(log.imu)
+    pd.testing.assert_frame_equal(got.imu, log.imu.iloc[:n].reset_index(drop=True))
+    t_cut = got.imu["t_gps_s"].iloc[-1]
+    assert got.gnss_obs["t_gps_s"].max() <= t_cut + 1.0
+    bad.write_bytes(data[:300])  # inside the header records: nothing to read
+    with pytest.raises(FormatError, match=r"cut\.mcap, byte \d+: truncated MCAP"):
         read_mcap(bad)
-    assert err.value.where == f"byte {len(data) // 2}"
 
 
 @pytest.mark.parametrize("where", [0.01, 0.5, 0.9])

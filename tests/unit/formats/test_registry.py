@@ -116,7 +116,7 @@ def test_unknown_and_missing(tmp_path: Path) -> None:
 def test_broken_file_error_comes_from_the_reader(files: dict, tmp_path: Path) -> None:
     cut = tmp_path / "cut.mcap"
     data = files["mcap"].read_bytes()
-    cut.write_bytes(data[: len(data) // 3])
+    cut.write_bytes(data[:300])  # cut before its first chunk of messages
     assert sniff(cut) == "mcap"
     with pytest.raises(FormatError, match=r"cut\.mcap, byte \d+: truncated MCAP"):
         open_log([cut])

@@ -73,10 +73,23 @@ def test_v3_reads_clean(tmp_path, v3_lines):
     assert len(lg.gnss_epochs) == 4
 
 
+def _expect_cut(path: Path, n_epochs: int, line_no: int) -> None:
+    """A file cut by a power loss reads to its last complete epoch with one warning."""
+    lg = read_obs(path)
+    assert len(lg.gnss_epochs) == n_epochs
+    warn = lg.meta.extra["warnings"]
+    assert len(warn) == 1, warn
+    assert f"ends inside the epoch record of line {line_no} at byte" in warn[0]
+    assert "read up to the last complete epoch" in warn[0] and "GPST" in warn[0]
+    byte = int(re.search(r"at byte (\d+)", warn[0]).group(1))
+    assert path.read_bytes()[byte:].split(b"\n", 1)[0] == \
+        path.read_text().splitlines()[line_no - 1].encode()
+
+
 def test_v3_cut_mid_line(tmp_path, v3_lines):
     last = len(v3_lines) - 1  # a satellite line of the last epoch
     cut = [*v3_lines[:last], v3_lines[last][:26]]  # inside the second value
-    _expect(_write(tmp_path, "cut.rnx", cut), last + 1)
+    _expect_cut(_write(tmp_path, "cut.rnx", cut), 3, _epochs(v3_lines)[3] + 1)
 
 
 def test_v3_cut_inside_a_value_keeps_line_end(tmp_path, v3_lines):
@@ -90,8 +103,12 @@ def test_v3_cut_inside_a_value_keeps_line_end(tmp_path, v3_lines):
 def test_v3_cut_mid_record(tmp_path, v3_lines):
     e = _epochs(v3_lines)[3]
     cut = v3_lines[:e + 5]  # epoch line and only 4 of its satellite lines
-    err = _expect(_write(tmp_path, "rec.rnx", cut), e + 5)
-    assert "truncated" in err.what
+    _expect_cut(_write(tmp_path, "rec.rnx", cut), 3, e + 1)
+    cut = [*v3_lines[:e], v3_lines[e][:20]]  # inside the epoch line
+    _expect_cut(_write(tmp_path, "rec2.rnx", cut), 3, e + 1)
+    first = _epochs(v3_lines)[0]
+    with pytest.raises(FormatError, match="ends inside its first epoch record"):
+        read_obs(_write(tmp_path, "rec3.rnx", v3_lines[:first + 3]))
 
 
 def test_v3_garbled_numeric_field(tmp_path, v3_lines):
@@ -195,13 +212,13 @@ def test_v2_garbled_value(tmp_path, v2_lines):
 
 def test_v2_cut_mid_record(tmp_path, v2_lines):
     e = _v2_epochs(v2_lines)[10]
-    _expect(_write(tmp_path, "c.05o", v2_lines[:e + 4]), e + 4)
+    _expect_cut(_write(tmp_path, "c.05o", v2_lines[:e + 4]), 10, e + 1)
 
 
 def test_v2_cut_mid_line(tmp_path, v2_lines):
     e = _v2_epochs(v2_lines)[10]
     cut = [*v2_lines[:e + 4], v2_lines[e + 4][:40]]
-    _expect(_write(tmp_path, "c2.05o", cut), e + 5)
+    _expect_cut(_write(tmp_path, "c2.05o", cut), 10, e + 1)
 
 
 def test_v2_missing_satellite_line(tmp_path, v2_lines):
