@@ -67,6 +67,7 @@ import pandas as pd
 
 from mavpost.errors import ConfigError, FormatError
 from mavpost.formats.notes import cut_warning
+from mavpost.formats.timefit import lower_envelope_fit
 from mavpost.geo.rotations import C_from_euler
 from mavpost.geo.time import UNIX_MINUS_GPS_EPOCH_S, gps_from_unix
 from mavpost.log import IMU, FlightLog, Metadata
@@ -316,38 +317,6 @@ def read_tag(path: str | Path) -> tuple[TimeTag, list[str]]:
                           "file sizes in the time tags go backwards; the tag file is damaged")
     t0 = float(sec - UNIX_MINUS_GPS_EPOCH_S) + frac
     return TimeTag(t0, tick, size), warnings
-
-
-def lower_envelope_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """``(a, b)`` of the line ``a + b·x`` below every point ``(x, y)`` with the least mean
-    distance to them (``y`` arrival times, ``x`` sample clock).
-
-    That line maximises ``a + b·mean(x)`` under the points, so it is the edge of their
-    lower convex hull above ``mean(x)`` (a linear programme solved geometrically).
-    Needs two distinct ``x``.
-    """
-    order = np.argsort(x, kind="stable")
-    xs, ys = x[order].tolist(), y[order].tolist()
-    hull: list[tuple[float, float]] = []
-    for px, py in zip(xs, ys, strict=True):
-        if hull and px == hull[-1][0]:
-            if py >= hull[-1][1]:
-                continue
-            hull.pop()
-        while len(hull) >= 2:
-            (ax, ay), (bx, by) = hull[-2], hull[-1]
-            if (bx - ax) * (py - ay) - (by - ay) * (px - ax) <= 0:  # b not below a→p
-                hull.pop()
-            else:
-                break
-        hull.append((px, py))
-    if len(hull) < 2:
-        raise ValueError("need two distinct x")
-    hx = np.array([h[0] for h in hull])
-    k = int(np.clip(np.searchsorted(hx, float(np.mean(x)), side="right") - 1, 0, len(hull) - 2))
-    (x0, y0), (x1, y1) = hull[k], hull[k + 1]
-    slope = (y1 - y0) / (x1 - x0)
-    return y0 - slope * x0, slope
 
 
 # --- reading --------------------------------------------------------------------------

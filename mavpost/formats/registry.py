@@ -299,3 +299,9 @@ register(Reader(
     sniff=_lazy("mavpost.formats.rosbag", "sniff"),
     read=_lazy("mavpost.formats.rosbag", "read"),
 ), before="mcap")
+register(Reader(
+    "ulog", "PX4 ULog",
+    sniff=_lazy("mavpost.formats.ulog", "sniff"),
+    read=_lazy("mavpost.formats.ulog", "read"),
+    read_all=_lazy("mavpost.formats.ulog", "read_all"),
+), before="rosbag")

@@ -13,12 +13,12 @@ from mavpost.formats.imu_csv import (
     C_bs_from_axes,
     ImuCsvMapping,
     load_mapping,
-    lower_envelope_fit,
     mapping_from_dict,
     read_imu_csv,
     read_tag,
 )
 from mavpost.formats.registry import open_log, sniff
+from mavpost.formats.timefit import lower_envelope_fit
 from mavpost.geo.rotations import C_from_euler
 from mavpost.geo.time import gps_seconds
 from mavpost.log import FlightLog
