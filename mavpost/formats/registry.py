@@ -305,3 +305,9 @@ register(Reader(
     read=_lazy("mavpost.formats.ulog", "read"),
     read_all=_lazy("mavpost.formats.ulog", "read_all"),
 ), before="rosbag")
+register(Reader(
+    "dataflash", "ArduPilot DataFlash log (.bin)",
+    sniff=_lazy("mavpost.formats.dataflash", "sniff"),
+    read=_lazy("mavpost.formats.dataflash", "read"),
+    read_all=_lazy("mavpost.formats.dataflash", "read_all"),
+), before="rosbag")

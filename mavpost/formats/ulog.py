@@ -22,8 +22,8 @@ without a rotation):
 Time: ULog stamps are µs since boot.  The GPS messages carry the receiver's UTC time
 (``time_utc_usec``) and their boot-time stamp (taken on reception, so later by the
 transport delay); boot time is mapped to GPS time by the line through the earliest
-receptions (:func:`mavpost.formats.timefit.upper_envelope_fit` of UTC − boot, a
-constant offset when the fit is not possible).  A log without GPS time keeps seconds
+receptions (:func:`mavpost.formats.timefit.fit_logger_clock`: offset, and rate over
+a minute or more).  A log without GPS time keeps seconds
 since boot in ``t_gps_s`` and says so in a warning (``meta.extra["time_base"] ==
 "boot"``): it cannot be combined with other files by time.
 
@@ -47,7 +47,7 @@ import pandas as pd
 from mavpost.errors import FormatError
 from mavpost.formats._io import open_bytes
 from mavpost.formats.notes import cut_warning
-from mavpost.formats.timefit import upper_envelope_fit
+from mavpost.formats.timefit import fit_logger_clock
 from mavpost.geo.frames import ecef_from_lla, ecef_from_ned, lla_from_ecef
 from mavpost.geo.rotations import euler_from_quat
 from mavpost.geo.time import gps_from_unix
@@ -65,11 +65,8 @@ from mavpost.log import (
 MAGIC = b"ULog\x01\x12\x35"
 HEADER_BYTES = 16
 _MSG_TYPES = frozenset(b"BFIMPQADLCRSO")
-MAX_CLOCK_RATE_ERROR = 2e-4
-"""A boot-clock rate error beyond this (200 ppm; crystals are good to tens of ppm) means the
-fit is not trusted and a constant offset is used."""
-MIN_FIT_SPAN_S = 60.0
-"""GPS time over a shorter span than this gives a constant offset, not a rate."""
+CLOCK_WARN_RATE = 1e-3
+"""A boot clock off GPS time by more than this (1000 ppm) is reported."""
 
 _GPS_TOPICS = ("vehicle_gps_position", "sensor_gps")
 
@@ -137,19 +134,18 @@ def _time_base(path: Path, topics: _Topics, warnings: list[str]
         ok = utc > 0
         if not ok.any():
             continue
-        x, y = boot[ok] * 1e-6, (utc[ok] - boot[ok]) * 1e-6  # offset UTC − boot, s
-        a, b, how = float(np.max(y)), 0.0, "offset"
-        if ok.sum() >= 2 and np.ptp(x) >= MIN_FIT_SPAN_S:
-            a_fit, b_fit = upper_envelope_fit(x, y)
-            if abs(b_fit) < MAX_CLOCK_RATE_ERROR:
-                a, b, how = a_fit, b_fit, "line"
-        info = {"time_base": "gps", "time_from": f"{name}.time_utc_usec ({int(ok.sum())} "
-                f"messages, {how})", "boot_rate_error_ppm": b * 1e6,
-                "median_gps_delay_s": float(np.median(a + b * x - y))}
+        fit = fit_logger_clock(boot[ok] * 1e-6, utc[ok] * 1e-6)  # UTC seconds
+        if abs(fit.b) > CLOCK_WARN_RATE:
+            warnings.append(f"{path}: the boot clock runs {abs(fit.b) * 100:.2f} % "
+                            f"{'slow' if fit.b > 0 else 'fast'} against GPS time; times are "
+                            "mapped with the fitted rate")
+        info = {"time_base": "gps", "time_from": f"{name}.time_utc_usec ({fit.n} messages, "
+                f"{fit.how})", "boot_rate_error_ppm": fit.b * 1e6,
+                "median_gps_delay_s": fit.median_delay_s}
 
-        def to_gps(ts_us: np.ndarray, a: float = a, b: float = b) -> np.ndarray:
-            s = np.asarray(ts_us, dtype=np.float64) * 1e-6
-            return np.asarray(gps_from_unix(s + a + b * s), dtype=np.float64)
+        def to_gps(ts_us: np.ndarray, fit: Any = fit) -> np.ndarray:
+            return np.asarray(gps_from_unix(fit(np.asarray(ts_us, dtype=np.float64) * 1e-6)),
+                              dtype=np.float64)
 
         return to_gps, info
     warnings.append(f"{path}: no GPS time in the log (no GPS message with UTC time): times "

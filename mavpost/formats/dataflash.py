@@ -1,0 +1,388 @@
+"""ArduPilot DataFlash logs (``.bin``) → :class:`~mavpost.log.FlightLog`, with pymavlink.
+
+pymavlink's ``DFReader_binary`` reads the self-describing ``FMT`` records and indexes
+every message (type → byte offsets, its fast scan); the messages of the types used
+here are then decoded all at once with numpy from those offsets and pymavlink's
+struct layouts and multipliers, instead of one Python object per message (about 50×
+faster; the values are the same, see the tests).  ArduPilot logs in the body frame FRD
+and NED like mavpost.
+
+* ``IMU`` (first instance) → ``imu`` (GyrX/Y/Z rad/s, AccX/Y/Z m/s²).
+* ``GPS`` → ``receiver_pvt``: Lat/Lng, ``Alt`` (above mean sea level: ArduPilot logs no
+  ellipsoidal height; a warning says so), NED velocity from ground speed, course and
+  ``VZ``, ``Status`` as fix, ``NSats``; ``GPA`` HAcc/VAcc as 1σ where logged.
+* ``BARO`` → ``baro``; ``ARSP`` → ``airspeed``.
+* the reference: ``XKF1`` (EKF3), else ``NKF1`` (EKF2), else ``EKF1`` (old EKF)
+  attitude and NED velocity, with the position of ``POS`` (else ``AHR2``) interpolated
+  to its times (its ``config`` says which).  ``AHR2`` (the DCM backup) and ``ATT`` (the
+  attitude the autopilot flew on) are extra solutions ``"ahr2"`` and ``"att"``.
+* ``PARM`` → ``meta.extra["parameters"]``; the lever arm ``GPS_POS1_* − INS_POS1_*``
+  → ``meta.lever_arm_ba_b_m`` where the parameters exist.
+
+Time: boot time (``TimeUS`` µs, or ``TimeMS`` ms in old logs) is mapped to GPS time by
+the GPS messages' week and ms of week (``GWk``/``GMS``, old ``Week``/``TimeMS`` with the
+boot stamp ``T``) on the line through their earliest receptions
+(:func:`mavpost.formats.timefit.fit_logger_clock`: offset and rate; a boot clock off by
+more than 0.1 % is reported — the two shared logs run 8.3 % slow).  A log without a GPS
+week keeps boot seconds in ``t_gps_s`` with a warning.
+
+Damage: a file cut by a power loss is read up to its last complete message (warning with
+byte and time); bytes that are not messages (pymavlink skips them) are counted in a
+warning with the first offset; a file without a readable FMT record is refused.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mavpost.errors import FormatError
+from mavpost.formats.notes import cut_warning
+from mavpost.formats.timefit import fit_logger_clock
+from mavpost.geo.rotations import angle_wrap
+from mavpost.geo.time import SECONDS_PER_WEEK
+from mavpost.log import (
+    AIRSPEED,
+    BARO,
+    IMU,
+    NAV_SOLUTION,
+    RECEIVER_PVT,
+    FlightLog,
+    Metadata,
+    NavSolution,
+)
+
+HEAD = b"\xa3\x95"
+FMT_HEAD = b"\xa3\x95\x80"
+CLOCK_WARN_RATE = 1e-3
+"""A boot clock off GPS time by more than this (1000 ppm) is reported."""
+_REFERENCES = ("XKF1", "NKF1", "EKF1")
+_STRUCT_NP = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
+              "q": "<i8", "Q": "<u8", "f": "<f4", "d": "<f8", "c": "S1"}
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """True for a DataFlash log: it starts with an FMT record (``A3 95 80``)."""
+    return head.startswith(FMT_HEAD)
+
+
+def _dtype(msg_struct: str) -> np.dtype:
+    """numpy dtype of a little-endian struct layout such as ``<QffB16s32h``."""
+    fields: list[tuple[Any, ...]] = []
+    for k, (count, code) in enumerate(re.findall(r"(\d*)([a-zA-Z])", msg_struct.lstrip("<"))):
+        n = int(count) if count else 1
+        if code == "s":
+            fields.append((f"f{k}", f"S{n}"))
+        else:
+            base = _STRUCT_NP[code]
+            fields.append((f"f{k}", base) if n == 1 else (f"f{k}", base, (n,)))
+    return np.dtype(fields)
+
+
+@contextlib.contextmanager
+def _captured_output() -> Iterator[list[str]]:
+    """Collect what is printed to stdout/stderr, also by compiled code (pymavlink's indexer
+    prints every damaged header), into the yielded list of lines."""
+    lines: list[str] = []
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            with contextlib.redirect_stdout(io.StringIO()) as o, \
+                    contextlib.redirect_stderr(io.StringIO()) as e:
+                yield lines
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            lines += (o.getvalue() + e.getvalue() + text).splitlines()
+
+
+class _Log:
+    """A DataFlash log indexed by pymavlink, with vectorised decoding of one type."""
+
+    def __init__(self, path: Path) -> None:
+        from pymavlink import DFReader
+
+        self.path = path
+        try:
+            self.data = path.read_bytes()
+        except OSError as err:
+            raise FormatError(path, "", f"cannot read the file ({err.strerror})") from err
+        if not self.data.startswith(FMT_HEAD):
+            raise FormatError(path, "byte 0", "not an ArduPilot DataFlash log (no FMT record "
+                              "at the start)")
+        try:
+            with _captured_output() as noise:
+                self.r = DFReader.DFReader_binary(str(path), zero_time_base=False)
+        except Exception as err:  # pymavlink raises struct/Index/Key/Value/Unicode errors
+            raise FormatError(path, "byte 0", f"the DataFlash format records are damaged "
+                              f"({type(err).__name__}: {err}); mavpost cannot read this file"
+                              ) from err
+        self.buf = np.frombuffer(self.data, np.uint8)
+        self.noise = [ln for ln in noise if ln.strip()]
+        self.last_complete = 0
+
+    def counts(self) -> dict[str, int]:
+        return {self.r.id_to_name[i]: int(c) for i, c in enumerate(self.r.counts)
+                if c and i in self.r.id_to_name}
+
+    def table(self, name: str) -> dict[str, np.ndarray] | None:
+        """Every complete message of type ``name`` as arrays by column (multipliers
+        applied), or None when the log has none."""
+        mid = self.r.name_to_id.get(name)
+        if mid is None or not self.r.offsets[mid]:
+            return None
+        fmt = self.r.formats[mid]
+        offs = np.asarray(self.r.offsets[mid], dtype=np.int64)
+        offs = offs[offs + fmt.len <= len(self.data)]
+        if offs.size == 0:
+            return None
+        self.last_complete = max(self.last_complete, int(offs[-1]) + fmt.len)
+        dt = _dtype(fmt.msg_struct)
+        if dt.itemsize != fmt.len - 3:
+            raise FormatError(self.path, f"byte {int(offs[0])}", f"the FMT record of {name} "
+                              f"says {fmt.len} bytes but its fields take {dt.itemsize + 3}")
+        idx = offs[:, None] + 3 + np.arange(dt.itemsize)[None, :]
+        rec = self.buf[idx].copy().view(dt).reshape(-1)
+        out: dict[str, np.ndarray] = {}
+        for k, col in enumerate(fmt.columns):
+            v = rec[f"f{k}"]
+            mult = fmt.msg_mults[k] if k < len(fmt.msg_mults) else None
+            if v.dtype.kind in "iuf" and v.ndim == 1:
+                v = v.astype(np.float64) * (mult if mult else 1.0)
+            out[col] = v
+        out["_offset"] = offs
+        return out
+
+
+def _boot_s(d: Mapping[str, np.ndarray]) -> np.ndarray:
+    if "TimeUS" in d:
+        return np.asarray(d["TimeUS"], dtype=np.float64) * 1e-6
+    return np.asarray(d["TimeMS"], dtype=np.float64) * 1e-3
+
+
+def _gps_times(g: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(boot s, GPS s) of GPS messages; GPS NaN where the week is unknown."""
+    if "GWk" in g:
+        week, ms, boot = g["GWk"], g["GMS"], _boot_s(g)
+    else:  # old logs: TimeMS is the GPS ms of week, T the boot ms
+        week, ms = g["Week"], g["TimeMS"]
+        boot = np.asarray(g["T"], dtype=np.float64) * 1e-3
+    t = np.where(np.asarray(week) > 0, np.asarray(week, dtype=np.float64) * SECONDS_PER_WEEK
+                 + np.asarray(ms, dtype=np.float64) * 1e-3, np.nan)
+    return boot, t
+
+
+def _time_base(path: Path, g: Mapping[str, np.ndarray] | None, warnings: list[str]
+               ) -> tuple[Any, dict[str, Any]]:
+    if g is not None:
+        boot, t = _gps_times(g)
+        ok = np.isfinite(t)
+        if ok.any():
+            fit = fit_logger_clock(boot[ok], t[ok])
+            if abs(fit.b) > CLOCK_WARN_RATE:
+                warnings.append(f"{path}: the autopilot's boot clock runs "
+                                f"{abs(fit.b) * 100:.2f} % {'slow' if fit.b > 0 else 'fast'} "
+                                "against GPS time; times are mapped with the fitted rate "
+                                "(sensor rates in GPS time differ from the nominal ones)")
+            return fit, {"time_base": "gps", "time_from": f"GPS week/ms ({fit.n} messages, "
+                         f"{fit.how})", "boot_rate_error_ppm": fit.b * 1e6,
+                         "median_gps_delay_s": fit.median_delay_s}
+    warnings.append(f"{path}: no GPS week in the log (no GPS fix): times are seconds since "
+                    "boot, not GPS time, so this log cannot be matched by time with other files")
+
+    def boot_clock(s: np.ndarray) -> np.ndarray:
+        return np.asarray(s, dtype=np.float64)
+
+    return boot_clock, {"time_base": "boot", "time_from": "boot clock (no GPS time)"}
+
+
+def _imu(d: Mapping[str, np.ndarray], to_gps: Any) -> pd.DataFrame:
+    return IMU.make({"t_gps_s": to_gps(_boot_s(d)),
+                     "gyro_x_rps": d["GyrX"], "gyro_y_rps": d["GyrY"], "gyro_z_rps": d["GyrZ"],
+                     "acc_x_mps2": d["AccX"], "acc_y_mps2": d["AccY"], "acc_z_mps2": d["AccZ"]})
+
+
+def _first_instance(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Rows of the first sensor instance (``I`` or ``Instance`` column) when there is one."""
+    for key in ("I", "Instance"):
+        if key in d:
+            keep = np.asarray(d[key]) == np.min(d[key])
+            return {k: v[keep] for k, v in d.items()}
+    return d
+
+
+def _gps(path: Path, g: Mapping[str, np.ndarray], gpa: Mapping[str, np.ndarray] | None,
+         to_gps: Any, warnings: list[str]) -> pd.DataFrame:
+    boot, t_msg = _gps_times(g)
+    t = np.where(np.isfinite(t_msg), t_msg, to_gps(boot))
+    spd, crs = np.asarray(g["Spd"]), np.radians(np.asarray(g["GCrs"]))
+    n = len(t)
+    h_acc = v_acc = np.full(n, np.nan)
+    if gpa is not None and len(gpa.get("HAcc", ())) == n:
+        h_acc, v_acc = np.asarray(gpa["HAcc"]), np.asarray(gpa["VAcc"])
+    warnings.append(f"{path}: ArduPilot logs GPS height above mean sea level; h_m of the "
+                    "receiver solution is that height, not the ellipsoidal one")
+    return RECEIVER_PVT.make({
+        "t_gps_s": t, "lat_rad": np.radians(g["Lat"]), "lon_rad": np.radians(g["Lng"]),
+        "h_m": g["Alt"], "vn_mps": spd * np.cos(crs), "ve_mps": spd * np.sin(crs),
+        "vd_mps": g.get("VZ", np.full(n, np.nan)), "fix": np.asarray(g["Status"]).astype(int),
+        "n_sat": np.asarray(g["NSats"]).astype(int), "h_acc_m": h_acc, "v_acc_m": v_acc})
+
+
+def _interp(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
+    out = np.interp(t, ts, v) if ts.size else np.full(t.size, np.nan)
+    if ts.size:
+        out[(t < ts[0]) | (t > ts[-1])] = np.nan
+    return out
+
+
+def _attitude(d: Mapping[str, np.ndarray], to_gps: Any, name: str, source: str,
+              pos: Mapping[str, np.ndarray] | None, pos_name: str | None) -> NavSolution:
+    t = to_gps(_boot_s(d))
+    n = t.size
+    nan = np.full(n, np.nan)
+    cols: dict[str, Any] = {"t_gps_s": t, "roll_rad": np.radians(d["Roll"]),
+                            "pitch_rad": np.radians(d["Pitch"]),
+                            "yaw_rad": angle_wrap(np.radians(d["Yaw"])),
+                            "vn_mps": d.get("VN", nan), "ve_mps": d.get("VE", nan),
+                            "vd_mps": d.get("VD", nan)}
+    src = [source]
+    if pos is not None and pos_name is not None:
+        tp = to_gps(_boot_s(pos))
+        good = (np.asarray(pos["Lat"]) != 0) | (np.asarray(pos["Lng"]) != 0)
+        cols["lat_rad"] = _interp(t, tp[good], np.radians(pos["Lat"][good]))
+        cols["lon_rad"] = _interp(t, tp[good], np.radians(pos["Lng"][good]))
+        cols["h_m"] = _interp(t, tp[good], np.asarray(pos["Alt"])[good])
+        src.append(f"{pos_name} position (height above mean sea level)")
+    else:
+        cols.update(lat_rad=nan, lon_rad=nan, h_m=nan)
+    return NavSolution(NAV_SOLUTION.make(cols), name, {"source": " + ".join(src),
+                                                       "point": "imu"})
+
+
+def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
+    """Read an ArduPilot DataFlash ``.bin`` log: the log (module docstring) and the extra
+    attitude solutions ``"ahr2"`` and ``"att"``.
+
+    Raises:
+        FormatError: not a DataFlash log, or format records pymavlink cannot read.
+    """
+    p = Path(path)
+    lg = _Log(p)
+    warnings: list[str] = []
+    used: dict[str, str] = {}
+    g = lg.table("GPS")
+    if g is not None:
+        g = _first_instance(g)
+    to_gps, tinfo = _time_base(p, g, warnings)
+    fields: dict[str, Any] = {}
+    imu = lg.table("IMU")
+    if imu is not None:
+        fields["imu"], used["imu"] = _imu(_first_instance(imu), to_gps), "IMU"
+    if g is not None:
+        fix = np.asarray(g["Status"]) >= 2
+        gsel = {k: v[fix] for k, v in g.items()}
+        if fix.any():
+            gpa = lg.table("GPA")
+            fields["receiver_pvt"] = _gps(p, gsel, _first_instance(gpa) if gpa else None,
+                                          to_gps, warnings)
+            used["receiver_pvt"] = "GPS (fix ≥ 2D)"
+    baro = lg.table("BARO")
+    if baro is not None:
+        b = _first_instance(baro)
+        fields["baro"] = BARO.make({"t_gps_s": to_gps(_boot_s(b)), "pressure_pa": b["Press"],
+                                    "temp_degc": b.get("Temp"), "alt_m": b.get("Alt")})
+        used["baro"] = "BARO"
+    arsp = lg.table("ARSP")
+    if arsp is not None:
+        a = _first_instance(arsp)
+        fields["airspeed"] = AIRSPEED.make({"t_gps_s": to_gps(_boot_s(a)),
+                                            "ias_mps": a["Airspeed"],
+                                            "dp_pa": a.get("DiffPress")})
+        used["airspeed"] = "ARSP"
+    pos_name = "POS" if lg.table("POS") is not None else ("AHR2" if lg.table("AHR2") is not None
+                                                          else None)
+    pos = lg.table(pos_name) if pos_name else None
+    for name in _REFERENCES:
+        d = lg.table(name)
+        if d is not None:
+            if "C" in d:  # EKF2/EKF3 log one row per core: the first core
+                d = {k: v[np.asarray(d["C"]) == np.min(d["C"])] for k, v in d.items()}
+            fields["reference"] = _attitude(d, to_gps, "ardupilot_ekf", name, pos, pos_name)
+            used["reference"] = name + (f" + {pos_name}" if pos_name else "")
+            break
+    sols: dict[str, NavSolution] = {}
+    ahr2 = lg.table("AHR2")
+    if ahr2 is not None:
+        sols["ahr2"] = _attitude(ahr2, to_gps, "ahr2", "AHR2", ahr2, "AHR2")
+        used["solution ahr2"] = "AHR2"
+    att = lg.table("ATT")
+    if att is not None:
+        sols["att"] = _attitude(att, to_gps, "att", "ATT", None, None)
+        used["solution att"] = "ATT"
+    params: dict[str, float] = {}
+    parm = lg.table("PARM")
+    if parm is not None:
+        for name_b, val in zip(parm["Name"], parm["Value"], strict=True):
+            params.setdefault(name_b.split(b"\0")[0].decode("ascii", "replace"), float(val))
+    lever: tuple[float, float, float] | None = None
+    if all(f"{w}_POS1_{ax}" in params for w in ("GPS", "INS") for ax in "XYZ"):
+        dx, dy, dz = (params[f"GPS_POS1_{ax}"] - params[f"INS_POS1_{ax}"] for ax in "XYZ")
+        lever = (dx, dy, dz)
+    counts = lg.counts()
+    # a message cut by the end of the file: its offset is indexed but its body is missing
+    cut_at = [int(lg.r.offsets[i][-1]) for i in range(256) if lg.r.offsets[i]
+              and i in lg.r.formats and lg.r.offsets[i][-1] + lg.r.formats[i].len > len(lg.data)]
+    if cut_at:
+        t_last = float(fields["imu"]["t_gps_s"].iloc[-1]) if "imu" in fields else None
+        warnings.append(cut_warning(p, min(cut_at), None, "a DataFlash message",
+                                    "read up to the last complete message",
+                                    last_gps_s=t_last if tinfo["time_base"] == "gps" else None))
+    bad = [ln for ln in lg.noise if ln.startswith(("bad header", "unknown msg type"))]
+    # the compiled indexer prints one line a byte: count stretches of consecutive offsets
+    offs = [int(m.group(1)) for ln in bad if (m := re.search(r"at (\d+)", ln))]
+    stretches = 1 + sum(1 for a, b in itertools.pairwise(offs) if b != a + 1) \
+        if offs else len(bad)
+    if bad:
+        first = re.search(r"at (\d+)", bad[0])
+        warnings.append(f"{p}: {stretches} stretch(es) of bytes that are not DataFlash "
+                        f"messages ({len(bad)} bytes) were skipped (the first at byte "
+                        f"{first.group(1) if first else '?'}); the file is damaged there")
+    used_types = {u.split(" ")[0] for v in used.values() for u in v.split(" + ")}
+    extra: dict[str, Any] = {
+        "format": "dataflash", **tinfo,
+        "contents": {"found": counts, "used": used,
+                     "not_used": sorted(k for k in counts if k not in used_types
+                                        and k not in ("FMT", "PARM", "FMTU", "UNIT", "MULT"))},
+        "parameters": params, "warnings": warnings,
+    }
+    if "GRXH" in counts or "GRXS" in counts:
+        extra["raw_gnss_not_decoded"] = {k: counts[k] for k in ("GRXH", "GRXS") if k in counts}
+    meta = Metadata(lever_arm_ba_b_m=lever, sources=(str(p),), extra=extra)
+    return FlightLog(meta=meta, **fields), sols
+
+
+def read(path: str | Path) -> FlightLog:
+    """The FlightLog of a DataFlash log (see :func:`read_all`)."""
+    return read_all(path)[0]
