@@ -186,6 +186,8 @@ def _meta(log: FlightLog) -> dict[str, Any]:
         out["skipped_files"] = [str(s) for s in m.extra["skipped_files"]]
     if m.extra.get("warnings"):
         out["warnings"] = [str(w) for w in m.extra["warnings"]]
+    if isinstance(m.extra.get("contents"), Mapping):
+        out["contents"] = jsonable(m.extra["contents"], "contents", default=str)
     return out
 
 
@@ -358,12 +360,30 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         out.append("meta: " + "; ".join(facts))
     if meta.get("skipped_files"):
         out.append(f"skipped (not a known format): {', '.join(meta['skipped_files'])}")
+    out += _contents_lines(meta.get("contents"))
     out += [f"warning: {w}" for w in meta.get("warnings", ())]
     if "header" in summary:
         out += _header_lines(summary["header"])
     if not ch and not summary.get("solutions"):
         out.insert(0, "no data channels")
     return "\n".join(out)
+
+
+def _contents_lines(contents: Mapping[str, Any] | None) -> list[str]:
+    """What the reader found in the file and what it uses (``meta.extra["contents"]``)."""
+    if not contents:
+        return []
+    found = contents.get("found") or {}
+    out = ["found: " + (", ".join(f"{k} {v}" for k, v in found.items()) or "nothing")]
+    used = contents.get("used") or {}
+    if used:
+        out.append("uses: " + "; ".join(f"{ch} ← {src}" for ch, src in used.items()))
+    not_used = contents.get("not_used") or {}
+    if isinstance(not_used, Mapping):
+        out += [f"not used: {k} ({why})" for k, why in not_used.items()]
+    elif not_used:
+        out.append("not used: " + ", ".join(str(k) for k in not_used))
+    return out
 
 
 _HEADER_TEXT_SKIP = frozenset({"comments", "n_lines"})

@@ -593,8 +593,13 @@ def _assemble(path: Path, kinds: Mapping[str, tuple[str, dict[str, Any], np.ndar
                   "used": dict(selected),
                   "not_used": sorted(n for n in topics if n not in used),
                   "time": "header stamps (ROS time, UTC) on the GPS scale"})
+    contents = {"found": {n: f"{c} × {ty}" for n, (ty, c) in topics.items()},
+                "used": dict(selected),
+                "not_used": {n: f"{ty}: no reader for this type" if ty not in
+                             KIND_TYPES.values() else "another topic of this type is used"
+                             for n, (ty, _) in topics.items() if n not in used}}
     meta = Metadata(sources=(str(path),), extra={"format": "rosbag", "rosbag": extra,
-                                                 "warnings": warnings})
+                                                 "contents": contents, "warnings": warnings})
     return FlightLog(meta=meta, **fields)
 
 

@@ -10,6 +10,11 @@ Reads what a post-processor needs from a u-blox receiver log:
   messages (GPS CNAV, Galileo F/NAV and C/NAV, BeiDou D1/D2, GLONASS, SBAS) are
   counted in ``meta.extra['sfrbx_skipped']`` but not decoded.
 * UBX-NAV-PVT → ``receiver_pvt``.
+* UBX-NAV-PVAT (the sensor-fusion position, velocity and attitude of F9R-class
+  receivers), else UBX-NAV-ATT (attitude, heading as yaw) → the log's ``reference``.
+* ``meta.extra["contents"]``: every message type found with its count, which channel
+  each used type feeds, and why the others are not used (ESF-MEAS/ESF-RAW sensor data
+  are listed with their data types; they are not read as an IMU).
 
 pyubx2 does the framing, the checksum and the field parsing; the rest is written
 here because pyubx2 stops at the message fields: it does not map (gnssId, sigId) to
@@ -53,7 +58,7 @@ from __future__ import annotations
 
 import io
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -71,15 +76,18 @@ from mavpost.formats.navmsg import (
     lnav_subframe_from_words30,
     nearest_time,
 )
+from mavpost.geo.rotations import angle_wrap
 from mavpost.geo.time import SECONDS_PER_WEEK, gps_seconds, leap_seconds_at_utc
 from mavpost.log import (
     EPOCHS,
     GNSS_OBS,
     LLI_HALF_CYCLE,
     LLI_LOSS_OF_LOCK,
+    NAV_SOLUTION,
     RECEIVER_PVT,
     FlightLog,
     Metadata,
+    NavSolution,
 )
 from mavpost.signals import carrier_hz
 
@@ -214,6 +222,9 @@ def read(path: str | Path) -> FlightLog:
         "lli_rcv", "legacy")}
     epochs: list[tuple[float, int]] = []
     pvt: list[dict[str, Any]] = []
+    pvat: list[dict[str, Any]] = []
+    att: list[tuple[float, ...] | Any] = []
+    esf_types: Counter[int] = Counter()
     nav_msgs: list[tuple[str, Any, float | None]] = []  # (kind, message, t_last)
     skipped: Counter[str] = Counter()
     leap_s: int | None = None
@@ -243,6 +254,16 @@ def read(path: str | Path) -> FlightLog:
             if row is not None:
                 pvt.append(row)
                 t_last = t_last if t_last is not None else row["t_gps_s"]
+        elif ident == "NAV-PVAT":
+            row = _pvat_row(msg)
+            if row is not None:
+                pvat.append(row)
+                t_last = t_last if t_last is not None else row["t_gps_s"]
+        elif ident == "NAV-ATT":
+            att.append((msg.iTOW * 1e-3, float(msg.roll), float(msg.pitch), float(msg.heading),
+                        float(msg.accRoll), float(msg.accPitch), float(msg.accHeading), t_last))
+        elif ident in ("ESF-MEAS", "ESF-RAW"):
+            _count_esf(msg, esf_types)
 
     nav = NavDecoder()
     t_first = epochs[0][0] if epochs else (pvt[0]["t_gps_s"] if pvt else None)
@@ -272,7 +293,11 @@ def read(path: str | Path) -> FlightLog:
         extra["gps_utc"] = dict(nav.utc)
     receiver_pvt = RECEIVER_PVT.make(
         {k: [r[k] for r in pvt] for k in pvt[0]}) if pvt else None
+    reference, ref_src = _reference(pvat, att, epochs, pvt)
+    extra["contents"] = _contents(counts, gnss_obs is not None, len(eph) > 0, receiver_pvt,
+                                  ref_src, esf_types)
     return FlightLog(
+        reference=reference,
         gnss_obs=gnss_obs,
         gnss_epochs=gnss_epochs,
         ephemeris=eph if len(eph) else None,
@@ -457,3 +482,111 @@ def _add_sfrb(msg: Any, t_rx: float, nav: NavDecoder, skipped: Counter[str]) -> 
         skipped["sfrb preamble"] += 1
         return
     nav.add_lnav(f"G{sv:02d}", sf, t_rx)
+
+
+# --- sensor fusion and attitude (F9R/M8L/ADR receivers) ------------------------------------
+
+ESF_TYPES = {5: "gyro z", 12: "gyro temperature", 13: "gyro y", 14: "gyro x",
+             16: "accelerometer x", 17: "accelerometer y", 18: "accelerometer z",
+             6: "front-left wheel ticks", 7: "front-right wheel ticks",
+             8: "rear-left wheel ticks", 9: "rear-right wheel ticks", 10: "single tick",
+             11: "speed"}
+"""u-blox ESF data types (interface descriptions, ESF-MEAS / ESF-RAW)."""
+_IMU_TYPES = frozenset({5, 13, 14, 16, 17, 18})
+
+
+def _count_esf(msg: Any, counter: Counter[int]) -> None:
+    i = 1
+    while hasattr(msg, f"dataType_{i:02d}"):
+        counter[int(getattr(msg, f"dataType_{i:02d}"))] += 1
+        i += 1
+
+
+def _pvat_row(msg: Any) -> dict[str, Any] | None:
+    """A reference row of UBX-NAV-PVAT (the fused position, velocity and attitude)."""
+    if not (msg.validDate and msg.validTime):
+        return None
+    t_utc = gps_seconds(int(msg.year), int(msg.month), int(msg.day), int(msg.hour),
+                        int(msg.min), float(msg.sec))
+    t_ref = t_utc + float(leap_seconds_at_utc(t_utc))
+    return {
+        "t_gps_s": nearest_time(msg.iTOW * 1e-3, t_ref),
+        "lat_rad": np.radians(float(msg.lat)), "lon_rad": np.radians(float(msg.lon)),
+        "h_m": msg.height * 1e-3,
+        "vn_mps": msg.velN * 1e-3, "ve_mps": msg.velE * 1e-3, "vd_mps": msg.velD * 1e-3,
+        "roll_rad": np.radians(float(msg.vehRoll)) if msg.vehRollValid else np.nan,
+        "pitch_rad": np.radians(float(msg.vehPitch)) if msg.vehPitchValid else np.nan,
+        "yaw_rad": float(angle_wrap(np.radians(float(msg.vehHeading))))
+        if msg.vehHeadingValid else np.nan,
+        "roll_sigma_rad": np.radians(float(msg.accRoll)),
+        "pitch_sigma_rad": np.radians(float(msg.accPitch)),
+        "yaw_sigma_rad": np.radians(float(msg.accHeading)),
+    }
+
+
+def _reference(pvat: list[dict[str, Any]], att: list[Any], epochs: list[tuple[float, int]],
+               pvt: list[dict[str, Any]]) -> tuple[NavSolution | None, str]:
+    """The receiver's fused solution (NAV-PVAT), else its attitude (NAV-ATT, GPS week from
+    the nearest full time before it), as a reference."""
+    if pvat:
+        tab = NAV_SOLUTION.make({k: [r[k] for r in pvat] for k in pvat[0]})
+        return NavSolution(tab, "ublox_fusion", {"source": "UBX-NAV-PVAT",
+                                                 "point": "receiver"}), "NAV-PVAT"
+    t_any = (epochs[0][0] if epochs else pvt[0]["t_gps_s"]) if (epochs or pvt) else None
+    rows = []
+    for tow, roll, pitch, heading, a_r, a_p, a_h, t_ref in att:
+        ref = t_ref if t_ref is not None else t_any
+        if ref is None:
+            continue
+        rows.append((nearest_time(tow, ref), roll, pitch, heading, a_r, a_p, a_h))
+    if not rows:
+        return None, ""
+    a = np.radians(np.asarray(rows, dtype=np.float64)[:, 1:])
+    t = np.asarray([r[0] for r in rows])
+    nan = np.full(len(rows), np.nan)
+    tab = NAV_SOLUTION.make({"t_gps_s": t, "lat_rad": nan, "lon_rad": nan, "h_m": nan,
+                             "vn_mps": nan, "ve_mps": nan, "vd_mps": nan,
+                             "roll_rad": a[:, 0], "pitch_rad": a[:, 1],
+                             "yaw_rad": angle_wrap(a[:, 2]), "roll_sigma_rad": a[:, 3],
+                             "pitch_sigma_rad": a[:, 4], "yaw_sigma_rad": a[:, 5]})
+    return NavSolution(tab, "ublox_attitude", {"source": "UBX-NAV-ATT",
+                                               "point": "receiver"}), "NAV-ATT"
+
+
+_USES = {"RXM-RAWX": "gnss_obs", "RXM-RAW": "gnss_obs", "RXM-SFRBX": "ephemeris",
+         "RXM-SFRB": "ephemeris", "NAV-PVT": "receiver_pvt"}
+
+
+def _contents(counts: Mapping[str, int], has_obs: bool, has_eph: bool,
+              pvt: pd.DataFrame | None, ref_src: str, esf: Mapping[int, int]
+              ) -> dict[str, Any]:
+    """Message types found, what each channel comes from, and why the rest is not used."""
+    used: dict[str, str] = {}
+    for ident, channel in _USES.items():
+        if ident not in counts:
+            continue
+        if (channel == "gnss_obs" and has_obs) or (channel == "ephemeris" and has_eph) or \
+                (channel == "receiver_pvt" and pvt is not None):
+            used[channel] = ident if channel not in used else f"{used[channel]} + {ident}"
+    if ref_src:
+        used["reference"] = ref_src
+    why: dict[str, str] = {}
+    used_idents = {u for v in used.values() for u in v.split(" + ")}
+    for ident in counts:
+        if ident in used_idents:
+            continue
+        if ident in _USES:
+            why[ident] = f"nothing usable decoded for {_USES[ident]}"
+        elif ident in ("ESF-MEAS", "ESF-RAW"):
+            kinds = ", ".join(ESF_TYPES.get(k, f"type {k}") for k in sorted(esf) if k) or "none"
+            why[ident] = (f"sensor data ({kinds}) not read as an IMU yet"
+                          + (" (its sensor time tags are not mapped to GPS time)"
+                             if set(esf) >= _IMU_TYPES else
+                             "; not all three gyro and accelerometer axes are there"))
+        elif ident == "NAV-ATT" and ref_src == "NAV-PVAT":
+            why[ident] = "the attitude of NAV-PVAT is used"
+        elif ident.startswith(("GP", "GN", "GL", "GA", "GB")):
+            why[ident] = "NMEA sentence"
+        else:
+            why[ident] = "not needed for post-processing"
+    return {"found": dict(counts), "used": used, "not_used": why}

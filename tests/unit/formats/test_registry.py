@@ -158,3 +158,24 @@ def test_rinex_is_registered_with_header_facts() -> None:
     log = open_log([obs, nav])  # one flight: observations + ephemerides merged
     assert log.gnss_obs is not None and log.ephemeris is not None
     assert log.meta.sources == (str(obs), str(nav))
+
+
+def test_unknown_files_name_the_format_they_are(tmp_path: Path) -> None:
+    las = tmp_path / "cloud.bin"
+    las.write_bytes(b"LASF" + bytes(300))
+    with pytest.raises(FormatError, match=r"cloud\.bin, byte 0: a LAS/LAZ point cloud: mavpost "
+                       r"does not read it yet$"):
+        open_log([las])
+    nmea = tmp_path / "gps.txt"
+    nmea.write_text("$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\n")
+    with pytest.raises(FormatError, match="NMEA 0183 text: mavpost does not read it yet"):
+        open_file(nmea)
+    tag = tmp_path / "x.tag"
+    tag.write_bytes(b"TIMETAG RTKLIB EX" + bytes(80))
+    with pytest.raises(FormatError, match="an RTKLIB time-tag file .*give that file"):
+        open_file(tag)
+    # the formats whose dumps used to be shown as unknown are read now
+    for rel, fmt in (("px4_ulog_pyulog/sample.ulg", "ulog"),
+                     ("ros1_husky_robot_localization/test1.bag", "rosbag"),
+                     ("ardupilot_erle_flights/arducopter_218.BIN", "dataflash")):
+        assert sniff(shared_data(rel)) == fmt

@@ -230,3 +230,33 @@ def test_sat_ids() -> None:
     assert ubx.sat_id(3, 23) == "C23" and ubx.sat_id(6, 7) == "R07"
     assert ubx.sat_id(5, 2) == "J02" and ubx.sat_id(1, 123) == "S23"
     assert ubx.sat_id(6, 255) is None
+
+
+def test_sensor_fusion_log_gives_the_receivers_attitude_as_reference() -> None:
+    from mavpost.geo.time import gps_seconds
+
+    log = ubx.read(shared_data("ubx_fixtures/pygpsdata-SF-calibration.log"))
+    ref = log.reference
+    assert ref is not None and len(ref) == 527 and ref.config["source"] == "UBX-NAV-PVAT"
+    row = ref.table.iloc[0]
+    # first NAV-PVAT: 2026-04-20 13:48:55 UTC (18 leap seconds), 51.2623256 N, -0.5732272 E,
+    # height 82.729 m, roll 0.04165°, pitch -0.23743°, heading 168.82255°
+    assert row.t_gps_s == pytest.approx(gps_seconds(2026, 4, 20, 13, 48, 55) + 18, abs=1e-3)
+    assert np.degrees(row.lat_rad) == pytest.approx(51.2623256, abs=1e-9)
+    assert row.h_m == pytest.approx(82.729)
+    assert np.degrees([row.roll_rad, row.pitch_rad, row.yaw_rad]) == pytest.approx(
+        [0.04165, -0.23743, 168.82255 - 360 * (168.82255 > 180)], abs=1e-9)
+    c = log.meta.extra["contents"]
+    assert c["used"] == {"reference": "NAV-PVAT"}
+    assert c["not_used"]["NAV-ATT"] == "the attitude of NAV-PVAT is used"
+
+
+def test_logs_without_data_channels_list_what_they_hold() -> None:
+    from mavpost.summary import format_summary, summarise_file
+
+    text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-ESF.log")))
+    assert "found: ESF-MEAS 19" in text
+    assert "not used: ESF-MEAS (sensor data (gyro z" in text and "accelerometer z" in text
+    text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-RXM.log")))
+    assert "not used: RXM-SFRBX (nothing usable decoded for ephemeris)" in text
+    assert "RXM-MEASX 1" in text
