@@ -31,8 +31,9 @@ class FormatError(MavpostError):
 
     def __init__(self, path: str | Path, where: str, what: str) -> None:
         self.path = str(path)
-        self.where = where
-        self.what = what
+        self.where = " ".join(where.split())
+        self.what = " ".join(what.split())  # one line, whatever a library put in it
+        where, what = self.where, self.what
         place = f"{self.path}, {where}" if where else self.path
         super().__init__(f"{place}: {what}")
 

@@ -82,9 +82,24 @@ def _general_decompress(path: Path, raw: bytes) -> bytes:
     except FormatError:
         raise
     except (OSError, EOFError, zlib.error, ValueError, zipfile.BadZipFile) as err:
-        raise FormatError(path, "", f"the {kind} stream is corrupt or truncated ({err}); "
+        where = f"byte {_bad_offset(raw)}" if kind == "gzip" else f"{kind} stream"
+        raise FormatError(path, where, f"the {kind} stream is corrupt or truncated ({err}); "
                           "re-download the file") from err
     return raw
+
+
+def _bad_offset(raw: bytes, block: int = 4096) -> int:
+    """The compressed byte (to a block) where a gzip stream breaks, or its length when it
+    ends early."""
+    d = zlib.decompressobj(wbits=47)
+    for pos in range(0, len(raw), block):
+        try:
+            d.decompress(raw[pos:pos + block])
+        except zlib.error:
+            return pos
+        if d.eof:  # the first member is whole: the trouble is in a later one
+            break
+    return len(raw)
 
 
 def _crx_to_rinex(path: Path, crx: bytes) -> bytes:

@@ -33,14 +33,9 @@ warning with the first offset; a file without a readable FMT record is refused.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import itertools
-import os
 import re
-import sys
-import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from mavpost.errors import FormatError
-from mavpost.formats.notes import cut_warning
+from mavpost.formats.notes import captured_output, cut_warning
 from mavpost.formats.timefit import fit_logger_clock
 from mavpost.geo.rotations import angle_wrap
 from mavpost.geo.time import SECONDS_PER_WEEK
@@ -90,33 +85,6 @@ def _dtype(msg_struct: str) -> np.dtype:
     return np.dtype(fields)
 
 
-@contextlib.contextmanager
-def _captured_output() -> Iterator[list[str]]:
-    """Collect what is printed to stdout/stderr, also by compiled code (pymavlink's indexer
-    prints every damaged header), into the yielded list of lines."""
-    lines: list[str] = []
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    with tempfile.TemporaryFile() as tmp:
-        try:
-            os.dup2(tmp.fileno(), 1)
-            os.dup2(tmp.fileno(), 2)
-            with contextlib.redirect_stdout(io.StringIO()) as o, \
-                    contextlib.redirect_stderr(io.StringIO()) as e:
-                yield lines
-        finally:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-            tmp.seek(0)
-            text = tmp.read().decode("utf-8", "replace")
-            lines += (o.getvalue() + e.getvalue() + text).splitlines()
-
-
 class _Log:
     """A DataFlash log indexed by pymavlink, with vectorised decoding of one type."""
 
@@ -132,7 +100,7 @@ class _Log:
             raise FormatError(path, "byte 0", "not an ArduPilot DataFlash log (no FMT record "
                               "at the start)")
         try:
-            with _captured_output() as noise:
+            with captured_output() as noise:
                 self.r = DFReader.DFReader_binary(str(path), zero_time_base=False)
         except Exception as err:  # pymavlink raises struct/Index/Key/Value/Unicode errors
             raise FormatError(path, "byte 0", f"the DataFlash format records are damaged "
@@ -290,6 +258,15 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     """
     p = Path(path)
     lg = _Log(p)
+    try:
+        return _read(p, lg)
+    except KeyError as err:  # a message type whose FMT record lacks a column it must have
+        raise FormatError(p, "FMT records", f"a message lacks the column {err}; its format "
+                          "record is damaged or of an ArduPilot version mavpost does not know"
+                          ) from err
+
+
+def _read(p: Path, lg: _Log) -> tuple[FlightLog, dict[str, NavSolution]]:
     warnings: list[str] = []
     used: dict[str, str] = {}
     g = lg.table("GPS")

@@ -373,10 +373,12 @@ def read_imu_csv(path: str | Path, mapping: ImuCsvMapping | None = None) -> Flig
         data = p.read_bytes()
     except OSError as err:
         raise FormatError(p, "", f"cannot read the file ({err.strerror})") from err
+    if not data.strip():
+        raise FormatError(p, "byte 0", "the file is empty")
     starts, ends = _line_bounds(data)
     first = mapping.header_lines
     if starts.size <= first:
-        raise FormatError(p, "", "no IMU sample lines in the file")
+        raise FormatError(p, "line 1", "no IMU sample lines in the file")
     ncol = len(mapping.columns)
     lo, hi = first, int(starts.size)
     skipped_first = skipped_last = False
@@ -461,21 +463,26 @@ def _tick_times(p: Path, mapping: ImuCsvMapping, tick: np.ndarray, line_ends: np
     warnings += tag_warn
     x_all = tick * _TICK_S[mapping.tick_unit]
     if np.ptp(x_all) <= 0:
-        raise FormatError(p, "", "the tick column does not advance; check the column mapping")
+        raise FormatError(p, "tick column", "the tick does not advance; check the column "
+                          "mapping")
     best = _tag_fit(tag, x_all, line_ends)
     crlf = False
-    if not has_cr and tag.size_bytes[-1] > int(line_ends[-1]):
+    if not has_cr:
         # A recording made with CRLF line ends and copied with LF ends (git, FTP text mode)
         # has every tagged size one byte per line larger: try that too, keep the tighter fit.
         alt = _tag_fit(tag, x_all, line_ends + first_line_index + np.arange(1, line_ends.size + 1))
-        if alt is not None and (best is None or alt[3] < 0.5 * best[3]):
+        # the right sizes give a tick rate near the GPS clock's (the wrong ones are off by
+        # the share of the line ends in the bytes, here 2 %)
+        if alt is not None and (best is None or abs(alt[1] - 1.0) < abs(best[1] - 1.0)):
             best, crlf = alt, True
     if best is None:
-        raise FormatError(tag_path, "", f"the time tags do not cover two lines of {p.name}; "
+        raise FormatError(tag_path, "byte 76", f"the time tags do not cover two lines of "
+                          f"{p.name}; "
                           "is it the tag file of this CSV?")
     a, b, seen, _, lag = best
     if abs(b - 1.0) > MAX_TICK_RATE_ERROR:
-        raise FormatError(p, "", f"the tick runs at {b:.6f}× the GPS clock of the time tags; "
+        raise FormatError(p, "tick column", f"the tick runs at {b:.6f}× the GPS clock of "
+                          "the time tags; "
                           f"the tick unit ({mapping.tick_unit}) or the tag file is wrong")
     t = a + b * x_all
     if not seen.all():

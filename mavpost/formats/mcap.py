@@ -1082,10 +1082,12 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                                     last_gps_s=None if last_ns is None
                                     else float(gps_from_ns(np.array([last_ns]))[0])))
     if meta.get("format") != FORMAT_NAME:
-        raise FormatError(p, "", "MCAP file not written by mavpost (no 'mavpost' metadata "
-                          "record) and not a ROS 2 recording; mavpost does not read it")
+        raise FormatError(p, "metadata record", "MCAP file not written by mavpost (no "
+                          "'mavpost' metadata record) and not a ROS 2 recording; mavpost "
+                          "does not read it")
     if meta.get("format_version") != FORMAT_VERSION:
-        raise FormatError(p, "", f"mavpost MCAP format version {meta.get('format_version')!r}; "
+        raise FormatError(p, "metadata record", "mavpost MCAP format version "
+                          f"{meta.get('format_version')!r}; "
                           f"this mavpost reads version {FORMAT_VERSION}")
     try:
         tables = json.loads(meta["tables"])
@@ -1117,7 +1119,7 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                 **meta_obj.extra, "warnings": [*meta_obj.extra.get("warnings", ()), *warnings]})
         log = FlightLog(**fields, iono=iono, meta=meta_obj)
     except (_CdrError, KeyError, ValueError, TypeError) as err:
-        raise FormatError(p, "", f"inconsistent mavpost MCAP content "
+        raise FormatError(p, "messages", f"inconsistent mavpost MCAP content "
                           f"({type(err).__name__}: {err}); the file is damaged — "
                           "re-write it with write_mcap") from err
     return log, solutions

@@ -8,6 +8,12 @@ the same way for every format.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from mavpost.geo.time import datetime_from_gps, gps_from_unix
@@ -37,3 +43,31 @@ def cut_warning(path: str | Path, byte: int | str, last_unix_ns: int | None, uni
     when = f" after {gpst_text(t)}" if t is not None else ""
     return (f"{path}: the file ends inside {unit} at byte {byte}{when} (cut off, e.g. by a "
             f"power loss); {what_was_read}")
+
+
+@contextlib.contextmanager
+def captured_output() -> Iterator[list[str]]:
+    """Collect what a library prints to stdout/stderr, also from compiled code (pymavlink's
+    indexer prints every damaged header, pyulog its corruption notices), into the yielded
+    list of lines, so a reader can turn it into warnings instead of noise."""
+    lines: list[str] = []
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            with contextlib.redirect_stdout(io.StringIO()) as o, \
+                    contextlib.redirect_stderr(io.StringIO()) as e:
+                yield lines
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            lines += (o.getvalue() + e.getvalue() + text).splitlines()

@@ -327,7 +327,7 @@ def parse_obs_header(path: str | Path, raw: RawHeader) -> ObsHeader:
     ts = (first[1] if first and first[1] else "") or TIME_SYSTEMS.get(system, "GPS")
     ts = ts.upper()
     if ts not in ("GPS", "GLO", "GAL", "BDT", "QZS", "IRN", "UTC"):
-        raise FormatError(p, "", f"unknown time system {ts!r} in TIME OF FIRST OBS")
+        raise FormatError(p, "header", f"unknown time system {ts!r} in TIME OF FIRST OBS")
     f["time_system"] = ts
     if first:
         f["time_first_gps_s"] = float(gps_from_calendar(first[0], ts))

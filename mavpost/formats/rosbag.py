@@ -340,18 +340,22 @@ class _Payloads:
         self.end = self.start + lens
         self.buf = np.frombuffer(b"".join(tp.raws), np.uint8)
 
-    def _check(self, off: np.ndarray, nbytes: int | np.ndarray) -> None:
-        bad = np.flatnonzero(off + nbytes > self.end)
+    def _check(self, off: np.ndarray, nbytes: int | np.ndarray,
+               rows: np.ndarray | None = None) -> None:
+        end = self.end if rows is None else self.end[rows]
+        bad = np.flatnonzero(off + nbytes > end)
         if bad.size:
-            k = int(bad[0])
+            k = int(bad[0]) if rows is None else int(rows[bad[0]])
             raise FormatError(self.path, f"byte {self.tp.offsets[k]}",
                               f"a {self.tp.msgtype} message on {self.tp.topic} is too short "
                               f"({int(self.end[k] - self.start[k])} bytes); the bag is damaged")
 
-    def gather(self, off: np.ndarray, dtype: str, count: int) -> np.ndarray:
-        """(N, count) values of ``dtype`` starting at byte ``off`` (N,) of each message."""
+    def gather(self, off: np.ndarray, dtype: str, count: int,
+               rows: np.ndarray | None = None) -> np.ndarray:
+        """(N, count) values of ``dtype`` starting at byte ``off`` (N,) of each message (of
+        the messages ``rows`` when given)."""
         size = np.dtype(dtype).itemsize * count
-        self._check(off, size)
+        self._check(off, size, rows)
         idx = off[:, None] + np.arange(size)[None, :]
         return self.buf[idx].copy().view(dtype).reshape(len(off), count)
 
@@ -529,14 +533,16 @@ def _laser(path: Path, a: Mapping[str, Any], t: np.ndarray, warnings: list[str],
     idx = np.flatnonzero(rows)
     if "payloads" in a:
         p: _Payloads = a["payloads"]
-        ranges = p.gather(a["ranges_at"][idx], "<f4", n_beams).astype(np.float64) if n_beams \
-            else np.zeros((idx.size, 0))
+        with np.errstate(invalid="ignore"):  # damaged payloads may hold signalling NaNs
+            ranges = p.gather(a["ranges_at"][idx], "<f4", n_beams, idx).astype(np.float64) \
+                if n_beams else np.zeros((idx.size, 0))
     else:
         ranges = np.array([a["ranges_list"][i] for i in idx], dtype=np.float64).reshape(
             idx.size, n_beams)
     hdr = a["hdr"][idx]
     rmin, rmax = hdr[:, 5:6], hdr[:, 6:7]
-    bad = ~np.isfinite(ranges) | (ranges < rmin) | (ranges > rmax)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(ranges) | (ranges < rmin) | (ranges > rmax)
     ranges[bad] = np.nan
     h0 = hdr[0]
     angles = h0[0] + h0[2] * np.arange(n_beams)

@@ -120,6 +120,9 @@ def read_pos(path: str | Path) -> NavSolution:
     where = {n: i for i, n in enumerate(cols)}
 
     def num(name: str) -> np.ndarray:
+        if name not in d.columns:
+            raise FormatError(p, f"line {hdr_no}", f"the column line lacks {name}; the header "
+                              "is damaged or not one RTKLIB writes")
         try:
             return d[name].astype(np.float64).to_numpy()
         except ValueError as err:

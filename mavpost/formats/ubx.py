@@ -212,7 +212,7 @@ def read(path: str | Path) -> FlightLog:
     path = Path(path)
     data = open_bytes(path)  # decompressed, as the registry's sniffer saw it
     if not sniff(path, data[:65536]):
-        raise FormatError(path, "", "no UBX frame found; is this a u-blox binary log?")
+        raise FormatError(path, "byte 0", "no UBX frame found; is this a u-blox binary log?")
 
     warnings: list[str] = []
     counts: Counter[str] = Counter()

@@ -46,7 +46,7 @@ import pandas as pd
 
 from mavpost.errors import FormatError
 from mavpost.formats._io import open_bytes
-from mavpost.formats.notes import cut_warning
+from mavpost.formats.notes import captured_output, cut_warning
 from mavpost.formats.timefit import fit_logger_clock
 from mavpost.geo.frames import ecef_from_lla, ecef_from_ned, lla_from_ecef
 from mavpost.geo.rotations import euler_from_quat
@@ -311,7 +311,8 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         data = data[:end]
         cut_note = bad
     try:
-        ulog = ULog(io.BytesIO(data), disable_str_exceptions=True)
+        with captured_output() as chatter:
+            ulog = ULog(io.BytesIO(data), disable_str_exceptions=True)
     except Exception as err:  # pyulog raises ULogException, struct/Index/Unicode errors
         raise FormatError(p, f"byte {HEADER_BYTES}", f"the ULog definitions are damaged "
                           f"({type(err).__name__}: {err}); mavpost cannot read this file"
@@ -352,8 +353,11 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     if gt is not None:
         sols["groundtruth"] = gt
         used["groundtruth"] = " + ".join(gt_used)
-    params = {str(k): (float(v) if isinstance(v, float) else int(v))
-              for k, v in ulog.initial_parameters.items()}
+    if any("corruption" in ln.lower() for ln in chatter) or ulog.file_corruption:
+        warnings.append(f"{p}: pyulog found damaged messages and skipped them (the file is "
+                        "damaged; values near the damage may be wrong)")
+    params = {str(k): v for k, v in ulog.initial_parameters.items()
+              if isinstance(v, int | float) and not isinstance(v, bool)}
     lever: tuple[float, float, float] | None = None
     keys = [f"EKF2_{w}_POS_{ax}" for w in ("GPS", "IMU") for ax in "XYZ"]
     if all(k in params for k in keys):

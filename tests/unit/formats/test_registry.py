@@ -172,7 +172,7 @@ def test_unknown_files_name_the_format_they_are(tmp_path: Path) -> None:
         open_file(nmea)
     tag = tmp_path / "x.tag"
     tag.write_bytes(b"TIMETAG RTKLIB EX" + bytes(80))
-    with pytest.raises(FormatError, match="an RTKLIB time-tag file .*give that file"):
+    with pytest.raises(FormatError, match=r"an RTKLIB time-tag file .*give that file"):
         open_file(tag)
     # the formats whose dumps used to be shown as unknown are read now
     for rel, fmt in (("px4_ulog_pyulog/sample.ulg", "ulog"),
