@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.unit.formats.fuzz_cases import MUTATIONS, build_cases, check  # noqa: E402
+from tests.unit.formats.fuzz_cases import MUTATIONS, build_cases, check
 
 
 def main() -> int:
