@@ -311,3 +311,8 @@ register(Reader(
     read=_lazy("mavpost.formats.dataflash", "read"),
     read_all=_lazy("mavpost.formats.dataflash", "read_all"),
 ), before="rosbag")
+register(Reader(
+    "novatel", "NovAtel ASCII log (INSPVA, INSPVAX, BESTPOS)",
+    sniff=_lazy("mavpost.formats.novatel", "sniff"),
+    read=_lazy("mavpost.formats.novatel", "read"),
+))

@@ -78,6 +78,7 @@ def build_cases(tmp: Path) -> list[Case]:
     if nav.exists():
         cases.append(Case("rinex_nav2", "rinex", _whole_records(nav.read_bytes(), 6000, None),
                           {}, {}))
+    cases.append(Case("novatel", "novatel", _novatel_seed(), {}, {}))
     walk = SHARED_DATA / "gnss_imu_walk_0827/imu_1730.csv"
     if walk.exists():
         m = mapping_from_dict({"mount_rpy_deg": [180, 0, -90]})
@@ -88,6 +89,24 @@ def build_cases(tmp: Path) -> list[Case]:
     if husky.exists():
         cases.append(Case("rosbag20", "rosbag", _small_ros1_bag(tmp, husky), {}, {}))
     return [c for c in cases if c.fmt in READERS]
+
+
+def _novatel_seed() -> bytes:
+    """INSPVAX and BESTPOS records built from NovAtel's field lists (no real file here)."""
+    from mavpost.formats.novatel import crc32
+
+    out = []
+    for k in range(12):
+        name, fields = ("INSPVAX", ["INS_SOLUTION_GOOD", "INS_RTKFIXED", 51.15, -114.03, 1097.4,
+                                    -17.0, 1.5, -0.25, 0.125, 2.5, -1.25, 350.0, 0.02, 0.02,
+                                    0.03, 0.01, 0.01, 0.01, 0.02, 0.02, 0.05, "0", 0]) \
+            if k % 4 else ("BESTPOS", ["SOL_COMPUTED", "NARROW_INT", 51.15, -114.03, 1097.4,
+                                       -17.0, "WGS84", 0.02, 0.02, 0.03, '"TSTR"', 1.0, 0.0,
+                                       20, 18, 18, 15, 0, "0", "0", "0"])
+        body = (f"{name}A,COM1,0,70.0,FINESTEERING,2121,{142000 + 0.05 * k:.3f},0,0,1;"
+                + ",".join(map(str, fields)))
+        out.append(f"#{body}*{crc32(body.encode()):08x}")
+    return ("\r\n".join(out) + "\r\n").encode()
 
 
 def _whole_records(data: bytes, size: int, epoch_start: bytes | None) -> bytes:

@@ -23,7 +23,8 @@ def cases(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Case]:
 
 
 NAMES = ["mcap", "solution_csv", "ubx_rawx", "ubx_pvat", "rtklib_pos", "ulog", "dataflash",
-         "rosbag12", "rosbag20", "rinex_obs2", "rinex_obs2_gz", "rinex_nav2", "imu_csv"]
+         "rosbag12", "rosbag20", "rinex_obs2", "rinex_obs2_gz", "rinex_nav2", "imu_csv",
+         "novatel"]
 
 
 def _case(cases: dict[str, Case], name: str) -> Case:
