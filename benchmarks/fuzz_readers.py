@@ -32,10 +32,12 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=2000, help="cases per format")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--only", default="", help="comma-separated seed names")
+    ap.add_argument("--write", action="store_true", help="write the section of RESULTS.md")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rng = np.random.default_rng(args.seed)
     broken = 0
+    report: list[str] = []
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         cases = build_cases(tmp)
@@ -57,8 +59,25 @@ def main() -> int:
             dt = time.perf_counter() - t0
             print(f"{c.name:14s} {args.cases} cases: {res['ok']} read, {res['error']} refused, "
                   f"{len(fails)} broken ({dt:.1f} s)")
+            report.append(f"| {c.name} | {len(c.data)} | {args.cases} | {res['ok']} | "
+                          f"{res['error']} | {len(fails)} |")
             for f in sorted(set(fails))[:10]:
                 print("   ", f[:300])
+    if args.write:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _common import machine, write_section
+
+        start, end = "<!-- formats-fuzz:start -->", "<!-- formats-fuzz:end -->"
+        write_section(start, end, "\n".join([
+            start, "## Log readers fuzzed (`benchmarks/fuzz_readers.py`)", "",
+            f"Machine: {machine()}. Seed {args.seed}; mutations in turn: cut at a random "
+            "byte, 1–8 bits flipped, up to 600 random bytes appended. *read*: a FlightLog "
+            "came back (a cut file reads to its last complete record, with a warning); "
+            "*refused*: a FormatError naming the file and a place; *broken*: anything else.",
+            "", "| seed file | bytes | cases | read | refused | broken |",
+            "|---|---|---|---|---|---|", *report, "",
+            f"Command: `python benchmarks/fuzz_readers.py --cases {args.cases} --seed "
+            f"{args.seed} --write`", end]))
     return 1 if broken else 0
 
 

@@ -177,3 +177,19 @@ def test_mounting_conventions() -> None:
         mapping_from_dict({"columns": "acc_x,acc_y,gyro_x,gyro_y,gyro_z,tick"})
     with pytest.raises(ConfigError, match="unknown keys"):
         mapping_from_dict({"colums": []})
+
+
+def test_inspect_takes_the_mapping_on_the_command_line(walk: Path) -> None:
+    from click.testing import CliRunner
+
+    from mavpost.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["inspect", "--imu-mount-rpy", "180,0,-90", "--json", str(walk)])
+    assert r.exit_code == 0, r.output
+    import json
+
+    s = json.loads(r.output)["files"][0]
+    assert s["format"] == "imu_csv" and s["channels"]["imu"]["rows"] == 20455
+    assert not any("mounting is not given" in w for w in s["meta"]["warnings"])
+    r = CliRunner().invoke(cli, ["inspect", "--imu-axes", "x,x,z", str(walk)])
+    assert r.exit_code == 2 and "each sensor axis must appear once" in r.output
