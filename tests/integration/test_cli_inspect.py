@@ -254,8 +254,12 @@ def test_rinex_broken_files(tmp_path: Path) -> None:
     garbled[300] = garbled[300][:20] + b"xx.yyy" + garbled[300][26:]
     missing = list(lines)
     del missing[400]
+    # a file cut by a power loss is read to its last complete epoch, with a warning
+    code, out, _ = run(str(_broken(tmp_path, "cut.05o", src[:40000])))
+    assert code == 0
+    warn = [ln for ln in out.splitlines() if ln.startswith("warning:")]
+    assert len(warn) == 1 and "cut.05o: the file ends inside the epoch record of line" in warn[0]
     cases = {
-        "cut.05o": (src[:40000], "line "),
         "garbled.05o": (b"\n".join(garbled), "line 301"),
         "missing.05o": (b"\n".join(missing), "line 402"),
         "header.05o": (src[:900], "line 12"),
