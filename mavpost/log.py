@@ -260,6 +260,27 @@ AIRSPEED = Schema(
     "Airspeed samples.",
 )
 
+ODOMETRY = Schema(
+    "odometry",
+    _cols(
+        ("t_gps_s", "f8", "sample time, GPS time"),
+        ("x_o_m", "f8", "position in the odometry frame o (x forward at the start, y right, "
+         "z down)"),
+        ("y_o_m", "f8", "position y in o"),
+        ("z_o_m", "f8", "position z in o"),
+        ("roll_rad", "f8", "Euler roll of C_ob (3-2-1)"),
+        ("pitch_rad", "f8", "Euler pitch of C_ob"),
+        ("yaw_rad", "f8", "Euler yaw of C_ob"),
+        ("vx_b_mps", "f8", "velocity, body frame, x", False),
+        ("vy_b_mps", "f8", "velocity, body frame, y", False),
+        ("vz_b_mps", "f8", "velocity, body frame, z", False),
+        ("wx_b_rps", "f8", "angular rate, body frame, x", False),
+        ("wy_b_rps", "f8", "angular rate, body frame, y", False),
+        ("wz_b_rps", "f8", "angular rate, body frame, z", False),
+    ),
+    "Wheel or visual odometry: pose in a local frame fixed at its start, twist in the body.",
+)
+
 # --- navigation solution ------------------------------------------------------
 
 NAV_SOLUTION = Schema(
@@ -440,6 +461,7 @@ class FlightLog:
     laser: LaserScans | None = None
     baro: pd.DataFrame | None = None
     airspeed: pd.DataFrame | None = None
+    odometry: pd.DataFrame | None = None
     reference: NavSolution | None = None
     meta: Metadata = field(default_factory=Metadata)
 
@@ -472,6 +494,7 @@ _TABLE_SCHEMAS: dict[str, Schema] = {
     "receiver_pvt": RECEIVER_PVT,
     "baro": BARO,
     "airspeed": AIRSPEED,
+    "odometry": ODOMETRY,
 }
 
 
@@ -528,7 +551,8 @@ def merge_logs(logs: Iterable[FlightLog], *, mixed_receivers: bool = False) -> F
     """Combine logs read from several files of one flight into one.
 
     Tables of the same channel are concatenated and sorted by time; metadata fields
-    are taken from the first log that sets them; sources are joined.
+    are taken from the first log that sets them; sources and the readers' warnings
+    (``meta.extra["warnings"]``, one line each) are joined.
 
     Args:
         logs: the logs.
@@ -569,5 +593,8 @@ def merge_logs(logs: Iterable[FlightLog], *, mixed_receivers: bool = False) -> F
                 meta_fields[f.name] = v
                 break
     meta_fields["sources"] = tuple(s for lg in logs for s in lg.meta.sources)
+    warnings = [w for lg in logs for w in lg.meta.extra.get("warnings", ())]
+    if warnings:  # every file's warnings, not only the first file's
+        meta_fields["extra"] = {**meta_fields.get("extra", {}), "warnings": warnings}
     fields["meta"] = Metadata(**meta_fields)
     return FlightLog(**fields)

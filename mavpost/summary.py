@@ -235,6 +235,10 @@ def _meta(log: FlightLog) -> dict[str, Any]:
         out["sensor_specs"] = jsonable(m.sensor_specs, "sensor_specs")
     if "skipped_files" in m.extra:
         out["skipped_files"] = [str(s) for s in m.extra["skipped_files"]]
+    if m.extra.get("warnings"):
+        out["warnings"] = [str(w) for w in m.extra["warnings"]]
+    if isinstance(m.extra.get("contents"), Mapping):
+        out["contents"] = jsonable(m.extra["contents"], "contents", default=str)
     return out
 
 
@@ -266,7 +270,7 @@ def summarise(log: FlightLog, solutions: Mapping[str, NavSolution] | None = None
         ch["ephemeris"] = _ephemeris(log.ephemeris)
     if log.glonass_ephemeris is not None:
         ch["glonass_ephemeris"] = _ephemeris(log.glonass_ephemeris)
-    for name in ("receiver_pvt", "baro", "airspeed"):
+    for name in ("receiver_pvt", "baro", "airspeed", "odometry"):
         df = getattr(log, name)
         if df is not None:
             ch[name] = time_stats(df["t_gps_s"])
@@ -378,7 +382,7 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             span = (f"; toc {st['first_toc_gpst']} – {st['last_toc_gpst']} GPST"
                     if "first_toc_gpst" in st else "")
             out.append(f"{name}: {st['records']} records: {per}{span}")
-    for name in ("receiver_pvt", "baro", "airspeed"):
+    for name in ("receiver_pvt", "baro", "airspeed", "odometry"):
         if name in ch:
             out += _block(name, ch[name], f"{ch[name]['rows']} samples")
     if "laser" in ch:
@@ -421,11 +425,30 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         out.append("meta: " + "; ".join(facts))
     if meta.get("skipped_files"):
         out.append(f"skipped (not a known format): {', '.join(meta['skipped_files'])}")
+    out += _contents_lines(meta.get("contents"))
+    out += [f"warning: {w}" for w in meta.get("warnings", ())]
     if "header" in summary:
         out += _header_lines(summary["header"])
     if not ch and not summary.get("solutions"):
         out.insert(0, "no data channels")
     return "\n".join(out)
+
+
+def _contents_lines(contents: Mapping[str, Any] | None) -> list[str]:
+    """What the reader found in the file and what it uses (``meta.extra["contents"]``)."""
+    if not contents:
+        return []
+    found = contents.get("found") or {}
+    out = ["found: " + (", ".join(f"{k} {v}" for k, v in found.items()) or "nothing")]
+    used = contents.get("used") or {}
+    if used:
+        out.append("uses: " + "; ".join(f"{ch} ← {src}" for ch, src in used.items()))
+    not_used = contents.get("not_used") or {}
+    if isinstance(not_used, Mapping):
+        out += [f"not used: {k} ({why})" for k, why in not_used.items()]
+    elif not_used:
+        out.append("not used: " + ", ".join(str(k) for k in not_used))
+    return out
 
 
 _HEADER_TEXT_SKIP = frozenset({"comments", "n_lines"})
@@ -452,8 +475,10 @@ def _header_lines(header: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def summarise_file(path: str | Path, format: str | None = None) -> dict[str, Any]:
-    """Read one file with the registry and summarise it.
+def summarise_file(path: str | Path, format: str | None = None,
+                   options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """Read one file with the registry (``options``: reader options by format name) and
+    summarise it.
 
     Returns:
         :func:`summarise` of its log, solutions and header, plus ``"path"`` and
@@ -463,7 +488,7 @@ def summarise_file(path: str | Path, format: str | None = None) -> dict[str, Any
     """
     from mavpost.formats.registry import open_file
 
-    opened = open_file(path, format)
+    opened = open_file(path, format, options)
     return {"path": str(opened.path), "format": opened.format,
             **summarise(opened.log, opened.solutions, opened.header)}
 
@@ -489,7 +514,8 @@ class Inputs:
     unsearched: tuple[Path, ...] = ()
 
 
-def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Inputs:
+def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True,
+                options: Mapping[str, Mapping[str, Any]] | None = None) -> Inputs:
     """The files to summarise: files as named, folders searched for the files a reader
     claims (sorted by name; hidden entries and links to folders left out; into
     sub-folders when ``recursive``)."""
@@ -518,7 +544,7 @@ def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Input
                     unsearched.append(child)
             elif child.is_file():
                 try:
-                    name = sniff(child)
+                    name = sniff(child, options)
                 except (MavpostError, OSError):  # e.g. a multi-file zip (.npz) beside logs
                     name = None
                 if name is None:
@@ -537,12 +563,13 @@ def find_inputs(paths: Sequence[str | Path], *, recursive: bool = True) -> Input
     return Inputs(tuple(files), tuple(skipped), tuple(folders), tuple(unsearched))
 
 
-def summarise_input(path: Path, format: str | None = None
+def summarise_input(path: Path, format: str | None = None,
+                    options: Mapping[str, Mapping[str, Any]] | None = None
                     ) -> tuple[dict[str, Any] | None, MavpostError | None]:
     """:func:`summarise_file`, with the error returned instead of raised: ``(summary,
     None)`` or ``(None, error)`` (a file system error becomes a :class:`FormatError`)."""
     try:
-        return summarise_file(path, format), None
+        return summarise_file(path, format, options), None
     except MavpostError as err:
         return None, err
     except OSError as err:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from mavpost.cli.common import Progress, progress_option
+from mavpost.cli.common import Progress, progress_option, reader_options, reader_options_from
 from mavpost.errors import MavpostError
 
 
@@ -20,8 +20,10 @@ class NothingReadableError(MavpostError):
 @click.option("--recursive/--no-recursive", default=True, show_default=True,
               help="Search folders and their sub-folders (the default), or only the "
                    "files directly in a folder.")
+@reader_options
 @progress_option
-def inspect(paths: tuple[str, ...], as_json: bool, recursive: bool,
+def inspect(paths: tuple[str, ...], as_json: bool, recursive: bool, imu_mapping: str | None,
+            imu_axes: str | None, imu_mount_rpy: str | None, topics: tuple[str, ...],
             progress: bool | None) -> None:
     """Summarise any readable log: channels, rates, durations, satellites, gaps.
 
@@ -39,14 +41,15 @@ def inspect(paths: tuple[str, ...], as_json: bool, recursive: bool,
         summarise_input,
     )
 
-    found = find_inputs(paths, recursive=recursive)
+    opts = reader_options_from(imu_mapping, imu_axes, imu_mount_rpy, topics)
+    found = find_inputs(paths, recursive=recursive, options=opts)
     summaries: list[dict] = []
     errors: list[MavpostError] = []
     failed: list[str] = []
     with Progress("inspect", len(found.files), progress) as bar:
         for p, fmt in found.files:
             with bar.step(p.name):
-                s, err = summarise_input(p, fmt)
+                s, err = summarise_input(p, fmt, opts)
             if s is not None:
                 summaries.append(s)
                 if not as_json:

@@ -96,8 +96,8 @@ def test_folder_skips_and_reports(files: dict, tmp_path: Path) -> None:
 def test_unknown_and_missing(tmp_path: Path) -> None:
     junk = tmp_path / "junk.dat"
     junk.write_bytes(b"\x00\x01\x02garbage" * 10)
-    with pytest.raises(FormatError, match=r"junk\.dat, byte 0: unknown format: not MCAP "
-                       r"\(mavpost container\), .*solution CSV, RTKLIB solution \(\.pos\); "
+    with pytest.raises(FormatError, match=r"junk\.dat, byte 0: unknown format: not .*MCAP "
+                       r"\(mavpost container\), .*solution CSV, RTKLIB solution \(\.pos\).*; "
                        r"first bytes b'\\x00\\x01"):
         open_log([junk])
     empty = tmp_path / "empty.o"
@@ -116,7 +116,7 @@ def test_unknown_and_missing(tmp_path: Path) -> None:
 def test_broken_file_error_comes_from_the_reader(files: dict, tmp_path: Path) -> None:
     cut = tmp_path / "cut.mcap"
     data = files["mcap"].read_bytes()
-    cut.write_bytes(data[: len(data) // 3])
+    cut.write_bytes(data[:300])  # cut before its first chunk of messages
     assert sniff(cut) == "mcap"
     with pytest.raises(FormatError, match=r"cut\.mcap, byte \d+: truncated MCAP"):
         open_log([cut])
@@ -134,7 +134,7 @@ def test_register_order_and_replace(tmp_path: Path) -> None:
         def read(path: Path) -> FlightLog:
             return FlightLog()
 
-        register(Reader("magic", "magic test format", claim, read), before="mcap")
+        register(Reader("magic", "magic test format", claim, read), before=next(iter(READERS)))
         assert next(iter(READERS)) == "magic"
         f = tmp_path / "m"
         f.write_bytes(b"MAGIC and more")
@@ -165,3 +165,22 @@ def test_a_folder_of_folders_says_its_sub_folders_are_not_searched(tmp_path: Pat
     (tmp_path / "b").mkdir()
     with pytest.raises(FormatError, match="its 2 sub-folders are not searched, name them"):
         expand_paths([tmp_path])
+def test_unknown_files_name_the_format_they_are(tmp_path: Path) -> None:
+    las = tmp_path / "cloud.bin"
+    las.write_bytes(b"LASF" + bytes(300))
+    with pytest.raises(FormatError, match=r"cloud\.bin, byte 0: a LAS/LAZ point cloud: mavpost "
+                       r"does not read it yet$"):
+        open_log([las])
+    nmea = tmp_path / "gps.txt"
+    nmea.write_text("$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\n")
+    with pytest.raises(FormatError, match="NMEA 0183 text: mavpost does not read it yet"):
+        open_file(nmea)
+    tag = tmp_path / "x.tag"
+    tag.write_bytes(b"TIMETAG RTKLIB EX" + bytes(80))
+    with pytest.raises(FormatError, match=r"an RTKLIB time-tag file .*give that file"):
+        open_file(tag)
+    # the formats whose dumps used to be shown as unknown are read now
+    for rel, fmt in (("px4_ulog_pyulog/sample.ulg", "ulog"),
+                     ("ros1_husky_robot_localization/test1.bag", "rosbag"),
+                     ("ardupilot_erle_flights/arducopter_218.BIN", "dataflash")):
+        assert sniff(shared_data(rel)) == fmt
