@@ -242,12 +242,12 @@ def cov_step(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n
 def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
               w: np.ndarray, f: np.ndarray, i0: int, i1: int, t_prev: float,
               rows: np.ndarray, cols: np.ndarray, n: int, qd: np.ndarray, yaw_free: bool,
-              out_nav: np.ndarray, out_sig: np.ndarray) -> float:
+              out_nav: np.ndarray, out_sig: np.ndarray, out_sens: np.ndarray) -> float:
     """Run the strapdown solution and the covariance over IMU samples i0 … i1−1.
 
     Args:
         x_nav: (NX,) packed strapdown state at ``t_prev`` (updated in place).
-        sens: (9,) nominal sensor states: b̂_g (3), b̂_a (3), clock m, drift m/s, and
+        sens: (11,) nominal sensor states: b̂_g (3), b̂_a (3), clock m, drift m/s, and
             (3 more, 20-state) gyro drift rad/s²; updated in place.
         P: (m, m) covariance (updated in place).
         t, w, f: IMU times (N,), mean rates (N, 3) rad/s and specific force (N, 3).
@@ -257,7 +257,8 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
         yaw_free: False while the heading is not yet known (the yaw error is then
             kept out of the covariance).
         out_nav: (N, NX) receives the state after each sample; out_sig: (N, n) the
-            1σ of each filter state after each sample.
+            1σ of each filter state after each sample; out_sens: (N, 11) the nominal
+            sensor states.
     Returns:
         the time of the state after the last sample.
     """
@@ -289,6 +290,8 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
             out_nav[k, i] = x_nav[i]
         for i in range(n):
             out_sig[k, i] = math.sqrt(max(P[i, i], 0.0))
+        for i in range(sens.size):
+            out_sens[k, i] = sens[i]
     return t_prev
 
 

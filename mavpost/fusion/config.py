@@ -1,0 +1,205 @@
+"""Filter configuration: the sensors' datasheet figures and the few filter choices.
+
+Where the figures come from, in order: a TOML profile given by the user
+(``--config FILE.toml``), then the log's own ``Metadata.sensor_specs`` (the sample
+flight carries its datasheet there), then the defaults below for the figures that are
+not on a sensor datasheet.  A datasheet figure found nowhere is an error that names
+the key.  Never from a simulated truth.
+
+TOML keys (every key; an unknown key is an error):
+
+``[imu]`` — the IMU datasheet, per axis:
+  ``gyro_noise_dps_rthz`` (angle random walk, °/s/√Hz), ``acc_noise_ug_rthz``
+  (velocity random walk, µg/√Hz), ``gyro_bias_dps`` and ``acc_bias_mg`` (turn-on bias,
+  1σ), ``gyro_gm_sigma_dps``/``gyro_gm_tau_s`` and ``acc_gm_sigma_mg``/``acc_gm_tau_s``
+  (in-run bias instability as a Gauss–Markov process), ``gyro_temp_coeff_dps_per_degc``
+  and ``acc_temp_coeff_mg_per_degc`` (bias temperature coefficient),
+  ``gyro_scale_factor_pct``, ``acc_scale_factor_pct``, ``gyro_misalignment_deg``,
+  ``rate_hz``.
+``[gnss]`` — the receiver datasheet: ``code_sigma_zenith_m``, ``phase_sigma_m``,
+  ``doppler_sigma_mps``.
+``[filter]`` — choices that are not datasheet figures (defaults in brackets):
+  ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the
+  time-correlated part of the code error, typical of a small airframe's antenna;
+  ``code_bias_tau_s`` [600.0]: correlation time of the code's model errors (broadcast
+  orbit and clock, residual ionosphere and troposphere, whose σ comes from the
+  ephemeris URA and the corrections' size);
+  ``clock_h0`` [2e-19] and ``clock_h_minus2`` [2e-20]: Allan-variance coefficients of
+  the receiver oscillator (textbook TCXO figures, Brown & Hwang);
+  ``temp_rate_degc_per_s`` [0.02]: largest rate of change of the IMU temperature,
+  used only when the log has no temperature column;
+  ``heading_speed_mps`` [5.0]: ground speed from which the course over ground gives
+  the heading; ``heading_sigma_deg`` [3.0]: its 1σ (sideslip, wind);
+  ``gate_probability`` [0.001]: false-alarm probability of the innovation test;
+  ``elev_mask_deg`` [10.0].
+
+How the figures become the filter's noise (see also README):
+  * white noise: PSD = density² on velocity (accelerometer) and attitude (gyro);
+  * bias states, 17 states: random walk with PSD 2σ_gm²/τ_gm (the Gauss–Markov
+    process seen over times shorter than τ) plus (k_T Ṫ)² τ_gm for the
+    temperature-driven change at the largest logged heating rate Ṫ;
+  * 20 states: the gyro bias random walk keeps 2σ_gm²/τ_gm, and the gyro drift
+    (bias rate) starts at σ = k_T Ṫ and walks with PSD (k_T Ṫ)² / T_log (it may change
+    by its own size over the log);
+  * turn-on biases set the initial σ of the bias states;
+  * scale factor and misalignment are not states: they add a rate-dependent term
+    (s |ω|)² τ_gm to the gyro bias PSD during the propagation, and (s |f|)² τ_gm to
+    the accelerometer's (s: scale factor plus misalignment in radians).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from mavpost.errors import ConfigError
+
+G0_MPS2 = 9.80665
+VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17", "loose", "gnss")
+
+_IMU_KEYS = {
+    "gyro_noise_dps_rthz": "gyro_noise_rps_rthz",
+    "acc_noise_ug_rthz": "acc_noise_mps2_rthz",
+    "gyro_bias_dps": "gyro_bias_rps",
+    "acc_bias_mg": "acc_bias_mps2",
+    "gyro_gm_sigma_dps": "gyro_gm_sigma_rps",
+    "gyro_gm_tau_s": "gyro_gm_tau_s",
+    "acc_gm_sigma_mg": "acc_gm_sigma_mps2",
+    "acc_gm_tau_s": "acc_gm_tau_s",
+    "gyro_temp_coeff_dps_per_degc": "gyro_temp_coeff_rps_per_degc",
+    "acc_temp_coeff_mg_per_degc": "acc_temp_coeff_mps2_per_degc",
+    "gyro_scale_factor_pct": "gyro_scale_factor",
+    "acc_scale_factor_pct": "acc_scale_factor",
+    "gyro_misalignment_deg": "gyro_misalignment_rad",
+    "rate_hz": "imu_rate_hz",
+}
+_GNSS_KEYS = {
+    "code_sigma_zenith_m": "code_sigma_zenith_m",
+    "phase_sigma_m": "phase_sigma_m",
+    "doppler_sigma_mps": "doppler_sigma_mps",
+}
+_FILTER_KEYS = ("code_multipath_sigma_m", "code_multipath_tau_s", "code_bias_tau_s",
+                "clock_h0", "clock_h_minus2",
+                "temp_rate_degc_per_s", "heading_speed_mps", "heading_sigma_deg",
+                "gate_probability", "elev_mask_deg")
+_OPTIONAL_DATASHEET = {"gyro_scale_factor_pct", "acc_scale_factor_pct", "gyro_misalignment_deg",
+                       "rate_hz", "doppler_sigma_mps"}
+
+
+def _unit(key: str, value: float) -> float:
+    """A datasheet figure in the filter's SI unit."""
+    d2r = math.pi / 180.0
+    if key.endswith("_dps") or key.endswith("_dps_rthz") or key.endswith("_dps_per_degc"):
+        return value * d2r
+    if key.endswith("_ug_rthz"):
+        return value * 1e-6 * G0_MPS2
+    if key.endswith("_mg") or key.endswith("_mg_per_degc"):
+        return value * 1e-3 * G0_MPS2
+    if key.endswith("_pct"):
+        return value * 1e-2
+    if key.endswith("_deg"):
+        return value * d2r
+    return value
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Everything the filter is tuned with (SI units; see the module docstring)."""
+
+    variant: str = "tdcp20"
+    gyro_noise_rps_rthz: float = math.nan
+    acc_noise_mps2_rthz: float = math.nan
+    gyro_bias_rps: float = math.nan
+    acc_bias_mps2: float = math.nan
+    gyro_gm_sigma_rps: float = math.nan
+    gyro_gm_tau_s: float = math.nan
+    acc_gm_sigma_mps2: float = math.nan
+    acc_gm_tau_s: float = math.nan
+    gyro_temp_coeff_rps_per_degc: float = math.nan
+    acc_temp_coeff_mps2_per_degc: float = math.nan
+    gyro_scale_factor: float = 0.0
+    acc_scale_factor: float = 0.0
+    gyro_misalignment_rad: float = 0.0
+    imu_rate_hz: float = math.nan
+    code_sigma_zenith_m: float = math.nan
+    phase_sigma_m: float = math.nan
+    doppler_sigma_mps: float = math.nan
+    code_multipath_sigma_m: float = 1.0
+    code_multipath_tau_s: float = 30.0
+    code_bias_tau_s: float = 600.0
+    clock_h0: float = 2e-19
+    clock_h_minus2: float = 2e-20
+    temp_rate_degc_per_s: float = 0.02
+    heading_speed_mps: float = 5.0
+    heading_sigma_deg: float = 3.0
+    gate_probability: float = 1e-3
+    elev_mask_deg: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ConfigError(f"filter {self.variant!r} is not known; use one of "
+                              f"{', '.join(VARIANTS)}")
+
+    @property
+    def n_states(self) -> int:
+        """17 or 20 (inertial variants)."""
+        return 17 if self.variant.endswith("17") else 20
+
+    def echo(self) -> dict[str, Any]:
+        """The configuration as a plain dict (for the solution's header)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
+                toml_path: str | Path | None = None) -> FilterConfig:
+    """The filter configuration from a TOML profile, the log's datasheet and defaults.
+
+    Raises:
+        ConfigError: unreadable TOML, unknown key, non-numeric value, or a datasheet
+            figure found neither in the TOML nor in the log.
+    """
+    values: dict[str, float] = {}
+    where: dict[str, str] = {}
+    for key, v in (sensor_specs or {}).items():
+        sect, _, name = key.partition(".")
+        table = _IMU_KEYS if sect == "imu" else _GNSS_KEYS if sect == "gnss" else {}
+        if name in table and v is not None and math.isfinite(float(v)):
+            values[table[name]] = _unit(name, float(v))
+            where[table[name]] = "log"
+    if toml_path is not None:
+        p = Path(toml_path)
+        try:
+            doc = tomllib.loads(p.read_text(encoding="utf-8"))
+        except OSError as err:
+            raise ConfigError(f"{p}: cannot read the filter profile ({err.strerror})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{p}: not valid TOML ({err}); fix the file") from err
+        for sect, body in doc.items():
+            if sect not in ("imu", "gnss", "filter") or not isinstance(body, dict):
+                raise ConfigError(f"{p}: unknown section [{sect}]; the profile has the "
+                                  "sections [imu], [gnss] and [filter]")
+            for name, v in body.items():
+                if sect == "filter":
+                    ok, target = name in _FILTER_KEYS, name
+                else:
+                    table = _IMU_KEYS if sect == "imu" else _GNSS_KEYS
+                    ok, target = name in table, table.get(name, "")
+                if not ok:
+                    raise ConfigError(f"{p}: unknown key {sect}.{name}; see the filter "
+                                      "profile keys in the README")
+                if isinstance(v, bool) or not isinstance(v, int | float):
+                    raise ConfigError(f"{p}: {sect}.{name} = {v!r} is not a number")
+                values[target] = _unit(name, float(v)) if sect != "filter" else float(v)
+                where[target] = str(p)
+    missing = [f"imu.{k}" for k, t in _IMU_KEYS.items()
+               if t not in values and k not in _OPTIONAL_DATASHEET]
+    missing += [f"gnss.{k}" for k, t in _GNSS_KEYS.items()
+                if t not in values and k not in _OPTIONAL_DATASHEET]
+    if variant != "gnss" and missing:
+        raise ConfigError(f"the log carries no datasheet figures for {', '.join(missing)}; "
+                          "give them in a profile with --config FILE.toml (see README)")
+    return FilterConfig(variant=variant, **values)

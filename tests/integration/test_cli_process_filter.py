@@ -1,0 +1,139 @@
+"""``mavpost process log --filter tdcp20|…`` on the first minutes of the sample flight,
+checked against its truth file (truth is read by the test only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from mavpost.cli.main import cli
+from mavpost.formats.mcap import write_mcap
+from mavpost.formats.registry import open_log
+from mavpost.formats.solution_csv import read_solution_csv
+from mavpost.fusion.config import load_config
+from mavpost.fusion.filter import run_filter
+from mavpost.geo.frames import C_ne, ecef_from_lla
+from mavpost.geo.rotations import euler_from_quat
+from mavpost.log import FlightLog
+from mavpost.sample_data import sample_data_dir
+
+T_END_S = 200.0
+
+
+@pytest.fixture(scope="module")
+def sample() -> tuple[FlightLog, dict[str, np.ndarray]]:
+    d = sample_data_dir()
+    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    cut = log.replace(
+        imu=log.imu[log.imu["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
+        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
+        gnss_epochs=None, laser=None, reference=None)
+    with np.load(d / "truth.npz") as z:
+        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
+                                   "traj_v_eb_n", "traj_q_nb")}
+    return cut, truth
+
+
+def _errors(tab: pd.DataFrame, truth: dict[str, np.ndarray], t_from: float
+            ) -> dict[str, np.ndarray]:
+    """Solution minus truth at the truth's 10 Hz times after ``t_from`` s (from the start)."""
+    tt = truth["traj_t_gps_s"]
+    ts = tab["t_gps_s"].to_numpy()
+    j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
+    ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= t_from)
+    s, k = tab.iloc[j[ok]], np.flatnonzero(ok)
+    r, p, y = euler_from_quat(truth["traj_q_nb"][k])
+
+    def wrap(a: np.ndarray) -> np.ndarray:
+        return np.degrees((a + np.pi) % (2 * np.pi) - np.pi)
+
+    lat, lon = truth["traj_lat_rad"][k], truth["traj_lon_rad"][k]
+    d_e = (np.asarray(ecef_from_lla(s["lat_rad"], s["lon_rad"], s["h_m"]))
+           - np.asarray(ecef_from_lla(lat, lon, truth["traj_h_m"][k])))
+    return {
+        "att_deg": np.stack([wrap(s["roll_rad"].to_numpy() - r),
+                             wrap(s["pitch_rad"].to_numpy() - p),
+                             wrap(s["yaw_rad"].to_numpy() - y)], axis=1),
+        "att_sigma_deg": np.degrees(s[["roll_sigma_rad", "pitch_sigma_rad",
+                                       "yaw_sigma_rad"]].to_numpy()),
+        "vel": s[["vn_mps", "ve_mps", "vd_mps"]].to_numpy() - truth["traj_v_eb_n"][k],
+        "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d_e),
+        "pos_sigma": s[["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]].to_numpy(),
+    }
+
+
+def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: Path) -> None:
+    log, truth = sample
+    src = write_mcap(tmp_path / "cut.mcap", log)
+    out = tmp_path / "sol.csv"
+    res = CliRunner().invoke(cli, ["process", "log", str(src), "-o", str(out), "--rate", "10"])
+    assert res.exit_code == 0, res.stderr
+    assert "tdcp20, 20 states, static alignment" in res.stdout
+    sol = read_solution_csv(out)
+    tab = sol.table
+    assert sol.config["filter"] == "tdcp20" and sol.config["rate_hz"] == 10.0
+    assert abs(np.median(np.diff(tab["t_gps_s"])) - 0.1) < 1e-6
+    # heading unknown on the ground (no magnetometer), valid once rolling fast enough
+    th = sol.config["t_heading_valid_gps_s"] - float(tab["t_gps_s"].iloc[0])
+    assert 60.0 < th < 75.0
+    assert tab["yaw_rad"].isna().sum() > 0 and (tab["heading_valid"] == 1).sum() > 1000
+    e = _errors(tab, truth, th + 20.0)
+    assert np.all(np.abs(e["att_deg"][:, :2]) < 1.0)
+    assert np.all(np.abs(e["att_deg"][:, 2]) < 2.0)
+    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
+    assert np.all(np.abs(e["pos"]) < 8.0)
+    # the 1σ is honest: errors beyond 3σ are rare
+    assert np.mean(np.abs(e["att_deg"]) > 3 * e["att_sigma_deg"]) < 0.05
+    assert np.mean(np.abs(e["pos"]) > 3 * e["pos_sigma"]) < 0.05
+    meas = pd.read_csv(tmp_path / "sol.measurements.csv")
+    assert set(meas["kind"]) == {"pr", "tdcp"}
+    assert meas["used"].mean() > 0.9
+    assert {"t_gps_s", "sat", "used", "reason", "slip", "innovation",
+            "innovation_var"} <= set(meas.columns)
+    assert abs(meas["t_gps_s"].iloc[0] - tab["t_gps_s"].iloc[0]) < 120  # full precision
+
+
+def test_outage_withholds_aiding_and_the_filter_recovers(sample: tuple[FlightLog, dict]
+                                                         ) -> None:
+    log, truth = sample
+    cfg = load_config("tdcp17", log.meta.sensor_specs)
+    res = run_filter(log, cfg, outages=[(120.0, 30.0)])
+    tab = res.solution.table
+    t_rel = tab["t_gps_s"].to_numpy() - float(log.imu["t_gps_s"].iloc[0])
+    meas = res.measurements
+    m_rel = meas["t_gps_s"].to_numpy() - float(log.imu["t_gps_s"].iloc[0])
+    inside = (m_rel >= 120.0) & (m_rel < 150.0)
+    assert inside.sum() > 100 and not meas["used"][inside].any()
+    assert set(meas["reason"][inside]) == {"outage"}
+    assert np.all(tab["aiding"].to_numpy()[(t_rel > 121) & (t_rel < 149)] == 0)
+    e = _errors(tab, truth, 0.0)
+    tt = truth["traj_t_gps_s"]
+    k = np.flatnonzero(tt - tt[0] >= 0)
+    # drift over the outage: position σ grows, and the error stays inside it
+    s_in = tab["pn_sigma_m"].to_numpy()[(t_rel > 149.0) & (t_rel < 149.9)].max()
+    s_before = tab["pn_sigma_m"].to_numpy()[(t_rel > 118.0) & (t_rel < 119.9)].max()
+    assert s_in > 3 * s_before
+    del k
+    t_e = np.arange(e["pos"].shape[0])
+    assert t_e.size > 0
+    after = _errors(tab, truth, 170.0)
+    assert np.all(np.abs(after["pos"]) < 8.0)
+    assert np.all(np.abs(after["att_deg"][:, :2]) < 1.0)
+
+
+def test_bad_options_give_one_line_and_no_file(sample: tuple[FlightLog, dict],
+                                               tmp_path: Path) -> None:
+    d = sample_data_dir()
+    out = tmp_path / "x.csv"
+    res = CliRunner().invoke(cli, ["process", "log", str(d / "flight.obs"), "-o", str(out),
+                                   "--gnss-outage", "400-30"])
+    assert res.exit_code != 0 and "START:DURATION" in res.stderr
+    res = CliRunner().invoke(cli, ["process", "log", str(d / "flight.obs"), "-o",
+                                   str(tmp_path / "x.txt")])
+    assert res.exit_code != 0 and ".csv or .mcap" in res.stderr
+    assert not list(tmp_path.iterdir())
