@@ -21,7 +21,7 @@ TOML keys (every key; an unknown key is an error):
 ``[filter]`` — choices that are not datasheet figures (defaults in brackets):
   ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the
   time-correlated part of the code error, typical of a small airframe's antenna;
-  ``code_bias_tau_s`` [600.0]: correlation time of the code's model errors (broadcast
+  ``code_bias_tau_s`` [120.0]: correlation time of the code's model errors (broadcast
   orbit and clock, residual ionosphere and troposphere, whose σ comes from the
   ephemeris URA and the corrections' size);
   ``clock_h0`` [2e-19] and ``clock_h_minus2`` [2e-20]: Allan-variance coefficients of
@@ -42,9 +42,10 @@ How the figures become the filter's noise (see also README):
     (bias rate) starts at σ = k_T Ṫ and walks with PSD (k_T Ṫ)² / T_log (it may change
     by its own size over the log);
   * turn-on biases set the initial σ of the bias states;
-  * scale factor and misalignment are not states: they add a rate-dependent term
-    (s |ω|)² τ_gm to the gyro bias PSD during the propagation, and (s |f|)² τ_gm to
-    the accelerometer's (s: scale factor plus misalignment in radians).
+  * scale factor and misalignment are not states: they act as white noise over
+    τ = 1 s whose PSD follows the motion, (s |ω̂|)² · 1 s on the attitude and
+    (s (|f̂| − g))² · 1 s on the velocity (s² = scale factor² + misalignment², rad);
+    a steady 40 °/s turn with 0.2 % and 0.1° adds about the gyro's own white noise.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ class FilterConfig:
     doppler_sigma_mps: float = math.nan
     code_multipath_sigma_m: float = 1.0
     code_multipath_tau_s: float = 30.0
-    code_bias_tau_s: float = 600.0
+    code_bias_tau_s: float = 120.0
     clock_h0: float = 2e-19
     clock_h_minus2: float = 2e-20
     temp_rate_degc_per_s: float = 0.02

@@ -242,7 +242,8 @@ def cov_step(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n
 def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
               w: np.ndarray, f: np.ndarray, i0: int, i1: int, t_prev: float,
               rows: np.ndarray, cols: np.ndarray, n: int, qd: np.ndarray, yaw_free: bool,
-              out_nav: np.ndarray, out_sig: np.ndarray, out_sens: np.ndarray) -> float:
+              k_sf: np.ndarray, out_nav: np.ndarray, out_sig: np.ndarray,
+              out_sens: np.ndarray) -> float:
     """Run the strapdown solution and the covariance over IMU samples i0 … i1−1.
 
     Args:
@@ -254,6 +255,8 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
         i0, i1: sample range; t_prev: time of x_nav.
         rows, cols: the sparsity of F (:func:`sparsity`).
         n: 17 or 20; qd: (n,) noise densities (variance per second).
+        k_sf: (2,) rate-dependent noise of scale factor and misalignment: the attitude
+            PSD grows by k_sf[0] |ω̂|², the velocity PSD by k_sf[1] (|f̂| − g)².
         yaw_free: False while the heading is not yet known (the yaw error is then
             kept out of the covariance).
         out_nav: (N, NX) receives the state after each sample; out_sig: (N, n) the
@@ -267,6 +270,7 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
     B = np.zeros((n, m))
     wh = np.zeros(3)
     fh = np.zeros(3)
+    q = qd.copy()
     for k in range(i0, i1):
         dt = t[k] - t_prev
         if dt <= 0.0:
@@ -276,7 +280,12 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
             fh[i] = f[k, i] - sens[3 + i]
         fill_F(x_nav, fh, n, F)
         sd.step_kernel(x_nav, wh, fh, dt, x_nav)
-        cov_step(P, F, rows, cols, n, dt, qd, B)
+        w2 = wh[0] * wh[0] + wh[1] * wh[1] + wh[2] * wh[2]
+        fa = math.sqrt(fh[0] * fh[0] + fh[1] * fh[1] + fh[2] * fh[2]) - 9.81
+        for i in range(3):
+            q[6 + i] = qd[6 + i] + k_sf[0] * w2
+            q[3 + i] = qd[3 + i] + k_sf[1] * fa * fa
+        cov_step(P, F, rows, cols, n, dt, q, B)
         if not yaw_free:
             for j in range(m):
                 P[8, j] = 0.0

@@ -53,7 +53,7 @@ from scipy.special import chdtri
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
 from mavpost.fusion.config import FilterConfig
-from mavpost.fusion.gnss_input import GnssRows, prepare_rows
+from mavpost.fusion.gnss_input import prepare_gnss
 from mavpost.fusion.kalman import innovation_variance, joseph_update
 from mavpost.fusion.measurements import add_clone_rows, antenna_rows, velocity_rows
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
@@ -67,9 +67,9 @@ from mavpost.geo.rotations import (
     quat_from_C,
 )
 from mavpost.geo.wgs84 import C_MPS, meridian_radius, transverse_radius
-from mavpost.gnss.ephemeris import geometric_range
+from mavpost.gnss.models import doppler_model, pseudorange_model, tdcp_model
 from mavpost.gnss.pipeline import GnssConfig, velocity_at_epochs
-from mavpost.gnss.spp import SppConfig, design_matrix, spp_log
+from mavpost.gnss.spp import SppConfig, spp_log
 from mavpost.gnss.tdcp import velocity_tdcp
 from mavpost.ins import strapdown as sd
 from mavpost.ins.alignment import level
@@ -202,14 +202,19 @@ def run_filter(log: FlightLog, config: FilterConfig,
     lever = np.asarray(log.meta.lever_arm_ba_b_m if log.meta.lever_arm_ba_b_m is not None
                        else (0.0, 0.0, 0.0), dtype=np.float64)
     gi, spp_res = _gnss_init(log, config)
-    rows = prepare_rows(log, spp_res, config.elev_mask_deg)
-    t0_log = min(float(t_imu[0]), float(rows.t_gps_s[0]))
+    gn = prepare_gnss(log, spp_res, config)
+    tab = gn.table
+    t_ep_all = tab.t_epoch_s
+    t0_log = min(float(t_imu[0]), float(t_ep_all[0]))
     out_windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
     temp_rate = _temp_rate(log, config)
     qd, sig_sens0 = _noise(config, layout, temp_rate, float(t_imu[-1] - t_imu[0]))
     rows_f, cols_f = em.sparsity(layout)
+    # scale factor and misalignment as rate-dependent white noise over τ = 1 s
+    k_sf = np.array([config.gyro_scale_factor ** 2 + config.gyro_misalignment_rad ** 2,
+                     config.acc_scale_factor ** 2 + config.gyro_misalignment_rad ** 2])
     gate = float(chdtri(1.0, config.gate_probability))
-    dt_ep = float(np.median(np.diff(rows.t_gps_s))) if rows.t_gps_s.size > 1 else 1.0
+    dt_ep = float(np.median(np.diff(t_ep_all))) if t_ep_all.size > 1 else 1.0
     infl = max(1.0, 2.0 * config.code_multipath_tau_s / dt_ep)
     infl_b = max(1.0, 2.0 * config.code_bias_tau_s / dt_ep)
 
@@ -303,7 +308,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     clone: dict[str, Any] | None = None
     coasting = False
     i_cur = i_start
-    n_ep = rows.t_gps_s.size
+    n_ep = t_ep_all.size
     heading_row = i_start if yaw_free else -1
 
     def record(t: float, sats: Any, kind: str, used: Any, reason: Any, slip: Any,
@@ -320,19 +325,20 @@ def run_filter(log: FlightLog, config: FilterConfig,
         recs["sigma"].extend(list(sig))
 
     for e in range(n_ep):
-        t_e = float(rows.t_gps_s[e])
+        t_e = float(t_ep_all[e])
         if t_e < t_nav:
             continue
         i1 = int(np.searchsorted(t_imu, t_e + 1e-6, side="right"))
         i_last = i_cur
         if i1 > i_cur:
             t_nav = em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, i1, t_nav,
-                                 rows_f, cols_f, n, qd, yaw_free, out_nav, out_sig, out_sens)
+                                 rows_f, cols_f, n, qd, yaw_free, k_sf, out_nav, out_sig,
+                                 out_sens)
             i_cur = i1
         if progress is not None and e % 200 == 0:
             progress(e / n_ep)
-        sl = rows.epoch(e)
-        sats = rows.sat[sl]
+        sl = slice(int(tab.ep_start[e]), int(tab.ep_start[e + 1]))
+        sats = tab.index.codes.sat_ids[tab.sat[sl]]
         k_s = sats.size
         withheld = any(a <= t_e < b for a, b in out_windows)
         # heading acquisition (static start)
@@ -371,152 +377,68 @@ def run_filter(log: FlightLog, config: FilterConfig,
             aiding[i_last:i_cur] = 0
             reason = "outage" if withheld else "heading_pending"
             record(t_e, sats, "pr", [False] * k_s, [reason] * k_s,
-                   rows.slip[sl] != 0, [np.nan] * k_s, [np.nan] * k_s, [np.nan] * k_s)
+                   tab.slip[sl] != 0, [np.nan] * k_s, [np.nan] * k_s, [np.nan] * k_s)
             clone = None
             continue
         # nominal antenna position at the epoch (true reception time)
-        lat, lon, h = x_nav[0], x_nav[1], x_nav[2]
         Cnb = C_from_quat(x_nav[6:10])
-        Cne = C_ne_of(lat, lon)
+        Cne = C_ne_of(x_nav[0], x_nav[1])
         l_n = Cnb @ lever
         dt_x = (t_e - sens[6] / C_MPS) - t_nav
-        r_b_e = np.asarray(ecef_from_lla(lat, lon, h)) + Cne.T @ (x_nav[3:6] * dt_x)
-        r_a = r_b_e + Cne.T @ l_n
+        r_a = _antenna_e(x_nav, Cne, l_n, dt_x)
         dx = np.zeros(m)
         n_used = 0
-        rs = rows.rs_e_m[sl]
-        rho = geometric_range(rs, r_a)
-        d_los = rs - r_a
-        u_e = d_los / np.linalg.norm(d_los, axis=1)[:, None]
-        g_e = design_matrix(rs, u_e, np.ones((k_s, 1)))[:, :3]
-        clk = sens[6]
+        prow = tab.pseudorange_rows(e)
         # --- TDCP or Doppler -------------------------------------------------------
         if use_tdcp:
-            prev = rows.prev[sl]
-            slip = rows.slip[sl] != 0
-            if clone is None:
-                record(t_e, sats, "tdcp", [False] * k_s, ["no_previous"] * k_s, slip,
-                       [np.nan] * k_s, [np.nan] * k_s, [np.nan] * k_s)
-            else:
-                H = antenna_rows(g_e, Cne, l_n, dt_x, layout)
-                used_l, reason_l, nu_l, s_l, sg_l = [], [], [], [], []
-                sigma_t = math.sqrt(2.0) * config.phase_sigma_m
-                for j in range(k_s):
-                    pj = int(prev[j])
-                    z = rows.cp_m[sl.start + j] - (rows.cp_m[pj] if pj >= 0 else np.nan)
-                    if pj < 0 or not math.isfinite(z) or pj < clone["row0"]:
-                        used_l.append(False)
-                        reason_l.append("no_previous" if pj < 0 else "missing")
-                        nu_l.append(np.nan)
-                        s_l.append(np.nan)
-                        sg_l.append(np.nan)
-                        continue
-                    if slip[j]:
-                        used_l.append(False)
-                        reason_l.append("slip")
-                        nu_l.append(np.nan)
-                        s_l.append(np.nan)
-                        sg_l.append(np.nan)
-                        continue
-                    rs0 = rows.rs_e_m[pj]
-                    rho0 = float(geometric_range(rs0, clone["r_a"]))
-                    d0 = rs0 - clone["r_a"]
-                    g0 = design_matrix(rs0[None], (d0 / np.linalg.norm(d0))[None],
-                                       np.ones((1, 1)))[:, :3]
-                    zhat = (rho[j] - rho0 + clk - clone["clk"]
-                            - (rows.dts_m[sl.start + j] - rows.dts_m[pj])
-                            - (rows.iono_m[sl.start + j] - rows.iono_m[pj])
-                            + (rows.tropo_m[sl.start + j] - rows.tropo_m[pj]))
-                    hrow = H[j].copy()
-                    add_clone_rows(hrow[None], g0, clone["C_ne"], clone["l_n"], layout)
-                    r = sigma_t ** 2
-                    s = innovation_variance(P, hrow, r, u)
-                    y = z - zhat
-                    nu = y - float(hrow @ dx)
-                    sg_l.append(sigma_t)
-                    s_l.append(s)
-                    nu_l.append(nu)
-                    if nu * nu / s > gate:
-                        used_l.append(False)
-                        reason_l.append("gate")
-                        continue
-                    joseph_update(P, dx, hrow, y, r, s, u)
-                    used_l.append(True)
-                    reason_l.append("")
-                    n_used += 1
-                record(t_e, sats, "tdcp", used_l, reason_l, slip, nu_l, s_l, sg_l)
+            trow = tab.tdcp_rows(e)
+            slipped = prow.row[tab.slip[prow.row] != 0]
+            record(t_e, tab.index.codes.sat_ids[tab.sat[slipped]], "tdcp",
+                   [False] * slipped.size, ["slip"] * slipped.size, [True] * slipped.size,
+                   [np.nan] * slipped.size, [np.nan] * slipped.size, [np.nan] * slipped.size)
+            if trow.z_m.size:
+                if clone is None or clone["epoch"] != e - 1:
+                    k_t = trow.z_m.size
+                    record(t_e, tab.index.codes.sat_ids[trow.sat], "tdcp", [False] * k_t,
+                           ["no_previous"] * k_t, [False] * k_t, [np.nan] * k_t,
+                           [np.nan] * k_t, [np.nan] * k_t)
+                else:
+                    zh, Ht, _ = tdcp_model(clone["r_a"], r_a, sens[6] - clone["clk"], trow)
+                    H = antenna_rows(Ht[:, 3:6], Cne, l_n, dt_x, layout)
+                    # the model's ∂/∂r_a0 is −∂ρ₀/∂r_a0; add_clone_rows wants ∂ρ₀/∂r_a0
+                    add_clone_rows(H, -Ht[:, 0:3], clone["C_ne"], clone["l_n"], layout)
+                    r = trow.sigma_m ** 2
+                    out = _updates(P, dx, H, trow.z_m - zh, r, r, gate, u)
+                    n_used += out[0]
+                    record(t_e, tab.index.codes.sat_ids[trow.sat], "tdcp", *out[1:3],
+                           [False] * trow.z_m.size, *out[3:], trow.sigma_m)
         else:
-            rr = rows.rr_mps[sl]
-            # antenna velocity: v + Ĉ (ω̂_ib × l) (Earth rate in ω neglected: 7e-5 rad/s)
-            w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
-            v_lev_n = Cnb @ np.cross(w_b, lever)
-            v_a_e = Cne.T @ (x_nav[3:6] + v_lev_n)
-            dvs = rows.vs_e_mps[sl] - v_a_e
-            g_pos = -(dvs - u_e * np.einsum("ij,ij->i", u_e, dvs)[:, None]) / rho[:, None]
-            Hv = velocity_rows(u_e, Cne, v_lev_n, layout, g_pos, l_n)
-            used_l, reason_l, nu_l, s_l, sg_l = [], [], [], [], []
-            for j in range(k_s):
-                if not math.isfinite(rr[j]):
-                    used_l.append(False)
-                    reason_l.append("missing")
-                    nu_l.append(np.nan)
-                    s_l.append(np.nan)
-                    sg_l.append(np.nan)
-                    continue
-                zhat = (float(u_e[j] @ (rows.vs_e_mps[sl.start + j] - v_a_e)) + sens[7]
-                        - rows.dts_rate_mps[sl.start + j])
-                r = config.doppler_sigma_mps ** 2
-                s = innovation_variance(P, Hv[j], r, u)
-                y = rr[j] - zhat
-                nu = y - float(Hv[j] @ dx)
-                sg_l.append(config.doppler_sigma_mps)
-                s_l.append(s)
-                nu_l.append(nu)
-                if nu * nu / s > gate:
-                    used_l.append(False)
-                    reason_l.append("gate")
-                    continue
-                joseph_update(P, dx, Hv[j], y, r, s, u)
-                used_l.append(True)
-                reason_l.append("")
-                n_used += 1
-            record(t_e, sats, "doppler", used_l, reason_l, np.zeros(k_s, bool), nu_l, s_l,
-                   sg_l)
+            drow = tab.doppler_rows(e)
+            if drow.z_mps.size:
+                # antenna velocity v + Ĉ (ω̂_ib × l) (Earth rate in ω neglected: 7e-5 rad/s)
+                w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
+                v_lev_n = Cnb @ np.cross(w_b, lever)
+                v_a_e = Cne.T @ (x_nav[3:6] + v_lev_n)
+                zh, Hd, _ = doppler_model(r_a, v_a_e, sens[7], drow)
+                H = velocity_rows(-Hd[:, 3:6], Cne, v_lev_n, layout, Hd[:, 0:3], l_n)
+                r = drow.sigma_mps ** 2
+                out = _updates(P, dx, H, drow.z_mps - zh, r, r, gate, u)
+                n_used += out[0]
+                record(t_e, tab.index.codes.sat_ids[drow.sat], "doppler", *out[1:3],
+                       [False] * drow.z_mps.size, *out[3:], drow.sigma_mps)
         # --- pseudoranges --------------------------------------------------------------
-        Hp = antenna_rows(g_e, Cne, l_n, dt_x, layout)
-        pr = rows.pr_m[sl]
-        el = rows.el_rad[sl]
-        used_l, reason_l, nu_l, s_l, sg_l = [], [], [], [], []
-        for j in range(k_s):
-            if not math.isfinite(pr[j]):
-                used_l.append(False)
-                reason_l.append("missing")
-                nu_l.append(np.nan)
-                s_l.append(np.nan)
-                sg_l.append(np.nan)
-                continue
-            sw2 = (config.code_sigma_zenith_m / max(math.sin(el[j]), 0.1)) ** 2
-            sm2 = rows.model_sigma_m[sl.start + j] ** 2
-            r_gate = sw2 + config.code_multipath_sigma_m ** 2 + sm2
-            r = sw2 + config.code_multipath_sigma_m ** 2 * infl + sm2 * infl_b
-            zhat = (rho[j] + clk - rows.dts_m[sl.start + j] + rows.iono_m[sl.start + j]
-                    + rows.tropo_m[sl.start + j])
-            y = pr[j] - zhat
-            s = innovation_variance(P, Hp[j], r, u)
-            s_gate = s - r + r_gate
-            nu = y - float(Hp[j] @ dx)
-            sg_l.append(math.sqrt(r))
-            s_l.append(s)
-            nu_l.append(nu)
-            if nu * nu / s_gate > gate:
-                used_l.append(False)
-                reason_l.append("gate")
-                continue
-            joseph_update(P, dx, Hp[j], y, r, s, u)
-            used_l.append(True)
-            reason_l.append("")
-            n_used += 1
-        record(t_e, sats, "pr", used_l, reason_l, rows.slip[sl] != 0, nu_l, s_l, sg_l)
+        if prow.pr_m.size:
+            zh, Hp_e, _ = pseudorange_model(r_a, np.array([sens[6]]), prow)
+            H = antenna_rows(Hp_e[:, :3], Cne, l_n, dt_x, layout)
+            sw2 = gn.white_sigma_m[prow.row] ** 2
+            sm2 = np.maximum(prow.sigma_m ** 2 - sw2, 0.0)
+            mp2 = config.code_multipath_sigma_m ** 2
+            r_gate = sw2 + mp2 + sm2
+            r = sw2 + mp2 * infl + sm2 * infl_b
+            out = _updates(P, dx, H, prow.pr_m - zh, r, r_gate, gate, u)
+            n_used += out[0]
+            record(t_e, tab.index.codes.sat_ids[prow.sat], "pr", *out[1:3],
+                   tab.slip[prow.row] != 0, *out[3:], np.sqrt(r))
         # --- closed-loop reset ----------------------------------------------------------
         _apply(x_nav, sens, dx, layout)
         if i_cur > 0:
@@ -530,20 +452,18 @@ def run_filter(log: FlightLog, config: FilterConfig,
         idx = np.r_[0:3, 6:9, CLK]
         P[n:, :] = P[idx, :]
         P[:, n:] = P[:, idx]
-        lat, lon, h = x_nav[0], x_nav[1], x_nav[2]
         Cnb = C_from_quat(x_nav[6:10])
-        Cne = C_ne_of(lat, lon)
+        Cne = C_ne_of(x_nav[0], x_nav[1])
         l_n = Cnb @ lever
         dt_x = (t_e - sens[6] / C_MPS) - t_nav
-        r_b_e = np.asarray(ecef_from_lla(lat, lon, h)) + Cne.T @ (x_nav[3:6] * dt_x)
-        clone = {"r_a": r_b_e + Cne.T @ l_n, "clk": sens[6], "C_ne": Cne, "l_n": l_n,
-                 "row0": sl.start - 10**9}
+        clone = {"r_a": _antenna_e(x_nav, Cne, l_n, dt_x), "clk": sens[6], "C_ne": Cne,
+                 "l_n": l_n, "epoch": e}
         ep_t.append(t_e)
         ep_i.append(i_cur - 1)
         ep_n.append(n_used)
     if i_cur < N:
         em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, N, t_nav, rows_f, cols_f,
-                     n, qd, yaw_free, out_nav, out_sig, out_sens)
+                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens)
     if progress is not None:
         progress(1.0)
     sol = _solution(t_imu, out_nav, out_sig, out_sens, aiding, layout, i_start, heading_row)
@@ -551,11 +471,54 @@ def run_filter(log: FlightLog, config: FilterConfig,
             "t_heading_valid_gps_s": t_heading, "alignment": "static" if static else "in-flight",
             "outages_s": [list(o) for o in outages],
             "code_inflation": [infl, infl_b], "temp_rate_degc_per_s": temp_rate,
-            "clock_jumps_gps_s": rows.clock_jump_epochs.tolist(),
+            "clock_jumps_gps_s": gn.clock_jump_epochs.tolist(),
             "config": config.echo(), "sources": list(log.meta.sources)}
     meas = pd.DataFrame(recs)
     epochs = pd.DataFrame({"t_gps_s": ep_t, "imu_index": ep_i, "n_used": ep_n})
     return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo)
+
+
+def _antenna_e(x_nav: FloatArray, Cne: FloatArray, l_n: FloatArray, dt_x: float
+               ) -> FloatArray:
+    """(3,) antenna ECEF position: IMU point moved by v Δt_x, plus the lever arm l_n."""
+    r_b = np.asarray(ecef_from_lla(x_nav[0], x_nav[1], x_nav[2]), dtype=np.float64)
+    return np.asarray(r_b + Cne.T @ (x_nav[3:6] * dt_x + l_n))
+
+
+def _updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray, r: FloatArray,
+             r_gate: FloatArray, gate: float, u: FloatArray
+             ) -> tuple[int, list[bool], list[str], list[float], list[float]]:
+    """Sequential scalar updates of rows H (S, m) with innovations y at the nominal state.
+
+    Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
+    (``r_gate`` the single-epoch variance, ``r`` the one the update uses).
+    Returns (number used, used, reason, innovation, innovation variance).
+    """
+    used: list[bool] = []
+    reason: list[str] = []
+    nus: list[float] = []
+    ss: list[float] = []
+    n = 0
+    for j in range(H.shape[0]):
+        if not math.isfinite(y[j]):
+            used.append(False)
+            reason.append("missing")
+            nus.append(math.nan)
+            ss.append(math.nan)
+            continue
+        s = innovation_variance(P, H[j], float(r[j]), u)
+        nu = float(y[j] - H[j] @ dx)
+        nus.append(nu)
+        ss.append(s)
+        if nu * nu / (s - r[j] + r_gate[j]) > gate:
+            used.append(False)
+            reason.append("gate")
+            continue
+        joseph_update(P, dx, H[j], float(y[j]), float(r[j]), s, u)
+        used.append(True)
+        reason.append("")
+        n += 1
+    return n, used, reason, nus, ss
 
 
 def _apply(x_nav: FloatArray, sens: FloatArray, dx: FloatArray, layout: StateLayout) -> None:
@@ -623,7 +586,7 @@ def _solution(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatArray,
     return NAV_SOLUTION.make(cols)
 
 
-__all__ = ["FilterResult", "GnssRows", "parse_outage", "resample", "run_filter"]
+__all__ = ["FilterResult", "parse_outage", "resample", "run_filter"]
 
 
 def parse_outage(text: str) -> tuple[float, float]:

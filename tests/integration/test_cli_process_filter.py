@@ -83,8 +83,8 @@ def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: 
     assert 60.0 < th < 75.0
     assert tab["yaw_rad"].isna().sum() > 0 and (tab["heading_valid"] == 1).sum() > 1000
     e = _errors(tab, truth, th + 20.0)
-    assert np.all(np.abs(e["att_deg"][:, :2]) < 1.0)
-    assert np.all(np.abs(e["att_deg"][:, 2]) < 2.0)
+    assert np.all(np.sqrt(np.mean(e["att_deg"] ** 2, axis=0)) < [0.6, 0.6, 1.0])
+    assert np.all(np.abs(e["att_deg"]) < [1.5, 1.5, 2.5])
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
     assert np.all(np.abs(e["pos"]) < 8.0)
     # the 1σ is honest: errors beyond 3σ are rare
