@@ -137,3 +137,37 @@ def test_bad_options_give_one_line_and_no_file(sample: tuple[FlightLog, dict],
                                    str(tmp_path / "x.txt")])
     assert res.exit_code != 0 and ".csv or .mcap" in res.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, dict]) -> None:
+    """50 m pseudorange outliers, a 1 ms receiver clock jump (code and phase) and a
+    7-cycle slip with the loss-of-lock bit clear: flagged, rejected, no divergence."""
+    log, truth = sample
+    obs = log.gnss_obs.copy()
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    t_rel = obs["t_gps_s"].to_numpy() - t0
+    sat_a, sat_b = obs["sat"].value_counts().index[:2]
+    bad = ((obs["sat"] == sat_a) & (t_rel >= 130) & (t_rel < 135)).to_numpy()
+    obs.loc[bad, "pr_m"] += 50.0
+    lam = 299792458.0 / obs["freq_hz"].to_numpy()
+    jump = t_rel >= 140.0
+    obs.loc[jump, "pr_m"] += 299792.458
+    obs.loc[jump, "cp_cyc"] += 299792.458 / lam[jump]
+    slip = ((obs["sat"] == sat_b) & (t_rel >= 170.0)).to_numpy()
+    obs.loc[slip, "cp_cyc"] += 7.0
+    res = run_filter(log.replace(gnss_obs=obs), load_config("tdcp20", log.meta.sensor_specs))
+    jumps = np.asarray(res.config["clock_jumps_gps_s"]) - t0
+    assert jumps.size == 1 and abs(jumps[0] - 140.0) < 0.3
+    m = res.measurements
+    m_rel = m["t_gps_s"].to_numpy() - t0
+    pr_bad = m[(m["kind"] == "pr") & (m["sat"] == sat_a) & (m_rel >= 130) & (m_rel < 135)]
+    assert len(pr_bad) >= 15 and (pr_bad["reason"] == "gate").mean() > 0.9
+    first = float(m_rel[(m["sat"] == sat_b).to_numpy() & (m_rel >= 170.0)].min())
+    at_slip = m[(m["sat"] == sat_b) & (np.abs(m_rel - first) < 0.01)]
+    assert at_slip["slip"].any()
+    tdcp_slip = at_slip[at_slip["kind"] == "tdcp"]
+    assert len(tdcp_slip) and not tdcp_slip["used"].any()
+    e = _errors(res.solution.table, truth, 100.0)
+    assert np.all(np.abs(e["pos"]) < 8.0)
+    assert np.all(np.abs(e["att_deg"]) < 1.5)
+    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1

@@ -160,3 +160,31 @@ def test_range_rate_rows_match_finite_differences() -> None:
     np.testing.assert_allclose(H[:, VEL], J[:, VEL], rtol=1e-5, atol=1e-8)
     np.testing.assert_allclose(H[:, ATT], J[:, ATT], rtol=1e-4, atol=1e-8)
     assert np.all(H[:, DRIFT] == 1.0)
+
+
+def test_filter_mapping_of_the_shared_tdcp_model() -> None:
+    """The rows the filter builds from :func:`mavpost.gnss.models.tdcp_model` (as in
+    run_filter) equal finite differences of that model through the error state."""
+    from mavpost.gnss.models import TdcpRows, tdcp_model
+
+    lay = StateLayout(20)
+    n = SATS.shape[0]
+    rows = TdcpRows(row0=np.arange(n), row1=np.arange(n), sat=np.arange(n),
+                    sys=np.zeros(n, dtype=np.int64), z_m=np.zeros(n),
+                    r_s0_e_m=SATS - 5.0, r_s1_e_m=SATS.copy(), ddts_m=np.zeros(n),
+                    ddelay_m=np.zeros(n), sigma_m=np.full(n, 0.005))
+
+    def z(xk: dict, xkm1: dict) -> np.ndarray:
+        return tdcp_model(_antenna(xkm1, 0.0), _antenna(xk, 0.0), xk["clk"] - xkm1["clk"],
+                          rows)[0]
+
+    _, Ht, _ = tdcp_model(_antenna(X0, 0.0), _antenna(X1, 0.0), X1["clk"] - X0["clk"], rows)
+    H = antenna_rows(Ht[:, 3:6], C_ne(*X1["p"][:2]), X1["C"] @ LEVER, 0.0, lay)
+    add_clone_rows(H, -Ht[:, 0:3], C_ne(*X0["p"][:2]), X0["C"] @ LEVER, lay)
+    st = _steps(lay.n_aug)
+    Jk = _fd(lambda x: z(x, X0), X1, range(0, 9), lay.n_aug, st)
+    Jc = _fd(lambda x: z(X1, x), X0, range(0, 9), lay.n_aug, st)
+    for blk in (POS, ATT):
+        np.testing.assert_allclose(H[:, blk], Jk[:, blk], rtol=1e-5, atol=2e-6)
+    np.testing.assert_allclose(H[:, lay.cpos], Jc[:, POS], rtol=1e-5, atol=2e-6)
+    np.testing.assert_allclose(H[:, lay.catt], Jc[:, ATT], rtol=1e-5, atol=2e-6)
