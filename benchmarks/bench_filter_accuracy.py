@@ -57,7 +57,8 @@ def main() -> None:
     t_read = time.perf_counter() - t
     z = dict(np.load(d / "truth.npz"))
     lines = ["| variant | roll 1σ / RMS ° | pitch 1σ / RMS ° | yaw 1σ / RMS ° "
-             "| share of roll error < 0.5° | vel RMS N / E / D m/s | pos RMS N / E / D m | filter s |",
+             "| share of roll error < 0.5° | vel RMS N / E / D m/s | pos RMS N / E / D m "
+             "| filter s |",
              "|---|---|---|---|---|---|---|---|"]
     for v in args.variants.split(","):
         t = time.perf_counter()
