@@ -68,7 +68,7 @@ def test_observations_without_navigation(geonet: Path, tmp_path: Path) -> None:
 
 
 def test_other_filters_are_not_built_yet(geonet: Path, tmp_path: Path) -> None:
-    code, _, stderr = run(str(geonet / "30400920.05o"), "--filter", "eskf20",
+    code, _, stderr = run(str(geonet / "30400920.05o"), "--filter", "loose",
                           "-o", str(tmp_path / "x.csv"))
     assert code == 4 and "not available in this version" in stderr
 

@@ -26,7 +26,7 @@ def test_version_and_help() -> None:
     ["compare", "reference", "{f}", "{f}"],
     ["report", "html", "{f}", "-o", "{out}"],
     ["plan", "replay", "{f}"],
-    ["process", "log", "{f}", "--filter", "eskf20", "-o", "{out}"],
+    ["process", "log", "{f}", "--filter", "loose", "-o", "{out}"],
 ])
 def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_path: Path) -> None:
     f = tmp_path / "in.txt"
