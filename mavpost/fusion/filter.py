@@ -254,16 +254,16 @@ def run_filter(log: FlightLog, config: FilterConfig,
         t_heading = math.nan
     else:
         k = int(fast[0])
-        ka = max(k - 1, 0)
-        kb = min(k + 1, gi.t.size - 1)
         v = gi.v_n[k]
         course = math.atan2(v[1], v[0])
-        dchi = (math.atan2(gi.v_n[kb, 1], gi.v_n[kb, 0]) - math.atan2(gi.v_n[ka, 1],
-                                                                      gi.v_n[ka, 0]))
-        dchi = (dchi + math.pi) % (2 * math.pi) - math.pi
-        chi_dot = dchi / max(gi.t[kb] - gi.t[ka], 1e-3) if np.all(np.isfinite(v)) else 0.0
+        # course rate: slope of the unwrapped course over the epochs within ±1 s
+        near = np.flatnonzero((np.abs(gi.t - gi.t[k]) <= 1.0)
+                              & np.all(np.isfinite(gi.v_n), axis=1))
+        chi = np.unwrap(np.arctan2(gi.v_n[near, 1], gi.v_n[near, 0]))
+        chi_dot = (float(np.polyfit(gi.t[near] - gi.t[k], chi, 1)[0]) if near.size >= 3
+                   else 0.0)
         vh = math.hypot(v[0], v[1])
-        roll = math.atan(vh * chi_dot / 9.81) if math.isfinite(chi_dot) else 0.0
+        roll = math.atan(vh * chi_dot / 9.81)
         pitch = math.atan2(-v[2], vh)
         C0 = C_from_euler(roll, pitch, course)
         lat0, lon0, h0 = (float(a) for a in lla_from_ecef(gi.r_e[k]))

@@ -111,16 +111,12 @@ def test_outage_withholds_aiding_and_the_filter_recovers(sample: tuple[FlightLog
     assert inside.sum() > 100 and not meas["used"][inside].any()
     assert set(meas["reason"][inside]) == {"outage"}
     assert np.all(tab["aiding"].to_numpy()[(t_rel > 121) & (t_rel < 149)] == 0)
-    e = _errors(tab, truth, 0.0)
-    tt = truth["traj_t_gps_s"]
-    k = np.flatnonzero(tt - tt[0] >= 0)
-    # drift over the outage: position σ grows, and the error stays inside it
+    # drift over the outage: the position σ grows, and the error stays inside 3σ
     s_in = tab["pn_sigma_m"].to_numpy()[(t_rel > 149.0) & (t_rel < 149.9)].max()
     s_before = tab["pn_sigma_m"].to_numpy()[(t_rel > 118.0) & (t_rel < 119.9)].max()
     assert s_in > 3 * s_before
-    del k
-    t_e = np.arange(e["pos"].shape[0])
-    assert t_e.size > 0
+    during = _errors(tab[(t_rel > 120.0) & (t_rel < 150.0)], truth, 0.0)
+    assert np.mean(np.abs(during["pos"]) > 3 * during["pos_sigma"]) < 0.05
     after = _errors(tab, truth, 170.0)
     assert np.all(np.abs(after["pos"]) < 8.0)
     assert np.all(np.abs(after["att_deg"][:, :2]) < 1.0)
@@ -171,3 +167,17 @@ def test_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, dict]) 
     assert np.all(np.abs(e["pos"]) < 8.0)
     assert np.all(np.abs(e["att_deg"]) < 1.5)
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
+
+
+def test_in_flight_start(sample: tuple[FlightLog, dict]) -> None:
+    log, truth = sample
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    air = log.replace(imu=log.imu[log.imu["t_gps_s"] >= t0 + 110.0].reset_index(drop=True),
+                      gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] >= t0 + 110.0]
+                      .reset_index(drop=True))
+    res = run_filter(air, load_config("tdcp20", log.meta.sensor_specs))
+    assert res.config["alignment"] == "in-flight"
+    assert res.config["t_heading_valid_gps_s"] - t0 < 111.0
+    e = _errors(res.solution.table, truth, 140.0)
+    assert np.all(np.abs(e["att_deg"]) < 2.0)
+    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.15
