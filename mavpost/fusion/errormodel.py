@@ -174,11 +174,20 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
     C[2, 0] = 2 * (qx * qz - qw * qy)
     C[2, 1] = 2 * (qy * qz + qw * qx)
     C[2, 2] = 1 - 2 * (qx * qx + qy * qy)
-    fn = C @ f_hat_b
-    # velocity rows
-    A = dg + Sv @ (2.0 * dwie + dwen)
+    fn = np.zeros(3)
+    A = np.zeros((3, 3))
+    B = np.zeros((3, 3))
     _skew_into(w2v, S)
-    B = -S + Sv @ Wv
+    for i in range(3):
+        for j in range(3):
+            fn[i] += C[i, j] * f_hat_b[j]
+            a = dg[i, j]
+            b = -S[i, j]
+            for k in range(3):
+                a += Sv[i, k] * (2.0 * dwie[k, j] + dwen[k, j])
+                b += Sv[i, k] * Wv[k, j]
+            A[i, j] = a
+            B[i, j] = b
     Sf = np.zeros((3, 3))
     _skew_into(fn, Sf)
     _skew_into(win, S)

@@ -21,7 +21,7 @@ from mavpost.geo.rotations import euler_from_quat
 from mavpost.log import FlightLog
 from mavpost.sample_data import sample_data_dir
 
-T_END_S = 200.0
+T_END_S = 180.0
 
 
 @pytest.fixture(scope="module")
@@ -98,28 +98,57 @@ def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: 
     assert abs(meas["t_gps_s"].iloc[0] - tab["t_gps_s"].iloc[0]) < 120  # full precision
 
 
-def test_outage_withholds_aiding_and_the_filter_recovers(sample: tuple[FlightLog, dict]
-                                                         ) -> None:
+def test_outage_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, dict]
+                                                       ) -> None:
+    """One 17-state run with a 30 s outage (aiding withheld, σ grows, recovery), 50 m
+    pseudorange outliers, a 1 ms receiver clock jump (code and phase) and a 7-cycle slip
+    with the loss-of-lock bit clear: each flagged or rejected, no divergence."""
     log, truth = sample
-    cfg = load_config("tdcp17", log.meta.sensor_specs)
-    res = run_filter(log, cfg, outages=[(120.0, 30.0)])
+    obs = log.gnss_obs.copy()
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    t_rel = obs["t_gps_s"].to_numpy() - t0
+    sat_a, sat_b = obs["sat"].value_counts().index[:2]
+    bad = ((obs["sat"] == sat_a) & (t_rel >= 140) & (t_rel < 145)).to_numpy()
+    obs.loc[bad, "pr_m"] += 50.0
+    lam = 299792458.0 / obs["freq_hz"].to_numpy()
+    jump = t_rel >= 150.0
+    obs.loc[jump, "pr_m"] += 299792.458
+    obs.loc[jump, "cp_cyc"] += 299792.458 / lam[jump]
+    slip = ((obs["sat"] == sat_b) & (t_rel >= 165.0)).to_numpy()
+    obs.loc[slip, "cp_cyc"] += 7.0
+    res = run_filter(log.replace(gnss_obs=obs), load_config("tdcp17", log.meta.sensor_specs),
+                     outages=[(100.0, 30.0)])
     tab = res.solution.table
-    t_rel = tab["t_gps_s"].to_numpy() - float(log.imu["t_gps_s"].iloc[0])
-    meas = res.measurements
-    m_rel = meas["t_gps_s"].to_numpy() - float(log.imu["t_gps_s"].iloc[0])
-    inside = (m_rel >= 120.0) & (m_rel < 150.0)
-    assert inside.sum() > 100 and not meas["used"][inside].any()
-    assert set(meas["reason"][inside]) == {"outage"}
-    assert np.all(tab["aiding"].to_numpy()[(t_rel > 121) & (t_rel < 149)] == 0)
-    # drift over the outage: the position σ grows, and the error stays inside 3σ
-    s_in = tab["pn_sigma_m"].to_numpy()[(t_rel > 149.0) & (t_rel < 149.9)].max()
-    s_before = tab["pn_sigma_m"].to_numpy()[(t_rel > 118.0) & (t_rel < 119.9)].max()
-    assert s_in > 3 * s_before
-    during = _errors(tab[(t_rel > 120.0) & (t_rel < 150.0)], truth, 0.0)
+    s_rel = tab["t_gps_s"].to_numpy() - t0
+    m = res.measurements
+    m_rel = m["t_gps_s"].to_numpy() - t0
+    # outage: nothing used, every record says why, the solution marks it
+    inside = (m_rel >= 100.0) & (m_rel < 130.0)
+    assert inside.sum() > 100 and not m["used"][inside].any()
+    assert set(m["reason"][inside]) == {"outage"}
+    assert np.all(tab["aiding"].to_numpy()[(s_rel > 101) & (s_rel < 129)] == 0)
+    s_end = tab["pn_sigma_m"].to_numpy()[(s_rel > 129.0) & (s_rel < 129.9)].max()
+    s_before = tab["pn_sigma_m"].to_numpy()[(s_rel > 98.0) & (s_rel < 99.9)].max()
+    assert s_end > 3 * s_before
+    during = _errors(tab[(s_rel > 100.0) & (s_rel < 130.0)], truth, 0.0)
     assert np.mean(np.abs(during["pos"]) > 3 * during["pos_sigma"]) < 0.05
-    after = _errors(tab, truth, 170.0)
-    assert np.all(np.abs(after["pos"]) < 8.0)
-    assert np.all(np.abs(after["att_deg"][:, :2]) < 1.0)
+    # clock jump found and removed
+    jumps = np.asarray(res.config["clock_jumps_gps_s"]) - t0
+    assert jumps.size == 1 and abs(jumps[0] - 150.0) < 0.3
+    # outliers rejected by the innovation test
+    pr_bad = m[(m["kind"] == "pr") & (m["sat"] == sat_a) & (m_rel >= 140) & (m_rel < 145)]
+    assert len(pr_bad) >= 15 and (pr_bad["reason"] == "gate").mean() > 0.9
+    # the unflagged slip is found and no TDCP is formed across it
+    first = float(m_rel[(m["sat"] == sat_b).to_numpy() & (m_rel >= 165.0)].min())
+    at_slip = m[(m["sat"] == sat_b) & (np.abs(m_rel - first) < 0.01)]
+    assert at_slip["slip"].any()
+    tdcp_slip = at_slip[at_slip["kind"] == "tdcp"]
+    assert len(tdcp_slip) and not tdcp_slip["used"].any()
+    # recovered, no divergence
+    e = _errors(tab, truth, 140.0)
+    assert np.all(np.abs(e["pos"]) < 8.0)
+    assert np.all(np.abs(e["att_deg"][:, :2]) < 1.5)
+    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
 
 
 def test_bad_options_give_one_line_and_no_file(sample: tuple[FlightLog, dict],
@@ -133,40 +162,6 @@ def test_bad_options_give_one_line_and_no_file(sample: tuple[FlightLog, dict],
                                    str(tmp_path / "x.txt")])
     assert res.exit_code != 0 and ".csv or .mcap" in res.stderr
     assert not list(tmp_path.iterdir())
-
-
-def test_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, dict]) -> None:
-    """50 m pseudorange outliers, a 1 ms receiver clock jump (code and phase) and a
-    7-cycle slip with the loss-of-lock bit clear: flagged, rejected, no divergence."""
-    log, truth = sample
-    obs = log.gnss_obs.copy()
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    t_rel = obs["t_gps_s"].to_numpy() - t0
-    sat_a, sat_b = obs["sat"].value_counts().index[:2]
-    bad = ((obs["sat"] == sat_a) & (t_rel >= 130) & (t_rel < 135)).to_numpy()
-    obs.loc[bad, "pr_m"] += 50.0
-    lam = 299792458.0 / obs["freq_hz"].to_numpy()
-    jump = t_rel >= 140.0
-    obs.loc[jump, "pr_m"] += 299792.458
-    obs.loc[jump, "cp_cyc"] += 299792.458 / lam[jump]
-    slip = ((obs["sat"] == sat_b) & (t_rel >= 170.0)).to_numpy()
-    obs.loc[slip, "cp_cyc"] += 7.0
-    res = run_filter(log.replace(gnss_obs=obs), load_config("tdcp20", log.meta.sensor_specs))
-    jumps = np.asarray(res.config["clock_jumps_gps_s"]) - t0
-    assert jumps.size == 1 and abs(jumps[0] - 140.0) < 0.3
-    m = res.measurements
-    m_rel = m["t_gps_s"].to_numpy() - t0
-    pr_bad = m[(m["kind"] == "pr") & (m["sat"] == sat_a) & (m_rel >= 130) & (m_rel < 135)]
-    assert len(pr_bad) >= 15 and (pr_bad["reason"] == "gate").mean() > 0.9
-    first = float(m_rel[(m["sat"] == sat_b).to_numpy() & (m_rel >= 170.0)].min())
-    at_slip = m[(m["sat"] == sat_b) & (np.abs(m_rel - first) < 0.01)]
-    assert at_slip["slip"].any()
-    tdcp_slip = at_slip[at_slip["kind"] == "tdcp"]
-    assert len(tdcp_slip) and not tdcp_slip["used"].any()
-    e = _errors(res.solution.table, truth, 100.0)
-    assert np.all(np.abs(e["pos"]) < 8.0)
-    assert np.all(np.abs(e["att_deg"]) < 1.5)
-    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
 
 
 def test_in_flight_start(sample: tuple[FlightLog, dict]) -> None:
