@@ -1,0 +1,239 @@
+"""Factor-graph smoother (gtsam): the best these sensors can tell after the flight.
+
+:func:`run_smoother` turns a log with an IMU and raw GNSS into a
+:class:`~mavpost.log.NavSolution` (same table as the forward filter) plus a record of
+every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
+
+* The graph (:mod:`.graph`): pose, velocity, IMU bias and receiver clock per GNSS epoch,
+  ``CombinedImuFactor`` from the IMU samples in between (Earth rate as Coriolis), clock
+  process, pseudorange and TDCP factors (:mod:`.measurements`) with robust weights,
+  priors from the initial alignment.  Every covariance comes from the datasheet
+  (:mod:`.config`).
+* The solver: Levenberg-Marquardt over the whole flight driven from Python (gtsam
+  linearises its own factors and solves the damped sparse system), seeded by
+  :mod:`.seed`; marginal covariances give the 1σ; ``solver="fixed-lag"`` runs gtsam's
+  incremental fixed-lag smoother for flights too long for one graph (:mod:`.fixed_lag`).
+* Gyro drift: the bias random walk of the IMU factor, with a density that includes the
+  temperature-driven bias change the datasheet allows over the logged temperature
+  span, instead of extra bias-rate states (see :mod:`.config`; the smoothed gyro bias
+  against the simulated truth is measured in benchmarks/bench_smoother.py).
+
+This package is the only place in mavpost that imports gtsam.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gtsam
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from mavpost.errors import DataError
+from mavpost.fusion.smoother.config import SmootherConfig, noise_figures
+from mavpost.fusion.smoother.graph import (
+    Marginal,
+    Problem,
+    SolveStats,
+    extract,
+    gravity_params,
+    imu_segments,
+    initial_values,
+    levenberg_marquardt,
+    marginals,
+    preintegrate,
+    priors,
+)
+from mavpost.fusion.smoother.measurements import GnssRows, LocalFrame, gnss_rows
+from mavpost.fusion.smoother.seed import Seed, seed_from_gnss
+from mavpost.fusion.smoother.solution import measurement_records, solution_table
+from mavpost.log import FlightLog, NavSolution
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = ["Seed", "SmootherConfig", "SmootherResult", "run_smoother", "seed_from_gnss"]
+
+
+@dataclass(frozen=True, eq=False)
+class SmootherResult:
+    """What :func:`run_smoother` returns.
+
+    Attributes:
+        solution: the :class:`~mavpost.log.NavSolution` at the GNSS epochs (name ``gtsam``).
+        measurements: one row per GNSS measurement (``t_gps_s, sat, kind`` pseudorange
+            or tdcp, ``resid_m, sigma_m, norm_resid, weight, status``).
+        stats: solver statistics; timings: seconds per stage.
+        marginal: covariances per epoch (None when not computed).
+        frame: the graph's local frame.
+    """
+
+    solution: NavSolution
+    measurements: pd.DataFrame
+    stats: SolveStats
+    timings: dict[str, float]
+    marginal: Marginal | None
+    frame: LocalFrame
+
+
+def _window(log: FlightLog, t_start: float | None, t_end: float | None) -> FlightLog:
+    if t_start is None and t_end is None:
+        return log
+    lo = -np.inf if t_start is None else t_start
+    hi = np.inf if t_end is None else t_end
+
+    def cut(df: pd.DataFrame | None) -> pd.DataFrame | None:
+        if df is None:
+            return None
+        t = df["t_gps_s"].to_numpy()
+        return df.loc[(t >= lo) & (t <= hi)].reset_index(drop=True)
+
+    return log.replace(imu=cut(log.imu), gnss_obs=cut(log.gnss_obs),
+                       gnss_epochs=cut(log.gnss_epochs))
+
+
+def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
+                 seed: Seed | None = None, t_start_gps_s: float | None = None,
+                 t_end_gps_s: float | None = None,
+                 progress: Callable[[int, float], None] | None = None) -> SmootherResult:
+    """Smooth a flight with the factor graph.
+
+    Args:
+        log: a :class:`~mavpost.log.FlightLog` with ``imu``, ``gnss_obs`` and
+            ``ephemeris`` (lever arm and datasheet figures from its metadata).
+        config: :class:`SmootherConfig`.
+        seed: the initial trajectory at the GNSS epochs (e.g. a forward filter's);
+            None → :func:`seed_from_gnss`.
+        t_start_gps_s, t_end_gps_s: smooth only this window of the log.
+        progress: called with (iteration, cost) after each accepted step.
+    Raises:
+        DataError: no IMU, no GNSS observations or ephemerides, or no overlap.
+    """
+    cfg = config or SmootherConfig()
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    log = _window(log, t_start_gps_s, t_end_gps_s)
+    if log.imu is None or len(log.imu) < 2:
+        raise DataError("the smoother needs IMU samples; the log holds none")
+    if log.gnss_obs is None or len(log.gnss_obs) == 0:
+        raise DataError("the smoother needs raw GNSS observations; the log holds none")
+    t_imu = log.imu["t_gps_s"].to_numpy(dtype=np.float64)
+    temp = (log.imu["temp_degc"].to_numpy(dtype=np.float64) if "temp_degc" in log.imu
+            else np.full(1, np.nan))
+    span = float(np.nanmax(temp) - np.nanmin(temp)) if np.isfinite(temp).any() else 0.0
+    noise = noise_figures(log.meta.sensor_specs, span, float(t_imu[-1] - t_imu[0]),
+                          cfg.noise_overrides)
+    l_ba = np.asarray(log.meta.lever_arm_ba_b_m or (0.0, 0.0, 0.0), dtype=np.float64)
+
+    # epochs inside the IMU span
+    obs = log.gnss_obs
+    t_obs = obs["t_gps_s"].to_numpy(dtype=np.float64)
+    obs = obs.loc[(t_obs > t_imu[0]) & (t_obs <= t_imu[-1])].reset_index(drop=True)
+    t_ep_all = np.unique(np.round(obs["t_gps_s"].to_numpy(dtype=np.float64), 6))
+    if t_ep_all.size < 2:
+        raise DataError("fewer than two GNSS epochs inside the IMU log: nothing to smooth")
+    if seed is None:
+        seed = seed_from_gnss(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
+    times["seed"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
+    rows = gnss_rows(obs, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed,
+                     code_sigma_zenith_m=noise.code_sigma_zenith_m,
+                     phase_sigma_m=noise.phase_sigma_m, elev_mask_deg=cfg.elev_mask_deg,
+                     block_s=cfg.range_bias_block_s)
+    if rows.t_epoch_gps_s.size != seed.t_gps_s.size or np.max(
+            np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
+        seed = _resample_seed(seed, rows.t_epoch_gps_s)
+    frame = LocalFrame.at(seed.r_eb_e[0])
+    times["gnss_rows"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    params = gravity_params(seed, frame, noise)
+    seg = imu_segments(log.imu, rows.t_epoch_gps_s)
+    n_ep = rows.t_epoch_gps_s.size
+    bias0 = gtsam.imuBias.ConstantBias(seed.acc_bias_mps2, seed.gyro_bias_rps)
+    pims = preintegrate(seg, n_ep, params, [bias0] * (n_ep - 1))
+    prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
+    values = initial_values(seed, frame, rows.n_bias)
+    times["build"] = time.perf_counter() - t2
+
+    t3 = time.perf_counter()
+    prob.cfg = dataclasses.replace(cfg, reject_k=np.inf)
+    values, stats = levenberg_marquardt(prob, values, cfg, progress)
+    # re-preintegrate about the estimated biases (first-order bias correction exact again)
+    st = extract(values, n_ep, rows.n_bias)
+    if np.max(np.abs(st.bias - np.r_[seed.acc_bias_mps2, seed.gyro_bias_rps])) > 0.0:
+        biases = [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in st.bias[:-1]]
+        pims = preintegrate(seg, n_ep, params, biases)
+        prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
+        values, stats2 = levenberg_marquardt(prob, values, cfg, progress)
+        stats = SolveStats(stats.iterations + stats2.iterations, stats.cost_start,
+                           stats2.cost_end, stats2.factorisation,
+                           stats.time_s + stats2.time_s, stats.lambdas + stats2.lambdas)
+    times["solve"] = time.perf_counter() - t3
+
+    t4 = time.perf_counter()
+    marg = marginals(prob, values) if cfg.marginals else None
+    times["marginals"] = time.perf_counter() - t4
+    result = _assemble(prob, values, seed, rows, frame, marg, cfg, stats, times)
+    times["total"] = time.perf_counter() - t0
+    return result
+
+
+def _resample_seed(seed: Seed, t: FloatArray) -> Seed:
+    """The seed at other epochs (linear in position, velocity, clock; nearest attitude)."""
+    def lin(a: FloatArray) -> FloatArray:
+        if a.ndim == 1:
+            return np.interp(t, seed.t_gps_s, a)
+        return np.stack([np.interp(t, seed.t_gps_s, a[:, i]) for i in range(a.shape[1])], 1)
+    k = np.clip(np.searchsorted(seed.t_gps_s, t), 0, len(seed.t_gps_s) - 1)
+    return dataclasses.replace(seed, t_gps_s=t, r_eb_e=lin(seed.r_eb_e), v_eb_n=lin(seed.v_eb_n),
+                               C_nb=seed.C_nb[k], clk_m=lin(seed.clk_m),
+                               clk_drift_mps=lin(seed.clk_drift_mps))
+
+
+def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
+              frame: LocalFrame, marg: Marginal | None, cfg: SmootherConfig,
+              stats: SolveStats, times: dict[str, float]) -> SmootherResult:
+    n_ep = rows.t_epoch_gps_s.size
+    st = extract(values, n_ep, rows.n_bias)
+    r_e = frame.to_e(st.p_w)
+    C_nw = frame.C_nw(r_e)
+    C_nb = C_nw @ st.C_wb
+    v_n = np.einsum("eij,ej->ei", C_nw, st.v_w)
+    cov_p = cov_v = cov_a = bias_sd = None
+    if marg is not None:
+        rot = C_nb
+        cov_a = rot @ marg.pose[:, :3, :3] @ np.swapaxes(rot, 1, 2)
+        cov_p = rot @ marg.pose[:, 3:, 3:] @ np.swapaxes(rot, 1, 2)
+        cov_v = C_nw @ marg.vel @ np.swapaxes(C_nw, 1, 2)
+        bias_sd = np.sqrt(np.diagonal(marg.bias, axis1=1, axis2=2))
+    lin = prob.gnss(st)
+    prob.weights(lin)
+    pr, td = rows.pr, rows.tdcp
+    used_pr = np.bincount(pr.ep[prob.pr_w > 0], minlength=n_ep)
+    config: dict[str, Any] = {
+        "filter": "gtsam", "point": "imu", "smoother": dataclasses.asdict(cfg),
+        "seed": seed.source, "heading_valid_gps_s": seed.heading_valid_gps_s,
+        "noise_figures": dict(prob.noise.specs),
+        "frame_origin_e_m": frame.r0_e_m.tolist(),
+        "iterations": stats.iterations, "factorisation": stats.factorisation,
+        "cost_start": stats.cost_start, "cost_end": stats.cost_end,
+        "n_epochs": int(n_ep), "n_pseudorange": len(pr), "n_tdcp": len(td),
+        "n_range_biases": rows.n_bias, "n_slips": rows.n_slips,
+        "clock_jumps": len(rows.clock_jumps), "timings_s": times,
+    }
+    sol = solution_table(rows.t_epoch_gps_s, r_e, v_n, C_nb, st.bias, st.clk, cov_p, cov_v,
+                         cov_a, bias_sd, used_pr, config)
+    meas = pd.concat([
+        measurement_records("pseudorange", pr.t_gps_s, pr.sat, lin.pr_r, pr.sigma_m,
+                            prob.pr_w, cfg.kernel_k),
+        measurement_records("tdcp", td.t_gps_s, td.sat, lin.td_r, td.sigma_m, prob.td_w,
+                            cfg.kernel_k),
+    ], ignore_index=True)
+    return SmootherResult(sol, meas, stats, times, marg, frame)

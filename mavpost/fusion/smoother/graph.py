@@ -1,0 +1,664 @@
+"""The factor graph (gtsam) and its Levenberg-Marquardt solver driven from Python.
+
+Variables per GNSS epoch k: pose X_k (C_wb, p_wb_w: gtsam Pose3), velocity V_k (v_eb_w),
+IMU bias B_k (gtsam ConstantBias: accelerometer, gyro), receiver clock K_k (bias m, drift
+m/s); per satellite and block j a range bias S_j (m).
+
+Factors:
+
+* ``CombinedImuFactor`` between consecutive epochs from the IMU samples preintegrated
+  over the interval (gtsam NED parameters, Earth rate in w as Coriolis — exact in an
+  Earth-fixed frame; gravity per interval from the WGS84 field at the seed position,
+  rotated into w, so the direction change of gravity away from the origin is modelled;
+  bias random walk inside the factor, densities from the datasheet);
+* priors: pose, velocity and bias at the first epoch from the initial alignment, clock
+  at the first epoch, range biases;
+* the two-state clock process between consecutive epochs (linear, whitened here);
+* pseudorange and TDCP factors (:mod:`.measurements`), vectorised per epoch, each
+  measurement with its own robust weight (iteratively reweighted: Huber or Cauchy on
+  the residual in σ, rejected beyond ``reject_k``).
+
+Why the solver loop is in Python: gtsam's optimisers calling Python ``CustomFactor``
+callbacks copy the whole ``Values`` per call (quadratic in the flight length).  Here
+every GNSS factor is linearised in one numpy pass over all measurements, the gtsam
+factors (IMU, priors) by gtsam itself, and the damped linear system is solved by gtsam's
+sparse multifrontal elimination (Cholesky, and QR where Cholesky finds the system
+indeterminate).  Factors with more than three keys are handed to gtsam through a
+``CustomFactor`` whose callback returns the precomputed rows (one call per factor).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import ClassVar, cast
+
+import gtsam
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from mavpost.errors import DataError
+from mavpost.fusion.smoother.config import NoiseFigures, SmootherConfig, clock_process
+from mavpost.fusion.smoother.measurements import (
+    GnssRows,
+    LocalFrame,
+    pseudorange_model,
+    tdcp_model,
+)
+from mavpost.fusion.smoother.seed import Seed
+from mavpost.geo.wgs84 import gravity_e, omega_ie_e
+from mavpost.log import IMU_ACC, IMU_GYRO
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+
+def X(k: int) -> int:
+    """Key of the pose at epoch k."""
+    return int(gtsam.symbol("x", k))
+
+
+def V(k: int) -> int:
+    """Key of the velocity at epoch k."""
+    return int(gtsam.symbol("v", k))
+
+
+def B(k: int) -> int:
+    """Key of the IMU bias at epoch k."""
+    return int(gtsam.symbol("b", k))
+
+
+def K(k: int) -> int:
+    """Key of the receiver clock (bias, drift) at epoch k."""
+    return int(gtsam.symbol("k", k))
+
+
+def S(j: int) -> int:
+    """Key of range bias j."""
+    return int(gtsam.symbol("s", j))
+
+
+# --- IMU preintegration ---------------------------------------------------------------
+
+
+def imu_params(noise: NoiseFigures, gravity_w: FloatArray, omega_ie_w: FloatArray,
+               integration_sigma_m: float = 1e-6) -> gtsam.PreintegrationCombinedParams:
+    """Preintegration parameters: gravity vector and Earth rate in w, datasheet noise.
+
+    ``integration_sigma_m`` stands for the discretisation error of the preintegration
+    (m/√s), which ideal data show to be far below every sensor error (see the tests).
+    """
+    p = gtsam.PreintegrationCombinedParams(np.asarray(gravity_w, dtype=np.float64))
+    eye = np.eye(3)
+    p.setGyroscopeCovariance(noise.gyro_psd * eye)
+    p.setAccelerometerCovariance(noise.acc_psd * eye)
+    p.setIntegrationCovariance(integration_sigma_m**2 * eye)
+    p.setBiasOmegaCovariance(noise.gyro_bias_rw_psd * eye)
+    p.setBiasAccCovariance(noise.acc_bias_rw_psd * eye)
+    p.setOmegaCoriolis(np.asarray(omega_ie_w, dtype=np.float64))
+    return p
+
+
+@dataclass(frozen=True, eq=False)
+class ImuSegments:
+    """IMU samples cut at the epochs: sub-interval rates and lengths per epoch interval.
+
+    Attributes:
+        interval: (M,) index k of the epoch interval (k−1, k] of each piece (k ≥ 1).
+        omega_ib_b, f_ib_b: (M, 3) mean rates; dt_s: (M,) lengths.
+    """
+
+    interval: IntArray
+    omega_ib_b: FloatArray
+    f_ib_b: FloatArray
+    dt_s: FloatArray
+
+
+def imu_segments(imu: pd.DataFrame, t_epoch: FloatArray, tol_s: float = 1e-6) -> ImuSegments:
+    """Cut the IMU samples (mean rates over intervals ending at t) at the epoch times."""
+    t = imu["t_gps_s"].to_numpy(dtype=np.float64)
+    w = imu[IMU_GYRO].to_numpy(dtype=np.float64)
+    f = imu[IMU_ACC].to_numpy(dtype=np.float64)
+    grid = np.union1d(t[(t > t_epoch[0] + tol_s) & (t < t_epoch[-1] - tol_s)], t_epoch)
+    # merge boundaries closer than tol
+    grid = grid[np.concatenate([[True], np.diff(grid) > tol_s])]
+    a, b = grid[:-1], grid[1:]
+    j = np.searchsorted(t, b - tol_s)
+    if np.any(j >= t.size) or np.any((j == 0) & (a < t[0] - tol_s)):
+        raise DataError("the IMU log does not cover the GNSS epochs to be smoothed")
+    j = np.minimum(j, t.size - 1)
+    k = np.searchsorted(t_epoch, b - tol_s)
+    return ImuSegments(k.astype(np.int64), w[j], f[j], b - a)
+
+
+def preintegrate(seg: ImuSegments, n_epoch: int,
+                 params: Sequence[gtsam.PreintegrationCombinedParams],
+                 biases: Sequence[gtsam.imuBias.ConstantBias]
+                 ) -> list[gtsam.PreintegratedCombinedMeasurements]:
+    """One preintegration per epoch interval k = 1..E−1 (index k−1 in the list)."""
+    out = []
+    starts = np.searchsorted(seg.interval, np.arange(1, n_epoch + 1))
+    for k in range(1, n_epoch):
+        pim = gtsam.PreintegratedCombinedMeasurements(params[k - 1], biases[k - 1])
+        for i in range(starts[k - 1], starts[k]):
+            pim.integrateMeasurement(seg.f_ib_b[i], seg.omega_ib_b[i], float(seg.dt_s[i]))
+        out.append(pim)
+    return out
+
+
+# --- robust weights -------------------------------------------------------------------
+
+
+def robust_weights(r_sigma: FloatArray, kernel: str, k: float, reject_k: float
+                   ) -> tuple[FloatArray, FloatArray]:
+    """IRLS weights and robust cost of residuals in σ units.
+
+    Huber: ρ = r²/2 (|r| ≤ k), k|r| − k²/2 beyond; Cauchy: ρ = k²/2 ln(1 + r²/k²);
+    ``"none"``: r²/2.  Residuals beyond ``reject_k`` get weight 0 and the constant
+    cost of ``reject_k``.  Returns (weights, cost per residual).
+    """
+    a = np.abs(r_sigma)
+    if kernel == "huber":
+        w = np.where(a <= k, 1.0, k / np.maximum(a, 1e-300))
+        rho = np.where(a <= k, 0.5 * a * a, k * a - 0.5 * k * k)
+        rho_rej = k * reject_k - 0.5 * k * k
+    elif kernel == "cauchy":
+        w = 1.0 / (1.0 + (a / k) ** 2)
+        rho = 0.5 * k * k * np.log1p((a / k) ** 2)
+        rho_rej = 0.5 * k * k * math.log1p((reject_k / k) ** 2)
+    else:
+        w = np.ones_like(a)
+        rho = 0.5 * a * a
+        rho_rej = 0.5 * reject_k * reject_k
+    rej = a > reject_k
+    return np.where(rej, 0.0, w), np.where(rej, rho_rej, rho)
+
+
+# --- Python-driven Levenberg-Marquardt -------------------------------------------------
+
+
+_UNIT: dict[int, gtsam.noiseModel.Unit] = {}
+
+
+def _unit(m: int) -> gtsam.noiseModel.Unit:
+    if m not in _UNIT:
+        _UNIT[m] = gtsam.noiseModel.Unit.Create(m)
+    return _UNIT[m]
+
+
+def jacobian_factor(keys: Sequence[int], blocks: Sequence[FloatArray], b: FloatArray
+                    ) -> gtsam.JacobianFactor:
+    """A whitened linear factor Σ A_i δ_i − b (unit noise) over any number of keys."""
+    m = len(b)
+    if len(keys) == 1:
+        return gtsam.JacobianFactor(keys[0], blocks[0], b, _unit(m))
+    if len(keys) == 2:
+        return gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], b, _unit(m))
+    if len(keys) == 3:
+        return gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], keys[2],
+                                    blocks[2], b, _unit(m))
+    err = -np.asarray(b, dtype=np.float64)
+
+    def rows(_f: gtsam.CustomFactor, _v: gtsam.Values, H: list[FloatArray] | None
+             ) -> FloatArray:
+        if H is not None:
+            for i, blk in enumerate(blocks):
+                H[i] = blk
+        return err
+
+    return cast(gtsam.JacobianFactor,
+                gtsam.CustomFactor(_unit(m), list(keys), rows).linearize(gtsam.Values()))
+
+
+@dataclass
+class GraphState:
+    """States of all epochs as arrays (extracted from a gtsam Values)."""
+
+    C_wb: FloatArray      # (E, 3, 3)
+    p_w: FloatArray       # (E, 3)
+    v_w: FloatArray       # (E, 3)
+    bias: FloatArray      # (E, 6) accelerometer, gyro
+    clk: FloatArray       # (E, 2)
+    rbias: FloatArray     # (n_bias,)
+
+
+def extract(values: gtsam.Values, n_epoch: int, n_bias: int) -> GraphState:
+    """Arrays of every epoch's states."""
+    C = np.empty((n_epoch, 3, 3))
+    p = np.empty((n_epoch, 3))
+    v = np.empty((n_epoch, 3))
+    b = np.empty((n_epoch, 6))
+    c = np.empty((n_epoch, 2))
+    for k in range(n_epoch):
+        pose = values.atPose3(X(k))
+        C[k] = pose.rotation().matrix()
+        p[k] = pose.translation()
+        v[k] = values.atVector(V(k))
+        b[k] = values.atConstantBias(B(k)).vector()
+        c[k] = values.atVector(K(k))
+    rb = np.array([values.atVector(S(j))[0] for j in range(n_bias)])
+    return GraphState(C, p, v, b, c, rb)
+
+
+@dataclass
+class GnssLinear:
+    """GNSS residuals at a state: raw (model − measurement), in σ, weights, costs."""
+
+    pr_r: FloatArray
+    pr_h: FloatArray
+    td_r: FloatArray
+    td_h0: FloatArray
+    td_h1: FloatArray
+
+
+class Problem:
+    """The graph of one flight: gtsam factors, GNSS rows and the clock process."""
+
+    def __init__(self, rows: GnssRows, frame: LocalFrame, noise: NoiseFigures,
+                 cfg: SmootherConfig, l_ba_b: FloatArray,
+                 pims: list[gtsam.PreintegratedCombinedMeasurements],
+                 priors: gtsam.NonlinearFactorGraph) -> None:
+        self.rows = rows
+        self.frame = frame
+        self.noise = noise
+        self.cfg = cfg
+        self.l_ba_b = l_ba_b
+        self.n_epoch = len(rows.t_epoch_gps_s)
+        self.graph = gtsam.NonlinearFactorGraph(priors)
+        for k, pim in enumerate(pims, start=1):
+            self.graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1),
+                                                   B(k), pim))
+        dt = np.diff(rows.t_epoch_gps_s)
+        phi, q = clock_process(dt, noise.clock_sf, noise.clock_sg)
+        linv = np.linalg.inv(np.linalg.cholesky(q))
+        self._clk_a0 = -linv @ phi            # (E−1, 2, 2) whitened −L⁻¹Φ
+        self._clk_a1 = linv                   # whitened L⁻¹
+        self.pr_w = np.ones(len(rows.pr))
+        self.td_w = np.ones(len(rows.tdcp))
+        pr_ep = rows.pr.ep
+        self._pr_start = np.searchsorted(pr_ep, np.arange(self.n_epoch + 1))
+        self._td_order = np.argsort(rows.tdcp.ep1, kind="stable")
+        self._td_start = np.searchsorted(rows.tdcp.ep1[self._td_order],
+                                         np.arange(self.n_epoch + 1))
+
+    # -- residuals and costs
+    def gnss(self, st: GraphState) -> GnssLinear:
+        r = self.rows
+        pr_r, pr_h = pseudorange_model(r.pr, self.frame, st.C_wb, st.p_w, st.clk[:, 0],
+                                       st.rbias, self.l_ba_b)
+        if len(r.tdcp):
+            td_r, td_h0, td_h1 = tdcp_model(r.tdcp, self.frame, st.C_wb, st.p_w, st.clk[:, 0],
+                                            self.l_ba_b)
+        else:
+            td_r, td_h0, td_h1 = np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6))
+        if not self.cfg.use_pseudorange:
+            pr_r = np.full_like(pr_r, np.nan)
+        if not self.cfg.use_tdcp:
+            td_r = np.full_like(td_r, np.nan)
+        return GnssLinear(pr_r, pr_h, td_r, td_h0, td_h1)
+
+    def clock_residual(self, st: GraphState) -> FloatArray:
+        """(E−1, 2) whitened clock-process residuals."""
+        c = st.clk
+        return (np.einsum("kij,kj->ki", self._clk_a1, c[1:])
+                + np.einsum("kij,kj->ki", self._clk_a0, c[:-1]))
+
+    def weights(self, lin: GnssLinear) -> None:
+        """Update the robust weights from the residuals."""
+        cfg = self.cfg
+        self.pr_w, _ = robust_weights(np.nan_to_num(lin.pr_r / self.rows.pr.sigma_m, nan=1e9),
+                                      cfg.kernel, cfg.kernel_k, cfg.reject_k)
+        self.td_w, _ = robust_weights(np.nan_to_num(lin.td_r / self.rows.tdcp.sigma_m, nan=1e9),
+                                      cfg.kernel, cfg.kernel_k, cfg.reject_k)
+        if not cfg.use_pseudorange:
+            self.pr_w[:] = 0.0
+        if not cfg.use_tdcp:
+            self.td_w[:] = 0.0
+
+    def cost(self, values: gtsam.Values) -> float:
+        """Total cost: gtsam factors + robust GNSS + clock process (½ Σ r²)."""
+        st = extract(values, self.n_epoch, self.rows.n_bias)
+        lin = self.gnss(st)
+        cfg = self.cfg
+        c = float(self.graph.error(values))
+        c += 0.5 * float(np.sum(self.clock_residual(st) ** 2))
+        for r, s, use in ((lin.pr_r, self.rows.pr.sigma_m, cfg.use_pseudorange),
+                          (lin.td_r, self.rows.tdcp.sigma_m, cfg.use_tdcp)):
+            if use and r.size:
+                _, rho = robust_weights(r / s, cfg.kernel, cfg.kernel_k, cfg.reject_k)
+                c += float(rho.sum())
+        return c
+
+    # -- linearisation
+    def _structure(self) -> None:
+        """Per-epoch row slices and key lists of the GNSS factors (fixed for the graph)."""
+        pr = self.rows.pr
+        self._pr_groups: list[tuple[int, int, list[int], IntArray, IntArray]] = []
+        for k in range(self.n_epoch):
+            i0, i1 = int(self._pr_start[k]), int(self._pr_start[k + 1])
+            if i1 <= i0:
+                continue
+            ids = pr.bias_id[i0:i1]
+            has = ids >= 0
+            uniq, inv = np.unique(ids[has], return_inverse=True)
+            keys = [X(k), K(k)] + [S(int(j)) for j in uniq]
+            self._pr_groups.append((i0, i1, keys, np.flatnonzero(has), inv.astype(np.int64)))
+        td = self.rows.tdcp
+        self._td_groups: list[tuple[IntArray, list[int]]] = []
+        o = self._td_order
+        for k in range(1, self.n_epoch):
+            i0, i1 = int(self._td_start[k]), int(self._td_start[k + 1])
+            if i1 > i0:
+                idx = o[i0:i1]
+                k0 = int(td.ep0[idx[0]])
+                self._td_groups.append((idx, [X(k0), X(k), K(k0), K(k)]))
+
+    def linearize(self, values: gtsam.Values) -> gtsam.GaussianFactorGraph:
+        """The whitened linear system at ``values`` (robust weights held)."""
+        if not hasattr(self, "_pr_groups"):
+            self._structure()
+        st = extract(values, self.n_epoch, self.rows.n_bias)
+        lin = self.gnss(st)
+        gfg = self.graph.linearize(values)
+        cr = self.clock_residual(st)
+        u2 = _unit(2)
+        for k in range(1, self.n_epoch):
+            gfg.add(K(k - 1), self._clk_a0[k - 1], K(k), self._clk_a1[k - 1], -cr[k - 1], u2)
+        pr = self.rows.pr
+        sw = np.sqrt(self.pr_w) / pr.sigma_m
+        a_pose = lin.pr_h * sw[:, None]
+        b_pr = -np.nan_to_num(lin.pr_r) * sw
+        one = np.zeros((len(pr), 2))
+        one[:, 0] = sw
+        for i0, i1, keys, has, inv in self._pr_groups:
+            if not np.any(sw[i0:i1] > 0):
+                continue
+            blocks = [a_pose[i0:i1], one[i0:i1]]
+            if len(keys) > 2:
+                a_s = np.zeros((i1 - i0, len(keys) - 2))
+                a_s[has, inv] = sw[i0:i1][has]
+                blocks += [a_s[:, [c]] for c in range(len(keys) - 2)]
+            gfg.push_back(jacobian_factor(keys, blocks, b_pr[i0:i1]))
+        td = self.rows.tdcp
+        if len(td):
+            tw = np.sqrt(self.td_w) / td.sigma_m
+            a0 = lin.td_h0 * tw[:, None]
+            a1 = lin.td_h1 * tw[:, None]
+            bt = -np.nan_to_num(lin.td_r) * tw
+            c0 = np.zeros((len(td), 2))
+            c0[:, 0] = -tw
+            c1 = -c0
+            for idx, keys in self._td_groups:
+                if not np.any(tw[idx] > 0):
+                    continue
+                gfg.push_back(jacobian_factor(keys, [a0[idx], a1[idx], c0[idx], c1[idx]],
+                                              bt[idx]))
+        return gfg
+
+
+def _dims(n_epoch: int, n_bias: int) -> list[tuple[int, int]]:
+    out = []
+    for k in range(n_epoch):
+        out += [(X(k), 6), (V(k), 3), (B(k), 6), (K(k), 2)]
+    out += [(S(j), 1) for j in range(n_bias)]
+    return out
+
+
+def solve_linear(gfg: gtsam.GaussianFactorGraph) -> tuple[gtsam.VectorValues, str]:
+    """Solve a linear system: Cholesky, else QR (gtsam multifrontal, COLAMD order)."""
+    try:
+        return gfg.optimize(), "cholesky"
+    except RuntimeError:
+        bt = gfg.eliminateMultifrontal(gtsam.Ordering.OrderingType.COLAMD, gtsam.EliminateQR)
+        return bt.optimize(), "qr"
+
+
+@dataclass
+class SolveStats:
+    """What the solver did: iterations, costs, factorisation, time."""
+
+    iterations: int
+    cost_start: float
+    cost_end: float
+    factorisation: str
+    time_s: float
+    lambdas: list[float]
+
+
+def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherConfig,
+                        progress: Callable[[int, float], None] | None = None
+                        ) -> tuple[gtsam.Values, SolveStats]:
+    """Minimise the problem's cost from ``values`` (damping λ·I on every variable).
+
+    Rejection follows the problem's configuration: run it first with rejection off
+    (``reject_k`` = ∞, the convex Huber problem, which IRLS solves from any seed), then
+    with it on, from that solution — a seed's residuals would otherwise reject good
+    measurements for good.
+    """
+    t0 = time.perf_counter()
+    st = extract(values, problem.n_epoch, problem.rows.n_bias)
+    problem.weights(problem.gnss(st))
+    cost = problem.cost(values)
+    cost0 = cost
+    lam = 1e-4
+    dims = _dims(problem.n_epoch, problem.rows.n_bias)
+    fact = "cholesky"
+    lams = []
+    it = 0
+    for it in range(1, cfg.max_iter + 1):
+        gfg = problem.linearize(values)
+        accepted = False
+        for _ in range(8):
+            damped = gfg.clone()
+            sl = math.sqrt(lam)
+            for key, d in dims:
+                damped.add(key, sl * np.eye(d), np.zeros(d), _unit(d))
+            delta, fact = solve_linear(damped)
+            cand = values.retract(delta)
+            c_new = problem.cost(cand)
+            if c_new < cost:
+                accepted = True
+                break
+            lam *= 10.0
+        lams.append(lam)
+        if not accepted:
+            break
+        rel = (cost - c_new) / max(cost, 1e-300)
+        values, cost = cand, c_new
+        lam = max(lam / 10.0, 1e-9)
+        # re-weight at the new state; the cost changes with the weights' kernel only
+        problem.weights(problem.gnss(extract(values, problem.n_epoch, problem.rows.n_bias)))
+        cost = problem.cost(values)
+        if progress is not None:
+            progress(it, cost)
+        if rel < cfg.rel_tol:
+            break
+    return values, SolveStats(it, cost0, cost, fact, time.perf_counter() - t0, lams)
+
+
+# --- building ----------------------------------------------------------------------------
+
+
+def initial_values(seed: Seed, frame: LocalFrame, n_bias: int) -> gtsam.Values:
+    """gtsam Values of the seed (w frame)."""
+    vals = gtsam.Values()
+    C_wn = np.swapaxes(frame.C_nw(seed.r_eb_e), -1, -2)
+    C_wb = C_wn @ seed.C_nb
+    p_w = frame.to_w(seed.r_eb_e)
+    v_w = np.einsum("eij,ej->ei", C_wn, seed.v_eb_n)
+    bias = gtsam.imuBias.ConstantBias(seed.acc_bias_mps2, seed.gyro_bias_rps)
+    for k in range(len(seed.t_gps_s)):
+        vals.insert(X(k), gtsam.Pose3(gtsam.Rot3(C_wb[k]), p_w[k]))
+        vals.insert(V(k), v_w[k])
+        vals.insert(B(k), bias)
+        vals.insert(K(k), np.array([seed.clk_m[k], seed.clk_drift_mps[k]]))
+    for j in range(n_bias):
+        vals.insert(S(j), np.zeros(1))
+    return vals
+
+
+def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows
+           ) -> gtsam.NonlinearFactorGraph:
+    """Priors from the initial alignment (first epoch), the clock and the range biases."""
+    g = gtsam.NonlinearFactorGraph()
+    vals = initial_values(seed, frame, 0)
+    pose0 = vals.atPose3(X(0))
+    C_wb = pose0.rotation().matrix()
+    C_nw0 = frame.C_nw(seed.r_eb_e[0])
+    # attitude 1σ: roll/pitch and yaw about the local axes, as a body-tangent covariance
+    sd = np.array([seed.roll_pitch_sigma_rad, seed.roll_pitch_sigma_rad, seed.yaw_sigma_rad])
+    C_bn = (C_nw0 @ C_wb).T
+    cov_rot = C_bn @ np.diag(sd**2) @ C_bn.T
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = cov_rot
+    cov[3:, 3:] = np.eye(3) * 30.0**2
+    g.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Gaussian.Covariance(cov)))
+    g.add(gtsam.PriorFactorVector(V(0), vals.atVector(V(0)),
+                                  gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
+    bsd = np.r_[np.full(3, noise.acc_bias_sigma_mps2), np.full(3, noise.gyro_bias_sigma_rps)]
+    g.add(gtsam.PriorFactorConstantBias(B(0), vals.atConstantBias(B(0)),
+                                        gtsam.noiseModel.Diagonal.Sigmas(bsd)))
+    g.add(gtsam.PriorFactorVector(K(0), vals.atVector(K(0)), gtsam.noiseModel.Diagonal.Sigmas(
+        np.array([1.0e4, max(noise.clock_drift_sigma_mps, 1.0)]))))
+    for j in range(rows.n_bias):
+        g.add(gtsam.PriorFactorVector(S(j), np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(
+            1, float(rows.bias_sigma_m[j]))))
+    return g
+
+
+def gravity_params(seed: Seed, frame: LocalFrame, noise: NoiseFigures
+                   ) -> list[gtsam.PreintegrationCombinedParams]:
+    """One parameter set per interval: gravity at the interval's mid seed position."""
+    r_mid = 0.5 * (seed.r_eb_e[1:] + seed.r_eb_e[:-1])
+    g_w = np.asarray(gravity_e(r_mid)).reshape(-1, 3) @ frame.C_we.T
+    w_w = frame.C_we @ omega_ie_e()
+    return [imu_params(noise, g, w_w) for g in g_w]
+
+
+@dataclass(frozen=True, eq=False)
+class Marginal:
+    """Marginal covariances per epoch (body tangent of the pose, w velocity, bias, clock)."""
+
+    pose: FloatArray   # (E, 6, 6)
+    vel: FloatArray    # (E, 3, 3)
+    bias: FloatArray   # (E, 6, 6)
+    clk: FloatArray    # (E, 2, 2)
+
+
+def time_ordering(problem: Problem) -> gtsam.Ordering:
+    """Elimination order by epoch (X, V, B, K), each range bias after its last epoch."""
+    last = np.zeros(problem.rows.n_bias, dtype=np.int64)
+    has = problem.rows.pr.bias_id >= 0
+    np.maximum.at(last, problem.rows.pr.bias_id[has], problem.rows.pr.ep[has])
+    by_epoch: dict[int, list[int]] = {}
+    for j, kl in enumerate(last.tolist()):
+        by_epoch.setdefault(int(kl), []).append(j)
+    order = gtsam.Ordering()
+    for k in range(problem.n_epoch):
+        for key in (X(k), V(k), B(k), K(k)):
+            order.push_back(key)
+        for j in by_epoch.get(k, []):
+            order.push_back(S(j))
+    return order
+
+
+def qr_covariances(gfg: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering,
+                   wanted: set[int]) -> dict[int, FloatArray]:
+    """Marginal covariances of the ``wanted`` keys by QR elimination and the Bayes-net
+    covariance recursion (no normal equations, so no squared condition number).
+
+    For the conditional R x_j + S x_P = d of each variable j (parents P, eliminated
+    later), from the last to the first: Σ_jP = −R⁻¹ S Σ_PP and
+    Σ_jj = R⁻¹ R⁻ᵀ − R⁻¹ S Σ_Pj.  The joint covariance of P is a sub-block of the
+    stored joint of j's first parent p (P ⊆ {p} ∪ P_p: the Bayes net is chordal);
+    joints are dropped once no later-processed variable needs them.
+    """
+    bn = gfg.eliminateSequential(ordering, gtsam.EliminateQR)
+    n = bn.size()
+    conds = [bn.at(i) for i in range(n)]
+    keys = [list(c.keys()) for c in conds]
+    front = [ks[0] for ks in keys]
+    pos = {k: i for i, k in enumerate(front)}
+    first_parent = [min((pos[q] for q in ks[1:]), default=-1) for ks in keys]
+    needed = np.zeros(n, dtype=np.int64)
+    for fp in first_parent:
+        if fp >= 0:
+            needed[fp] += 1
+    joint: dict[int, tuple[list[int], dict[int, slice], FloatArray]] = {}
+    out: dict[int, FloatArray] = {}
+    for i in range(n - 1, -1, -1):
+        c = conds[i]
+        R = np.asarray(c.R())
+        Rinv = np.linalg.inv(R)  # small upper-triangular block
+        d_j = R.shape[0]
+        par = keys[i][1:]
+        if par:
+            fp = first_parent[i]
+            _, jsl, jcov = joint[fp]
+            idx = np.concatenate([np.arange(jsl[q].start, jsl[q].stop) for q in par])
+            s_pp = jcov[np.ix_(idx, idx)]
+            Smat = np.asarray(c.S())
+            s_jp = -Rinv @ Smat @ s_pp
+            s_jj = Rinv @ Rinv.T - Rinv @ Smat @ s_jp.T
+            cov = np.block([[s_jj, s_jp], [s_jp.T, s_pp]])
+            needed[fp] -= 1
+            if needed[fp] == 0:
+                del joint[fp]
+        else:
+            cov = Rinv @ Rinv.T
+        if needed[i] > 0:
+            sl: dict[int, slice] = {}
+            o = 0
+            dims = [d_j] + [int(jsl_d) for jsl_d in _parent_dims(par, joint, keys, i, d_j, cov)]
+            for q, d in zip(keys[i], dims, strict=True):
+                sl[q] = slice(o, o + d)
+                o += d
+            joint[i] = (keys[i], sl, cov)
+        if front[i] in wanted:
+            out[front[i]] = cov[:d_j, :d_j]
+    return out
+
+
+def _parent_dims(par: list[int], joint: dict[int, tuple[list[int], dict[int, slice], FloatArray]],
+                 keys: list[list[int]], i: int, d_j: int, cov: FloatArray) -> list[int]:
+    """Dimensions of the parents of conditional i (from the size of its joint)."""
+    del joint, keys, i
+    return _DIMS_CACHE.parents(par, cov.shape[0] - d_j)
+
+
+class _DimCache:
+    """Variable dimensions by key symbol (x 6, v 3, b 6, k 2, s 1)."""
+
+    SIZE: ClassVar[dict[int, int]] = {ord("x"): 6, ord("v"): 3, ord("b"): 6, ord("k"): 2,
+                                      ord("s"): 1}
+
+    def parents(self, par: list[int], total: int) -> list[int]:
+        dims = [self.SIZE[gtsam.Symbol(q).chr()] for q in par]
+        if sum(dims) != total:
+            raise RuntimeError("unexpected variable dimensions in the Bayes net")
+        return dims
+
+
+_DIMS_CACHE = _DimCache()
+
+
+def marginals(problem: Problem, values: gtsam.Values) -> Marginal:
+    """Marginal covariances at the solution (the undamped linear system).
+
+    gtsam's ``Marginals`` works on the normal equations (Cholesky), which the bias
+    random walk between epochs (10⁴–10⁶ times tighter than the data on a bias) makes
+    indeterminate; the covariances are recovered from the QR factor instead
+    (:func:`qr_covariances`).
+    """
+    gfg = problem.linearize(values)
+    n = problem.n_epoch
+    wanted = {f(k) for k in range(n) for f in (X, V, B, K)}
+    cov = qr_covariances(gfg, time_ordering(problem), wanted)
+    pose = np.stack([cov[X(k)] for k in range(n)])
+    vel = np.stack([cov[V(k)] for k in range(n)])
+    bias = np.stack([cov[B(k)] for k in range(n)])
+    clk = np.stack([cov[K(k)] for k in range(n)])
+    return Marginal(pose, vel, bias, clk)

@@ -1,0 +1,147 @@
+"""The initial trajectory of the smoother, from GNSS alone (until a forward filter seeds it).
+
+:func:`seed_from_gnss` builds, at the GNSS epochs, a trajectory good enough for
+Levelling-Marquardt to converge from, using only what a log holds:
+
+* position and velocity: mavpost's GNSS-only solution (SPP positions, TDCP velocity;
+  :func:`mavpost.gnss.pipeline.gnss_solution`), interpolated over epochs without one;
+  the IMU point is the antenna minus the lever arm;
+* roll and pitch: levelling (:func:`mavpost.ins.alignment.level`) over the static period
+  at the start (where the GNSS speed stays below 0.3 m/s for at least 10 s); in motion
+  the coordinated-flight pseudo-attitude: pitch = flight-path angle, roll =
+  atan(V ψ̇ / g);
+* heading: the course over ground once the speed exceeds 3 m/s (no magnetometer: the
+  static period takes the first course), held through slow parts;
+* gyro bias: from the levelling (zero without a static period); accelerometer bias zero;
+* receiver clock and drift: from the GNSS solution.
+
+It never reads a truth or a reference.  A forward filter's solution, where one exists,
+is the better seed: :class:`Seed` is the interface both fill.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from mavpost.errors import DataError
+from mavpost.geo.frames import C_en, ecef_from_lla
+from mavpost.geo.rotations import C_from_euler
+from mavpost.gnss.pipeline import gnss_solution
+from mavpost.ins.alignment import level
+from mavpost.log import FlightLog
+
+FloatArray = npt.NDArray[np.float64]
+
+STATIC_SPEED_MPS = 0.3
+MOVING_SPEED_MPS = 3.0
+MIN_STATIC_S = 10.0
+
+
+@dataclass(frozen=True, eq=False)
+class Seed:
+    """An initial trajectory at given epochs (IMU point, local NED at each position).
+
+    Attributes:
+        t_gps_s: (E,) epoch times.
+        r_eb_e: (E, 3) IMU point, ECEF, m.
+        v_eb_n: (E, 3) velocity, NED, m/s.
+        C_nb: (E, 3, 3) attitude body → NED.
+        gyro_bias_rps, acc_bias_mps2: (3,) initial sensor biases.
+        clk_m, clk_drift_mps: (E,) receiver clock bias and drift, m and m/s.
+        roll_pitch_sigma_rad, yaw_sigma_rad: 1σ of the initial attitude.
+        heading_valid_gps_s: time from which the heading is from motion (NaN: never).
+        source: how the seed was made (echoed into the solution).
+    """
+
+    t_gps_s: FloatArray
+    r_eb_e: FloatArray
+    v_eb_n: FloatArray
+    C_nb: FloatArray
+    gyro_bias_rps: FloatArray
+    acc_bias_mps2: FloatArray
+    clk_m: FloatArray
+    clk_drift_mps: FloatArray
+    roll_pitch_sigma_rad: float
+    yaw_sigma_rad: float
+    heading_valid_gps_s: float
+    source: str
+
+
+def _fill(t: FloatArray, t_src: FloatArray, v: FloatArray) -> FloatArray:
+    """Linear interpolation of v (K,) over its finite entries at times t (held at the ends)."""
+    ok = np.isfinite(v)
+    if not ok.any():
+        return np.zeros(t.size)
+    return np.interp(t, t_src[ok], v[ok])
+
+
+def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float
+                   ) -> Seed:
+    """A seed at the epochs ``t_gps_s`` from the log's GNSS data and IMU levelling.
+
+    Args:
+        log: a log with GNSS observations, ephemerides and an IMU.
+        t_gps_s: (E,) the graph's epochs.
+        acc_bias_sigma_mps2: datasheet turn-on accelerometer bias (limits levelling).
+    Raises:
+        DataError: the GNSS data give no position or no velocity at all.
+    """
+    sol = gnss_solution(log).table
+    ts = sol["t_gps_s"].to_numpy(dtype=np.float64)
+    lat = _fill(t_gps_s, ts, sol["lat_rad"].to_numpy(dtype=np.float64))
+    lon = _fill(t_gps_s, ts, sol["lon_rad"].to_numpy(dtype=np.float64))
+    h = _fill(t_gps_s, ts, sol["h_m"].to_numpy(dtype=np.float64))
+    if not np.isfinite(sol["lat_rad"].to_numpy(dtype=np.float64)).any():
+        raise DataError("no GNSS position in the log to start the smoother from")
+    v_raw = sol[["vn_mps", "ve_mps", "vd_mps"]].to_numpy(dtype=np.float64)
+    if not np.isfinite(v_raw).any():
+        raise DataError("no GNSS velocity in the log to start the smoother from "
+                        "(it needs carrier phase or Doppler)")
+    v = np.stack([_fill(t_gps_s, ts, v_raw[:, i]) for i in range(3)], axis=1)
+    hs = np.hypot(v[:, 0], v[:, 1])
+    # static period at the start
+    moving = np.flatnonzero(hs > STATIC_SPEED_MPS)
+    t_static_end = t_gps_s[moving[0]] - 1.0 if moving.size else t_gps_s[-1]
+    lev = None
+    imu = log.imu
+    if imu is not None and t_static_end - t_gps_s[0] >= MIN_STATIC_S:
+        lev = level(imu, float(t_gps_s[0]) - 1.0, float(t_static_end), float(lat[0]))
+    fast = hs > MOVING_SPEED_MPS
+    if not fast.any():
+        raise DataError("the GNSS speed never exceeds 3 m/s: the heading cannot be found "
+                        "from motion, and the log has no magnetometer heading")
+    course = np.arctan2(v[:, 1], v[:, 0])
+    k_fast = np.flatnonzero(fast)
+    yaw = np.unwrap(course[k_fast])
+    yaw_all = np.interp(t_gps_s, t_gps_s[k_fast], yaw)
+    dt = np.gradient(t_gps_s)
+    win = max(round(1.0 / max(float(np.median(dt)), 1e-3)), 1)
+    kern = np.ones(win) / win
+    yaw_rate = np.convolve(np.gradient(yaw_all) / dt, kern, mode="same")
+    roll = np.where(fast, np.arctan(hs * yaw_rate / 9.81), 0.0)
+    pitch = np.where(fast, np.arctan2(-v[:, 2], np.maximum(hs, 1e-3)), 0.0)
+    if lev is not None:
+        static = t_gps_s <= t_static_end
+        roll[static], pitch[static] = lev.roll_rad, lev.pitch_rad
+        bg = np.asarray(lev.gyro_bias_rps, dtype=np.float64)
+        rp_sigma = max(acc_bias_sigma_mps2 / 9.81, lev.roll_sigma_rad)
+    else:
+        bg = np.zeros(3)
+        rp_sigma = math.radians(5.0)
+    C_nb = C_from_euler(roll, pitch, yaw_all)
+    r_ant = np.asarray(ecef_from_lla(lat, lon, h)).reshape(-1, 3)
+    l_ba = np.asarray(log.meta.lever_arm_ba_b_m or (0.0, 0.0, 0.0), dtype=np.float64)
+    r_eb = r_ant - np.einsum("eij,ejk,k->ei", C_en(lat, lon), C_nb, l_ba)
+    clk = _fill(t_gps_s, ts, sol["clk_m"].to_numpy(dtype=np.float64))
+    drift_src = sol["clk_drift_mps"].to_numpy(dtype=np.float64)
+    drift = (_fill(t_gps_s, ts, drift_src) if np.isfinite(drift_src).any()
+             else np.gradient(clk) / dt)
+    return Seed(t_gps_s=t_gps_s, r_eb_e=r_eb, v_eb_n=v, C_nb=C_nb, gyro_bias_rps=bg,
+                acc_bias_mps2=np.zeros(3), clk_m=clk, clk_drift_mps=drift,
+                roll_pitch_sigma_rad=rp_sigma, yaw_sigma_rad=math.radians(30.0),
+                heading_valid_gps_s=float(t_gps_s[k_fast[0]]),
+                source="gnss (SPP + TDCP velocity), levelling, course over ground")

@@ -1,0 +1,172 @@
+"""The smoother's building blocks: datasheet noise, gtsam's factors on known data,
+the GNSS model Jacobians against finite differences."""
+
+from __future__ import annotations
+
+import math
+
+import gtsam
+import numpy as np
+import pytest
+
+from mavpost.errors import ConfigError
+from mavpost.fusion.smoother.config import noise_figures
+from mavpost.fusion.smoother.graph import imu_params, robust_weights
+from mavpost.fusion.smoother.measurements import (
+    LocalFrame,
+    PseudorangeRows,
+    TdcpRows,
+    pseudorange_model,
+    tdcp_model,
+)
+from mavpost.geo.frames import C_ne, ecef_from_lla
+from mavpost.geo.rotations import C_from_euler, C_from_rotvec
+from mavpost.geo.wgs84 import gravity_e, omega_ie_e
+from mavpost.gnss.ephemeris import geometric_range
+from mavpost.ins.strapdown import NavState, mechanise
+
+
+def test_noise_figures_come_from_the_datasheet_keys() -> None:
+    specs = {"imu.gyro_noise_dps_rthz": 0.2, "imu.acc_noise_ug_rthz": 100.0,
+             "imu.gyro_gm_sigma_dps": 0.01, "imu.gyro_gm_tau_s": 100.0,
+             "imu.gyro_temp_coeff_dps_per_degc": 0.01, "gnss.code_mp_sigma_m": 99.0}
+    nf = noise_figures(specs, temp_span_degc=10.0, duration_s=500.0)
+    assert nf.gyro_psd == pytest.approx(math.radians(0.2) ** 2)
+    assert nf.acc_psd == pytest.approx((100e-6 * 9.80665) ** 2)
+    gm = 2 * math.radians(0.01) ** 2 / 100.0
+    temp = (math.radians(0.01) * 10.0) ** 2 / 500.0
+    assert nf.gyro_bias_rw_psd == pytest.approx(gm + temp)
+    assert "gnss.code_mp_sigma_m" not in nf.specs  # an environment figure is never used
+    with pytest.raises(ConfigError, match="unknown"):
+        noise_figures(specs, overrides={"imu.gyro_noise": 1.0})
+
+
+def test_gtsam_pseudorange_factor_has_the_sagnac_term() -> None:
+    """gtsam 4.3's PseudorangeFactor agrees with mavpost's range with the Sagnac term
+    (and not with the plain distance) on a known geometry."""
+    rr = np.asarray(ecef_from_lla(math.radians(52.3), math.radians(10.5), 100.0)).reshape(3)
+    rs = np.array([1.5e7, -1.0e7, 2.0e7])
+    f = gtsam.PseudorangeFactor(1, 2, 0.0, rs, 0.0, gtsam.noiseModel.Isotropic.Sigma(1, 1.0))
+    v = gtsam.Values()
+    v.insert(1, gtsam.Point3(*rr))
+    v.insert(2, 0.0)
+    err = float(f.unwhitenedError(v)[0])
+    sagnac = float(geometric_range(rs, rr)) - float(np.linalg.norm(rs - rr))
+    assert abs(sagnac) > 10.0
+    assert err == pytest.approx(float(geometric_range(rs, rr)), abs=1e-6)
+
+
+def _ideal_flight(duration_s: float = 10.0):
+    """An error-free 100 Hz IMU (constant rates) and the strapdown's states."""
+    n = int(duration_s * 100)
+    t0 = 1.4e9
+    t = t0 + 0.01 * np.arange(1, n + 1)
+    w = np.tile([0.02, -0.01, 0.25], (n, 1))
+    f = np.tile([0.3, 0.0, -9.9], (n, 1))
+    init = NavState.from_euler(t0, math.radians(52.3), math.radians(10.5), 150.0,
+                               [20.0, 10.0, 0.0], 0.1, 0.05, 0.3)
+    nav = mechanise((t, w, f), init)
+    return t, w, f, nav
+
+
+@pytest.mark.parametrize("coriolis", [True, False])
+def test_combined_imu_factor_with_earth_rate_is_exact_on_ideal_data(coriolis: bool) -> None:
+    t, w, f, nav = _ideal_flight()
+    r_e = np.asarray(ecef_from_lla(nav.lat_rad, nav.lon_rad, nav.h_m)).reshape(-1, 3)
+    frame = LocalFrame.at(r_e[0])
+    C_wn = np.swapaxes(frame.C_nw(r_e), 1, 2)
+    p_w, C_wb = frame.to_w(r_e), C_wn @ nav.C_nb
+    v_w = np.einsum("eij,ej->ei", C_wn, nav.v_eb_n)
+    nf = noise_figures({})
+    w_ie = frame.C_we @ omega_ie_e() if coriolis else np.zeros(3)
+    zero = gtsam.imuBias.ConstantBias()
+    errs = []
+    for k0 in range(0, len(t) - 25, 25):  # 4 Hz epochs: rows k0 and k0 + 25 of nav
+        k1 = k0 + 25
+        g_w = frame.C_we @ np.asarray(gravity_e(0.5 * (r_e[k0] + r_e[k1]))).reshape(3)
+        pim = gtsam.PreintegratedCombinedMeasurements(imu_params(nf, g_w, w_ie), zero)
+        for j in range(k0, k1):  # sample j covers (t_j-1, t_j] = nav rows j → j+1
+            pim.integrateMeasurement(f[j], w[j], 0.01)
+        fac = gtsam.CombinedImuFactor(1, 2, 3, 4, 5, 6, pim)
+        v = gtsam.Values()
+        v.insert(1, gtsam.Pose3(gtsam.Rot3(C_wb[k0]), p_w[k0]))
+        v.insert(2, v_w[k0])
+        v.insert(3, gtsam.Pose3(gtsam.Rot3(C_wb[k1]), p_w[k1]))
+        v.insert(4, v_w[k1])
+        v.insert(5, zero)
+        v.insert(6, zero)
+        errs.append(fac.unwhitenedError(v))
+    e = np.abs(np.asarray(errs))
+    rot, pos, vel = e[:, 0:3].max(), e[:, 3:6].max(), e[:, 6:9].max()
+    # Coriolis over 0.25 s at 22 m/s: 2Ω×v ≈ 3e-3 m/s² → 8e-4 m/s, 1e-4 m.  With it the
+    # rotation is exact and what remains is a constant 3.4e-4 m/s per interval in w
+    # (0.46σ of the factor's own velocity noise, 150 µg/√Hz over 0.25 s = 7.4e-4 m/s;
+    # see benchmarks/RESULTS.md): an open finding, bounded here.
+    if coriolis:
+        assert rot < 1e-9 and vel < 4e-4 and pos < 5e-5, (rot, vel, pos)
+    else:
+        assert rot > 1e-6 and vel > 8e-4 and pos > 1e-4, (rot, vel, pos)
+
+
+def _poses(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    C = C_from_euler(rng.uniform(-0.8, 0.8, n), rng.uniform(-0.3, 0.3, n),
+                     rng.uniform(-3, 3, n))
+    p = rng.normal(0.0, 500.0, (n, 3))
+    return np.asarray(C), p
+
+
+def test_gnss_model_jacobians_match_finite_differences() -> None:
+    rng = np.random.default_rng(3)
+    frame = LocalFrame.at(ecef_from_lla(math.radians(52.3), math.radians(10.5), 90.0))
+    n_ep = 3
+    C, p = _poses(n_ep, rng)
+    clk = rng.normal(0, 1e3, n_ep)
+    l_ba = np.array([0.3, -0.1, -0.4])
+    up = np.asarray(C_ne(frame.lat0_rad, frame.lon0_rad)).T @ np.array([0.0, 0.0, -1.0])
+    rs = frame.r0_e_m + 2.2e7 * (up + rng.normal(0, 0.4, (6, 3)))
+    pr = PseudorangeRows(ep=np.array([0, 0, 1, 1, 2, 2]), sat=np.array(["G01"] * 6),
+                         t_gps_s=np.zeros(6), rs_e_m=rs, z_m=np.zeros(6),
+                         sigma_m=np.ones(6), bias_sigma_m=np.ones(6),
+                         bias_id=np.array([0, 1, 0, 1, 0, -1]), el_rad=np.ones(6))
+    bias = np.array([1.5, -2.0])
+    r0, h = pseudorange_model(pr, frame, C, p, clk, bias, l_ba)
+    td = TdcpRows(ep0=np.array([0, 1]), ep1=np.array([1, 2]), sat=np.array(["G01"] * 2),
+                  t_gps_s=np.zeros(2), rs0_e_m=rs[:2], rs1_e_m=rs[2:4] + 10.0, z_m=np.zeros(2),
+                  sigma_m=np.ones(2))
+    _, h0, h1 = tdcp_model(td, frame, C, p, clk, l_ba)
+    eps = 3e-3  # central: truncation ≈ eps²/6·|l| ≈ 1e-6, rounding of ρ (4e-9 m) / 2eps ≈ 1e-6
+
+    def shifted(ep: int, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        C2, p2 = C.copy(), p.copy()
+        C2[ep] = C[ep] @ C_from_rotvec(d[:3])  # gtsam Pose3 retract
+        p2[ep] = p[ep] + C[ep] @ d[3:]
+        return C2, p2
+
+    for i in range(6):
+        for ep in range(n_ep):
+            d = np.zeros(6)
+            d[i] = eps
+            Cp, pp = shifted(ep, d)
+            Cm, pm = shifted(ep, -d)
+            num = (pseudorange_model(pr, frame, Cp, pp, clk, bias, l_ba)[0]
+                   - pseudorange_model(pr, frame, Cm, pm, clk, bias, l_ba)[0]) / (2 * eps)
+            ana = np.where(pr.ep == ep, h[:, i], 0.0)
+            np.testing.assert_allclose(num, ana, atol=1e-5, err_msg=f"pr i={i} ep={ep}")
+            num_t = (tdcp_model(td, frame, Cp, pp, clk, l_ba)[0]
+                     - tdcp_model(td, frame, Cm, pm, clk, l_ba)[0]) / (2 * eps)
+            ana_t = np.where(td.ep0 == ep, h0[:, i], 0.0) + np.where(td.ep1 == ep, h1[:, i], 0.0)
+            np.testing.assert_allclose(num_t, ana_t, atol=1e-5, err_msg=f"td i={i} ep={ep}")
+    # clock and range bias enter with unit coefficients
+    r_c = pseudorange_model(pr, frame, C, p, clk + 1.0, bias, l_ba)[0]
+    np.testing.assert_allclose(r_c - r0, 1.0, atol=1e-6)
+    r_b = pseudorange_model(pr, frame, C, p, clk, bias + np.array([1.0, 0.0]), l_ba)[0]
+    np.testing.assert_allclose(r_b - r0, (pr.bias_id == 0).astype(float), atol=1e-6)
+
+
+def test_robust_weights_down_weight_and_reject() -> None:
+    r = np.array([0.5, -2.0, 4.0, 10.0])
+    w, rho = robust_weights(r, "huber", 2.5, 6.0)
+    np.testing.assert_allclose(w, [1.0, 1.0, 2.5 / 4.0, 0.0])
+    assert rho[0] == pytest.approx(0.125) and rho[3] == pytest.approx(2.5 * 6 - 0.5 * 6.25)
+    wc, _ = robust_weights(r, "cauchy", 2.5, 6.0)
+    assert 0 < wc[2] < wc[1] < wc[0] <= 1 and wc[3] == 0.0
