@@ -142,7 +142,7 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
 
     t1 = time.perf_counter()
     r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
-    rows = gnss_rows(obs, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed,
+    rows = gnss_rows(obs, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
                      code_sigma_zenith_m=noise.code_sigma_zenith_m,
                      phase_sigma_m=noise.phase_sigma_m, elev_mask_deg=cfg.elev_mask_deg,
                      block_s=cfg.range_bias_block_s)

@@ -205,7 +205,7 @@ class SmootherConfig:
     elev_mask_deg: float = 10.0
     use_tdcp: bool = True
     use_pseudorange: bool = True
-    range_bias_block_s: float = 60.0
+    range_bias_block_s: float = 0.0
     marginals: bool = True
     noise_overrides: Mapping[str, float] = field(default_factory=dict)
 

@@ -29,9 +29,12 @@ The epoch's states are at the receiver's time tag; the true sampling instant dif
 the receiver clock (≤ 1 ms: ≤ 3 cm at 30 m/s, below the code noise; over a TDCP interval
 the difference changes by the drift × Δt / c, < 1 µm), so it is not modelled.
 
-The corrected observations are computed here from the GNSS room's public functions
-(satellite states at transmission, group delays, Klobuchar, Saastamoinen, code σ,
-slip and clock-jump detection); no geometry or correction is re-derived.
+The corrected observations and the predictions come from the GNSS measurement layer:
+:func:`mavpost.gnss.corrected.corrected_observations` (satellite states, clocks, group
+delays, atmosphere, σ, valid TDCP pairs of one track) and the row kernels of
+:mod:`mavpost.gnss.models` (``pseudorange_kernel``, ``tdcp_kernel``: range with the Sagnac
+term and its gradient); receiver clock jumps and slips from :mod:`mavpost.gnss.slips`.
+Only the chain rule from the antenna to the graph's pose is written here.
 """
 
 from __future__ import annotations
@@ -44,19 +47,12 @@ import numpy.typing as npt
 import pandas as pd
 
 from mavpost.errors import DataError
-from mavpost.geo.frames import C_ne, elevation_azimuth, lla_from_ecef
+from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.rotations import skew
-from mavpost.geo.wgs84 import C_MPS
-from mavpost.gnss.atmosphere import iono_scale, klobuchar_delay, saastamoinen_delay
-from mavpost.gnss.ephemeris import (
-    geometric_range,
-    group_delay_s,
-    select_ephemeris,
-    transmit_states,
-)
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import code_sigma_m, corrected_observations
+from mavpost.gnss.models import pseudorange_kernel, tdcp_kernel
 from mavpost.gnss.slips import detect_clock_jumps, detect_slips, repair_clock_jumps
-from mavpost.gnss.spp import DEFAULT_SIGNALS, design_matrix, epoch_slots
-from mavpost.gnss.weights import code_sigma, elevation_sigma_m
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -105,7 +101,7 @@ class PseudorangeRows:
     Attributes:
         ep: (N,) epoch index; sat: (N,) satellite ids; t_gps_s: (N,) epoch times.
         rs_e_m: (N, 3) satellite at transmission, ECEF of transmission.
-        z_m: (N,) corrected pseudorange (see the module docstring).
+        z_m: (N,) pseudorange; dts_m: (N,) c(δt_s − TGD); delay_m: (N,) I + T.
         sigma_m: (N,) 1σ white part; bias_sigma_m: (N,) 1σ of the slow part.
         bias_id: (N,) index of the (satellite, block) range bias (−1: none).
         el_rad: (N,) elevation at the seed position.
@@ -116,6 +112,8 @@ class PseudorangeRows:
     t_gps_s: FloatArray
     rs_e_m: FloatArray
     z_m: FloatArray
+    dts_m: FloatArray
+    delay_m: FloatArray
     sigma_m: FloatArray
     bias_sigma_m: FloatArray
     bias_id: IntArray
@@ -133,7 +131,8 @@ class TdcpRows:
         ep0, ep1: (M,) epoch indices of the interval's ends; sat: (M,) ids;
         t_gps_s: (M,) time of the interval's end.
         rs0_e_m, rs1_e_m: (M, 3) satellite at transmission at both ends.
-        z_m: (M,) corrected phase difference, m; sigma_m: (M,) 1σ.
+        z_m: (M,) λ(Φ₁ − Φ₀), m; ddts_m: (M,) satellite clock change c Δδt_s;
+        ddelay_m: (M,) ΔT − ΔI; sigma_m: (M,) 1σ.
     """
 
     ep0: IntArray
@@ -143,6 +142,8 @@ class TdcpRows:
     rs0_e_m: FloatArray
     rs1_e_m: FloatArray
     z_m: FloatArray
+    ddts_m: FloatArray
+    ddelay_m: FloatArray
     sigma_m: FloatArray
 
     def __len__(self) -> int:
@@ -171,120 +172,79 @@ class GnssRows:
     clock_jumps: pd.DataFrame
 
 
-def _signal_rows(obs: pd.DataFrame, systems: tuple[str, ...]) -> pd.DataFrame:
-    """The observations of the preferred code/phase signal of each system."""
-    sysc = obs["sat"].to_numpy().astype("U1")
-    sig = obs["signal"].to_numpy().astype("U2")
-    keep = np.zeros(len(obs), dtype=bool)
-    prefs = dict(DEFAULT_SIGNALS)
-    for s in systems:
-        for g in prefs.get(s, ()):
-            m = (sysc == s) & (sig == g)
-            if m.any():
-                keep |= m
-                break
-    return obs.loc[keep].sort_values(["t_gps_s", "sat"], kind="stable").reset_index(drop=True)
-
-
 def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, object],
-              seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, *,
+              seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, seed_clk_m: FloatArray, *,
               code_sigma_zenith_m: float, phase_sigma_m: float, elev_mask_deg: float = 10.0,
               block_s: float = 60.0, systems: tuple[str, ...] = ("G",)) -> GnssRows:
-    """Corrected pseudorange and TDCP rows of an observation table.
+    """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
     Args:
         obs: :data:`~mavpost.log.GNSS_OBS` table; eph: broadcast ephemerides;
-        iono: broadcast ionosphere coefficients (``gps_alpha``, ``gps_beta``; the
-            ionosphere correction is skipped without them).
-        seed_t_gps_s, seed_r_ant_e_m: (K,) times and (K, 3) ECEF antenna positions of
-            the seed (for elevation and atmosphere; NaN rows are interpolated over).
-        code_sigma_zenith_m, phase_sigma_m: datasheet noise figures.
-        elev_mask_deg: elevation mask; block_s: range-bias block length.
-        systems: constellations to use.
+        iono: broadcast ionosphere coefficients (Klobuchar when GPS α/β are there).
+        seed_t_gps_s, seed_r_ant_e_m, seed_clk_m: (K,) times, (K, 3) ECEF antenna positions
+            and (K,) receiver clocks (m) of the seed, for elevation, atmosphere and σ.
+        code_sigma_zenith_m, phase_sigma_m: datasheet noise figures (white parts of the
+            σ model: code b/sin el, phase a).
+        elev_mask_deg: elevation mask; block_s: range-bias block length (0: none).
+        systems: constellations; the first one's clock is the receiver clock.
     Raises:
-        DataError: no observation of the systems with a valid ephemeris.
+        DataError: no navigation data, or no usable pseudorange.
     """
     if eph is None or len(eph) == 0:
         raise DataError("the smoother needs broadcast ephemerides: give the navigation file")
-    sel = _signal_rows(obs, systems)
-    if len(sel) == 0:
-        raise DataError(f"no GNSS observations of the systems {''.join(systems)} to smooth")
-    jumps = detect_clock_jumps(sel)
-    sel = repair_clock_jumps(sel, jumps)
-    slip = detect_slips(sel).slip
-    t = sel["t_gps_s"].to_numpy(dtype=np.float64)
-    ep, _, first, _, _ = epoch_slots(t)
-    t_ep = t[first]
-    sat = sel["sat"].to_numpy().astype("U3")
-    pr = sel["pr_m"].to_numpy(dtype=np.float64)
-    cp = sel["cp_cyc"].to_numpy(dtype=np.float64)
-    freq = sel["freq_hz"].to_numpy(dtype=np.float64)
-    rows = select_ephemeris(eph, sat, t)
-    st = transmit_states(eph, sat, t, np.where(np.isfinite(pr), pr, 2.2e7), rows=rows)
-    tgd = np.zeros(len(sel))
-    for g in np.unique(sel["signal"].to_numpy().astype("U2")):
-        m = sel["signal"].to_numpy().astype("U2") == g
-        tgd[m] = np.nan_to_num(group_delay_s(eph, rows[m], str(g)))
-    dts_m = C_MPS * (st.clk_s - tgd)
-    # seed antenna position at each epoch (interpolated over gaps)
+    cfg = GnssModelConfig(systems=systems, elev_mask_deg=elev_mask_deg, code_a_m=0.0,
+                          code_b_m=code_sigma_zenith_m, phase_a_m=phase_sigma_m, phase_b_m=0.0)
+    obs = obs.sort_values(["t_gps_s", "sat"], kind="stable").reset_index(drop=True)
+    jumps = detect_clock_jumps(obs)
+    obs = repair_clock_jumps(obs, jumps)
+    slips = detect_slips(obs).reasons
+    tab0 = corrected_observations(obs, eph, dict(iono), cfg, slip_reasons=slips)  # type: ignore[arg-type]
+    t_ep = tab0.t_epoch_s
     good = np.all(np.isfinite(seed_r_ant_e_m), axis=1)
     if not good.any():
         raise DataError("the smoother's seed has no position: the GNSS data give no fix")
     r_seed = np.stack([np.interp(t_ep, seed_t_gps_s[good], seed_r_ant_e_m[good, i])
                        for i in range(3)], axis=1)
-    rr = r_seed[ep]
-    el, az = elevation_azimuth(rr, st.r_e_m)
-    lat, lon, h = lla_from_ecef(rr)
-    a, b = iono.get("gps_alpha"), iono.get("gps_beta")
-    if a is not None and b is not None:
-        ion = klobuchar_delay(np.asarray(a), np.asarray(b), lat, lon, el, az, t) * iono_scale(
-            np.where(freq > 0, freq, 1.57542e9))
-    else:
-        ion = np.zeros(len(sel))
-    trop = saastamoinen_delay(lat, h, el, 0.7, mapping="sin", t_gps_s=t)
-    ura = eph["accuracy_m"].to_numpy(dtype=np.float64)[np.maximum(rows, 0)]
-    ok = (rows >= 0) & st.valid & np.isfinite(dts_m) & (el >= np.deg2rad(elev_mask_deg))
-    sig_w = elevation_sigma_m(el, 0.0, code_sigma_zenith_m)
-    sig_tot = code_sigma(el, a_m=0.0, b_m=code_sigma_zenith_m, ura_m=ura, iono_m=ion,
-                         tropo_m=trop)
-    sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
-    lam = C_MPS / np.where(freq > 0, freq, np.nan)
-
-    # pseudoranges
-    mp = ok & np.isfinite(pr)
-    _, sat_idx = np.unique(sat, return_inverse=True)
-    block = np.floor((t - t_ep[0]) / max(block_s, 1e-9)).astype(np.int64)
-    n_block = int(block.max()) + 1
-    bkey = sat_idx * n_block + block
-    if block_s > 0.0:
-        used_keys, bias_id = np.unique(bkey[mp], return_inverse=True)
-        bias_sig = np.zeros(used_keys.size)
-        np.maximum.at(bias_sig, bias_id, sig_slow[mp])
-    else:  # no range-bias states: the slow part goes into the white σ
-        used_keys, bias_id, bias_sig = np.zeros(0), np.full(int(mp.sum()), -1), np.zeros(0)
-        sig_w = sig_tot
-    prr = PseudorangeRows(
-        ep=ep[mp].astype(np.int64), sat=sat[mp], t_gps_s=t[mp], rs_e_m=st.r_e_m[mp],
-        z_m=(pr + dts_m - ion - trop)[mp], sigma_m=sig_w[mp], bias_sigma_m=sig_slow[mp],
-        bias_id=bias_id.astype(np.int64), el_rad=el[mp])
-
-    # TDCP: consecutive epochs of a satellite, phase on both, no slip on the later one
-    phase_m = lam * cp + dts_m + ion - trop
-    order = np.lexsort((ep, sat_idx))
-    so, eo = sat_idx[order], ep[order]
-    c, p = order[1:], order[:-1]
-    pair = (so[1:] == so[:-1]) & (eo[1:] == eo[:-1] + 1)
-    pair &= ok[c] & ok[p] & np.isfinite(phase_m[c]) & np.isfinite(phase_m[p]) & ~slip[c]
-    c, p = c[pair], p[pair]
-    td = TdcpRows(ep0=ep[p].astype(np.int64), ep1=ep[c].astype(np.int64), sat=sat[c],
-                  t_gps_s=t[c], rs0_e_m=st.r_e_m[p], rs1_e_m=st.r_e_m[c],
-                  z_m=phase_m[c] - phase_m[p],
-                  sigma_m=np.full(c.size, np.sqrt(2.0) * phase_sigma_m))
-    if len(prr) == 0:
+    clk_seed = np.interp(t_ep, seed_t_gps_s, seed_clk_m) / 299792458.0
+    tab = tab0.with_receiver(r_seed, clk_seed)
+    sysok = tab.sys == 0  # one receiver clock: the first system
+    i = tab.pr_idx[sysok[tab.pr_idx]]
+    if i.size == 0:
         raise DataError("no pseudorange with a valid ephemeris above the elevation mask")
-    return GnssRows(t_epoch_gps_s=t_ep, pr=prr, tdcp=td, n_bias=int(used_keys.size),
-                    bias_sigma_m=np.maximum(bias_sig, 1e-3), n_slips=int(slip.sum()),
-                    clock_jumps=jumps)
+    ep, el = tab.epoch[i].astype(np.int64), tab.el_rad[i]
+    sig_tot = tab.sigma_pr_m[i]
+    sig_w = code_sigma_m(tab.config, el)
+    sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
+    sat = tab.sat_ids[tab.sat[i]].astype("U3") if hasattr(tab, "sat_ids") else tab.sat[i]
+    if block_s > 0.0:
+        block = np.floor((t_ep[ep] - t_ep[0]) / block_s).astype(np.int64)
+        bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
+        used_keys, bias_id = np.unique(bkey, return_inverse=True)
+        bias_sig = np.zeros(used_keys.size)
+        np.maximum.at(bias_sig, bias_id, sig_slow)
+    else:  # no range-bias states: the slow part goes into the white σ
+        bias_id, bias_sig = np.full(i.size, -1), np.zeros(0)
+        sig_w = sig_tot
+    prr = PseudorangeRows(ep=ep, sat=np.asarray(sat), t_gps_s=t_ep[ep],
+                          rs_e_m=np.ascontiguousarray(tab.r_s_e_m[i]), z_m=tab.pr_m[i],
+                          dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
+                          sigma_m=sig_w, bias_sigma_m=sig_slow,
+                          bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el)
+    iv = tab.iv
+    if iv is None or len(iv.row1) == 0:
+        td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
+                      np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), *(np.zeros(0),) * 4)
+    else:
+        k = np.flatnonzero(iv.sys == 0)
+        ep1 = tab.epoch[iv.row1[k]].astype(np.int64)
+        s1 = tab.sat_ids[iv.sat[k]].astype("U3") if hasattr(tab, "sat_ids") else iv.sat[k]
+        td = TdcpRows(ep0=tab.epoch[iv.row0[k]].astype(np.int64), ep1=ep1, sat=np.asarray(s1),
+                      t_gps_s=t_ep[ep1], rs0_e_m=np.ascontiguousarray(iv.r_s0_e_m[k]),
+                      rs1_e_m=np.ascontiguousarray(iv.r_s1_e_m[k]), z_m=iv.z_m[k],
+                      ddts_m=iv.ddts_m[k], ddelay_m=iv.ddelay_m[k], sigma_m=iv.sigma_m[k])
+    return GnssRows(t_epoch_gps_s=t_ep, pr=prr, tdcp=td, n_bias=int(bias_sig.size),
+                    bias_sigma_m=np.maximum(bias_sig, 1e-3),
+                    n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps)
 
 
 # --- models and Jacobians ---------------------------------------------------------------
@@ -296,17 +256,11 @@ def antenna_e(frame: LocalFrame, C_wb: FloatArray, p_w: FloatArray, l_ba_b: Floa
     return frame.to_e(p_w + C_wb @ l_ba_b)
 
 
-def _range_and_jacobian(frame: LocalFrame, rs: FloatArray, C_wb: FloatArray, p_w: FloatArray,
-                        l_ba_b: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Range (N,) with Sagnac and its (N, 6) Jacobian w.r.t. the pose tangent (δθ, δt)."""
-    ra = antenna_e(frame, C_wb, p_w, l_ba_b)
-    rho = geometric_range(rs, ra)
-    d = rs - ra
-    u = d / np.linalg.norm(d, axis=1)[:, None]
-    g_e = design_matrix(rs, u, np.zeros((len(rs), 0)))          # (N, 3) ∂ρ/∂r_a
-    g_b = np.einsum("ni,ij,njk->nk", g_e, frame.C_we.T, C_wb)  # ∂ρ/∂(C_wb x_b)
-    h_rot = -g_b @ skew(l_ba_b)
-    return rho, np.concatenate([h_rot, g_b], axis=1)
+def _pose_jacobian(frame: LocalFrame, g_e: FloatArray, C_wb: FloatArray, l_ba_b: FloatArray
+                   ) -> FloatArray:
+    """(N, 6) ∂/∂(δθ, δt) of the pose tangent from (N, 3) gradients w.r.t. r_a (ECEF)."""
+    g_b = np.einsum("ni,ij,njk->nk", g_e, frame.C_we.T, C_wb)  # ∂/∂(C_wb x_b)
+    return np.concatenate([-g_b @ skew(l_ba_b), g_b], axis=1)
 
 
 def pseudorange_model(rows: PseudorangeRows, frame: LocalFrame, C_wb: FloatArray,
@@ -321,9 +275,11 @@ def pseudorange_model(rows: PseudorangeRows, frame: LocalFrame, C_wb: FloatArray
     The Jacobians w.r.t. the clock bias and the range bias are 1.
     """
     e = rows.ep
-    rho, h = _range_and_jacobian(frame, rows.rs_e_m, C_wb[e], p_w[e], l_ba_b)
+    r_a = np.ascontiguousarray(antenna_e(frame, C_wb[e], p_w[e], l_ba_b))
     bias = bias_m[np.maximum(rows.bias_id, 0)] if bias_m.size else np.zeros(len(e))
-    return rho + clk_m[e] + np.where(rows.bias_id >= 0, bias, 0.0) - rows.z_m, h
+    clk = np.ascontiguousarray(clk_m[e] + np.where(rows.bias_id >= 0, bias, 0.0))
+    z_hat, g = pseudorange_kernel(r_a, clk, rows.rs_e_m, rows.dts_m, rows.delay_m)
+    return z_hat - rows.z_m, _pose_jacobian(frame, g, C_wb[e], l_ba_b)
 
 
 def tdcp_model(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, p_w: FloatArray,
@@ -333,7 +289,11 @@ def tdcp_model(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, p_w: FloatAr
 
     The Jacobians w.r.t. the clock biases are −1 (start) and +1 (end).
     """
-    rho0, h0 = _range_and_jacobian(frame, rows.rs0_e_m, C_wb[rows.ep0], p_w[rows.ep0], l_ba_b)
-    rho1, h1 = _range_and_jacobian(frame, rows.rs1_e_m, C_wb[rows.ep1], p_w[rows.ep1], l_ba_b)
-    r = rho1 - rho0 + clk_m[rows.ep1] - clk_m[rows.ep0] - rows.z_m
-    return r, -h0, h1
+    e0, e1 = rows.ep0, rows.ep1
+    r_a0 = np.ascontiguousarray(antenna_e(frame, C_wb[e0], p_w[e0], l_ba_b))
+    r_a1 = np.ascontiguousarray(antenna_e(frame, C_wb[e1], p_w[e1], l_ba_b))
+    dclk = np.ascontiguousarray(clk_m[e1] - clk_m[e0])
+    z_hat, g0, g1 = tdcp_kernel(r_a0, r_a1, dclk, rows.rs0_e_m, rows.rs1_e_m, rows.ddts_m,
+                                rows.ddelay_m)
+    return (z_hat - rows.z_m, _pose_jacobian(frame, g0, C_wb[e0], l_ba_b),
+            _pose_jacobian(frame, g1, C_wb[e1], l_ba_b))

@@ -125,14 +125,14 @@ def test_gnss_model_jacobians_match_finite_differences() -> None:
     up = np.asarray(C_ne(frame.lat0_rad, frame.lon0_rad)).T @ np.array([0.0, 0.0, -1.0])
     rs = frame.r0_e_m + 2.2e7 * (up + rng.normal(0, 0.4, (6, 3)))
     pr = PseudorangeRows(ep=np.array([0, 0, 1, 1, 2, 2]), sat=np.array(["G01"] * 6),
-                         t_gps_s=np.zeros(6), rs_e_m=rs, z_m=np.zeros(6),
-                         sigma_m=np.ones(6), bias_sigma_m=np.ones(6),
+                         t_gps_s=np.zeros(6), rs_e_m=rs, z_m=np.zeros(6), dts_m=np.ones(6),
+                         delay_m=np.full(6, 2.0), sigma_m=np.ones(6), bias_sigma_m=np.ones(6),
                          bias_id=np.array([0, 1, 0, 1, 0, -1]), el_rad=np.ones(6))
     bias = np.array([1.5, -2.0])
     r0, h = pseudorange_model(pr, frame, C, p, clk, bias, l_ba)
     td = TdcpRows(ep0=np.array([0, 1]), ep1=np.array([1, 2]), sat=np.array(["G01"] * 2),
                   t_gps_s=np.zeros(2), rs0_e_m=rs[:2], rs1_e_m=rs[2:4] + 10.0, z_m=np.zeros(2),
-                  sigma_m=np.ones(2))
+                  ddts_m=np.ones(2), ddelay_m=np.ones(2), sigma_m=np.ones(2))
     _, h0, h1 = tdcp_model(td, frame, C, p, clk, l_ba)
     eps = 3e-3  # central: truncation ≈ eps²/6·|l| ≈ 1e-6, rounding of ρ (4e-9 m) / 2eps ≈ 1e-6
 
