@@ -83,7 +83,7 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
     """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
     if filter_name in ("loose", "gnss"):
         raise not_built(f"process log --filter {filter_name}")
-    if smoother != "none":
+    if smoother not in ("none", "gtsam"):
         raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
     from mavpost.fusion.config import load_config
@@ -105,6 +105,9 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
             state["done"] = k
 
         result = run_filter(log, cfg, windows, progress=progress)
+    if smoother == "gtsam":
+        _smooth_gtsam(log, result, output, windows)
+        return
     if rate_hz is not None:
         result = resample(result, rate_hz)
     sol_path, meas_path = write_result(output, result)
@@ -115,3 +118,25 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
                f"{result.config['alignment']} alignment, heading valid from "
                f"{th - float(tab['t_gps_s'].iloc[0]):.2f} s); {meas_path}: "
                f"{int(m['used'].sum())} of {len(m)} measurements used")
+
+
+def _smooth_gtsam(log: Any, result: Any, output: str,
+                  windows: list[tuple[float, float]]) -> None:
+    """``--smoother gtsam``: the factor-graph smoother seeded by the filter's result."""
+    from mavpost.fusion.output import write_result
+    from mavpost.fusion.smoother import run_smoother
+
+    if windows:
+        raise ConfigError("--gnss-outage with --smoother gtsam is not supported: the "
+                          "smoother uses every measurement; run the filter for outage tests")
+    res = run_smoother(log, filter_result=result,
+                       progress=lambda it, cost: click.echo(
+                           f"smoother iteration {it}: cost {cost:.1f}", err=True))
+    sol_path, meas_path = write_result(output, res)  # type: ignore[arg-type]
+    m = res.measurements
+    counts = m["status"].value_counts()
+    click.echo(f"{sol_path}: {len(res.solution.table)} epochs (gtsam smoother, "
+               f"{res.stats.iterations} iterations, {res.timings['total']:.1f} s); "
+               f"{meas_path}: {int(counts.get('used', 0))} used, "
+               f"{int(counts.get('down-weighted', 0))} down-weighted, "
+               f"{int(counts.get('rejected', 0))} rejected of {len(m)} measurements")

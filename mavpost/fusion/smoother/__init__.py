@@ -27,14 +27,14 @@ import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gtsam
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from mavpost.errors import DataError
+from mavpost.errors import DataError, MavpostError
 from mavpost.fusion.smoother.config import SmootherConfig, noise_figures
 from mavpost.fusion.smoother.graph import (
     Marginal,
@@ -50,13 +50,17 @@ from mavpost.fusion.smoother.graph import (
     priors,
 )
 from mavpost.fusion.smoother.measurements import GnssRows, LocalFrame, gnss_rows
-from mavpost.fusion.smoother.seed import Seed, seed_from_gnss
+from mavpost.fusion.smoother.seed import Seed, seed_biases, seed_from_filter, seed_from_gnss
 from mavpost.fusion.smoother.solution import measurement_records, solution_table
 from mavpost.log import FlightLog, NavSolution
 
+if TYPE_CHECKING:
+    from mavpost.fusion.filter import FilterResult
+
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["Seed", "SmootherConfig", "SmootherResult", "run_smoother", "seed_from_gnss"]
+__all__ = ["Seed", "SmootherConfig", "SmootherResult", "run_smoother", "seed_from_filter",
+           "seed_from_gnss"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,8 +69,10 @@ class SmootherResult:
 
     Attributes:
         solution: the :class:`~mavpost.log.NavSolution` at the GNSS epochs (name ``gtsam``).
-        measurements: one row per GNSS measurement (``t_gps_s, sat, kind`` pseudorange
-            or tdcp, ``resid_m, sigma_m, norm_resid, weight, status``).
+        measurements: one row per GNSS measurement, the forward filter's columns
+            (``t_gps_s, sat, kind`` pr or tdcp, ``used, reason, innovation,
+            innovation_var, sigma``) plus ``weight`` and ``status`` (used, down-weighted,
+            rejected).
         stats: solver statistics; timings: seconds per stage.
         marginal: covariances per epoch (None when not computed).
         frame: the graph's local frame.
@@ -97,7 +103,8 @@ def _window(log: FlightLog, t_start: float | None, t_end: float | None) -> Fligh
 
 
 def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
-                 seed: Seed | None = None, t_start_gps_s: float | None = None,
+                 seed: Seed | None = None, filter_result: FilterResult | None = None,
+                 t_start_gps_s: float | None = None,
                  t_end_gps_s: float | None = None,
                  progress: Callable[[int, float], None] | None = None) -> SmootherResult:
     """Smooth a flight with the factor graph.
@@ -106,8 +113,10 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
         log: a :class:`~mavpost.log.FlightLog` with ``imu``, ``gnss_obs`` and
             ``ephemeris`` (lever arm and datasheet figures from its metadata).
         config: :class:`SmootherConfig`.
-        seed: the initial trajectory at the GNSS epochs (e.g. a forward filter's);
-            None → :func:`seed_from_gnss`.
+        seed: the initial trajectory at the GNSS epochs; None → from
+            ``filter_result`` when given, else from a run of the forward filter
+            (``tdcp20``), else (a log the filter cannot start on) :func:`seed_from_gnss`.
+        filter_result: a forward filter's result on the same log, to seed from.
         t_start_gps_s, t_end_gps_s: smooth only this window of the log.
         progress: called with (iteration, cost) after each accepted step.
     Raises:
@@ -136,8 +145,10 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
     t_ep_all = np.unique(np.round(obs["t_gps_s"].to_numpy(dtype=np.float64), 6))
     if t_ep_all.size < 2:
         raise DataError("fewer than two GNSS epochs inside the IMU log: nothing to smooth")
+    if seed is None and filter_result is not None:
+        seed = seed_from_filter(filter_result, t_ep_all)
     if seed is None:
-        seed = seed_from_gnss(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
+        seed = default_seed(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
     times["seed"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
@@ -156,8 +167,9 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
     params = gravity_params(seed, frame, noise)
     seg = imu_segments(log.imu, rows.t_epoch_gps_s)
     n_ep = rows.t_epoch_gps_s.size
-    bias0 = gtsam.imuBias.ConstantBias(seed.acc_bias_mps2, seed.gyro_bias_rps)
-    pims = preintegrate(seg, n_ep, params, [bias0] * (n_ep - 1))
+    b_seed = seed_biases(seed)
+    pims = preintegrate(seg, n_ep, params,
+                        [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in b_seed[:-1]])
     prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
     values = initial_values(seed, frame, rows.n_bias)
     times["build"] = time.perf_counter() - t2
@@ -167,7 +179,7 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
     values, stats = levenberg_marquardt(prob, values, cfg, progress)
     # re-preintegrate about the estimated biases (first-order bias correction exact again)
     st = extract(values, n_ep, rows.n_bias)
-    if np.max(np.abs(st.bias - np.r_[seed.acc_bias_mps2, seed.gyro_bias_rps])) > 0.0:
+    if np.max(np.abs(st.bias - b_seed)) > 0.0:
         biases = [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in st.bias[:-1]]
         pims = preintegrate(seg, n_ep, params, biases)
         prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
@@ -183,6 +195,19 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
     result = _assemble(prob, values, seed, rows, frame, marg, cfg, stats, times)
     times["total"] = time.perf_counter() - t0
     return result
+
+
+def default_seed(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float) -> Seed:
+    """The forward filter's solution (``tdcp20``, the log's datasheet figures) as the
+    seed; the GNSS-only seed where the filter cannot run on the log."""
+    from mavpost.fusion.config import load_config
+    from mavpost.fusion.filter import run_filter
+
+    try:
+        res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+        return seed_from_filter(res, t_gps_s)
+    except MavpostError:
+        return seed_from_gnss(log, t_gps_s, acc_bias_sigma_mps2)
 
 
 def _resample_seed(seed: Seed, t: FloatArray) -> Seed:
@@ -231,9 +256,7 @@ def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
     sol = solution_table(rows.t_epoch_gps_s, r_e, v_n, C_nb, st.bias, st.clk, cov_p, cov_v,
                          cov_a, bias_sd, used_pr, config)
     meas = pd.concat([
-        measurement_records("pseudorange", pr.t_gps_s, pr.sat, lin.pr_r, pr.sigma_m,
-                            prob.pr_w, cfg.kernel_k),
-        measurement_records("tdcp", td.t_gps_s, td.sat, lin.td_r, td.sigma_m, prob.td_w,
-                            cfg.kernel_k),
+        measurement_records("pr", pr.t_gps_s, pr.sat, lin.pr_r, pr.sigma_m, prob.pr_w),
+        measurement_records("tdcp", td.t_gps_s, td.sat, lin.td_r, td.sigma_m, prob.td_w),
     ], ignore_index=True)
     return SmootherResult(sol, meas, stats, times, marg, frame)

@@ -48,7 +48,7 @@ from mavpost.fusion.smoother.measurements import (
     pseudorange_model,
     tdcp_model,
 )
-from mavpost.fusion.smoother.seed import Seed
+from mavpost.fusion.smoother.seed import Seed, seed_biases
 from mavpost.geo.wgs84 import gravity_e, omega_ie_e
 from mavpost.log import IMU_ACC, IMU_GYRO
 
@@ -489,8 +489,9 @@ def initial_values(seed: Seed, frame: LocalFrame, n_bias: int) -> gtsam.Values:
     C_wb = C_wn @ seed.C_nb
     p_w = frame.to_w(seed.r_eb_e)
     v_w = np.einsum("eij,ej->ei", C_wn, seed.v_eb_n)
-    bias = gtsam.imuBias.ConstantBias(seed.acc_bias_mps2, seed.gyro_bias_rps)
+    b = seed_biases(seed)
     for k in range(len(seed.t_gps_s)):
+        bias = gtsam.imuBias.ConstantBias(b[k, :3], b[k, 3:])
         vals.insert(X(k), gtsam.Pose3(gtsam.Rot3(C_wb[k]), p_w[k]))
         vals.insert(V(k), v_w[k])
         vals.insert(B(k), bias)

@@ -1,6 +1,9 @@
-"""The initial trajectory of the smoother, from GNSS alone (until a forward filter seeds it).
+"""The initial trajectory of the smoother: the forward filter's solution, or GNSS alone.
 
-:func:`seed_from_gnss` builds, at the GNSS epochs, a trajectory good enough for
+:func:`seed_from_filter` takes the forward filter's states after each GNSS epoch's update
+(:func:`mavpost.fusion.filter.run_filter`), its initial alignment and its 1σ there: the
+default.  :func:`seed_from_gnss` is the fallback for logs the filter cannot start on; it
+builds, at the GNSS epochs, a trajectory good enough for
 Levelling-Marquardt to converge from, using only what a log holds:
 
 * position and velocity: mavpost's GNSS-only solution (SPP positions, TDCP velocity;
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +37,9 @@ from mavpost.geo.rotations import C_from_euler
 from mavpost.gnss.pipeline import gnss_solution
 from mavpost.ins.alignment import level
 from mavpost.log import FlightLog
+
+if TYPE_CHECKING:
+    from mavpost.fusion.filter import FilterResult as FilterResultLike
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -50,7 +57,7 @@ class Seed:
         r_eb_e: (E, 3) IMU point, ECEF, m.
         v_eb_n: (E, 3) velocity, NED, m/s.
         C_nb: (E, 3, 3) attitude body → NED.
-        gyro_bias_rps, acc_bias_mps2: (3,) initial sensor biases.
+        gyro_bias_rps, acc_bias_mps2: (3,) or (E, 3) sensor biases.
         clk_m, clk_drift_mps: (E,) receiver clock bias and drift, m and m/s.
         roll_pitch_sigma_rad, yaw_sigma_rad: 1σ of the initial attitude.
         heading_valid_gps_s: time from which the heading is from motion (NaN: never).
@@ -69,6 +76,14 @@ class Seed:
     yaw_sigma_rad: float
     heading_valid_gps_s: float
     source: str
+
+
+def seed_biases(seed: Seed) -> FloatArray:
+    """(E, 6) accelerometer and gyro biases of the seed at every epoch."""
+    n = len(seed.t_gps_s)
+    a = np.broadcast_to(np.asarray(seed.acc_bias_mps2, dtype=np.float64), (n, 3))
+    g = np.broadcast_to(np.asarray(seed.gyro_bias_rps, dtype=np.float64), (n, 3))
+    return np.concatenate([a, g], axis=1)
 
 
 def _fill(t: FloatArray, t_src: FloatArray, v: FloatArray) -> FloatArray:
@@ -145,3 +160,52 @@ def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: flo
                 roll_pitch_sigma_rad=rp_sigma, yaw_sigma_rad=math.radians(30.0),
                 heading_valid_gps_s=float(t_gps_s[k_fast[0]]),
                 source="gnss (SPP + TDCP velocity), levelling, course over ground")
+
+
+def seed_from_filter(result: FilterResultLike, t_gps_s: FloatArray) -> Seed:
+    """A seed at the epochs ``t_gps_s`` from a forward filter's result.
+
+    The states after each epoch's update (``result.epochs.imu_index`` rows of the
+    solution, at the IMU sample at or just before the epoch) are moved to the epoch
+    tag with their velocity; yaw is held at its first valid value before the heading
+    is known.  The initial attitude 1σ is the filter's at the first epoch.
+
+    Args:
+        result: :class:`mavpost.fusion.filter.FilterResult`.
+        t_gps_s: (E,) the graph's epochs.
+    Raises:
+        DataError: the filter's solution has no valid heading.
+    """
+    tab = result.solution.table
+    idx = result.epochs["imu_index"].to_numpy(dtype=np.int64)
+    sub = tab.iloc[idx]
+    ts = sub["t_gps_s"].to_numpy(dtype=np.float64)
+    yaw = sub["yaw_rad"].to_numpy(dtype=np.float64)
+    ok = np.isfinite(yaw)
+    if not ok.any():
+        raise DataError("the forward filter found no heading; the smoother cannot start "
+                        "from it")
+    yaw = np.where(ok, yaw, yaw[np.flatnonzero(ok)[0]])
+
+    def at(col: str) -> FloatArray:
+        return _fill(t_gps_s, ts, sub[col].to_numpy(dtype=np.float64))
+
+    v = np.stack([at(c) for c in ("vn_mps", "ve_mps", "vd_mps")], axis=1)
+    k = np.clip(np.searchsorted(ts, t_gps_s + 1e-6) - 1, 0, len(ts) - 1)
+    dt = t_gps_s - ts[k]
+    lat, lon, h = at("lat_rad"), at("lon_rad"), at("h_m")
+    r = np.asarray(ecef_from_lla(lat, lon, h)).reshape(-1, 3)
+    C_nb = C_from_euler(sub["roll_rad"].to_numpy()[k], sub["pitch_rad"].to_numpy()[k], yaw[k])
+    r = r + np.einsum("eij,ej->ei", C_en(lat, lon), v) * dt[:, None]  # to the tag
+    bg = np.stack([at(f"bg_{a}_rps") for a in "xyz"], axis=1)
+    ba = np.stack([at(f"ba_{a}_mps2") for a in "xyz"], axis=1)
+    sd = sub[["roll_sigma_rad", "pitch_sigma_rad", "yaw_sigma_rad"]].to_numpy(np.float64)
+    first_heading = int(np.flatnonzero(ok)[0])
+    rp = float(np.nanmax(sd[0, :2])) if np.isfinite(sd[0, :2]).all() else math.radians(5.0)
+    yaw_sd = float(sd[first_heading, 2]) if np.isfinite(sd[first_heading, 2]) else math.radians(30)
+    return Seed(t_gps_s=t_gps_s, r_eb_e=r, v_eb_n=v, C_nb=C_nb, gyro_bias_rps=bg,
+                acc_bias_mps2=ba, clk_m=at("clk_m"), clk_drift_mps=at("clk_drift_mps"),
+                roll_pitch_sigma_rad=max(rp, math.radians(0.05)),
+                yaw_sigma_rad=max(3.0 * yaw_sd, math.radians(2.0)),
+                heading_valid_gps_s=float(result.config.get("t_heading_valid_gps_s", np.nan)),
+                source=f"forward filter {result.config.get('filter', '')}")

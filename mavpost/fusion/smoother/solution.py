@@ -78,11 +78,12 @@ def solution_table(t_gps_s: FloatArray, r_eb_e: FloatArray, v_eb_n: FloatArray, 
 
 
 def measurement_records(kind: str, t_gps_s: FloatArray, sat: npt.ArrayLike, resid_m: FloatArray,
-                        sigma_m: FloatArray, weight: FloatArray, kernel_k: float
-                        ) -> pd.DataFrame:
-    """Per-measurement records: residual (model − measurement), σ, weight and status.
+                        sigma_m: FloatArray, weight: FloatArray) -> pd.DataFrame:
+    """Per-measurement records at the solution, in the forward filter's columns.
 
-    Status: ``used`` (full weight), ``down-weighted`` (robust weight < 1),
+    ``innovation`` = measurement − model (m), ``sigma`` its datasheet 1σ, ``weight`` the
+    robust weight, ``innovation_var`` = σ² / weight (∞ when rejected); ``status`` and
+    ``reason``: ``used`` (full weight), ``down-weighted`` (robust weight < 1),
     ``rejected`` (weight 0: beyond the rejection threshold), ``not used`` (no residual).
     """
     r = np.asarray(resid_m, dtype=np.float64)
@@ -90,8 +91,12 @@ def measurement_records(kind: str, t_gps_s: FloatArray, sat: npt.ArrayLike, resi
     status = np.where(~np.isfinite(r), NOT_USED,
                       np.where(w <= 0.0, REJECTED, np.where(w < 1.0 - 1e-9, DOWN_WEIGHTED,
                                                             USED)))
+    with np.errstate(divide="ignore"):
+        var = np.where(w > 0, np.asarray(sigma_m) ** 2 / np.where(w > 0, w, 1.0), np.inf)
     return pd.DataFrame({
-        "t_gps_s": t_gps_s, "sat": np.asarray(sat), "kind": kind, "resid_m": r,
-        "sigma_m": sigma_m, "norm_resid": r / sigma_m, "weight": w, "status": status,
-        "kernel_k": kernel_k,
+        "t_gps_s": t_gps_s, "sat": np.asarray(sat), "kind": kind,
+        "used": (w > 0) & np.isfinite(r),
+        "reason": np.where(status == USED, "", status), "slip": False,
+        "innovation": -r, "innovation_var": var, "sigma": sigma_m, "weight": w,
+        "status": status,
     })
