@@ -11,8 +11,9 @@ every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
   (:mod:`.config`).
 * The solver: Levenberg-Marquardt over the whole flight driven from Python (gtsam
   linearises its own factors and solves the damped sparse system), seeded by
-  :mod:`.seed`; marginal covariances give the 1σ; ``solver="fixed-lag"`` runs gtsam's
-  incremental fixed-lag smoother for flights too long for one graph (:mod:`.fixed_lag`).
+  :mod:`.seed`; marginal covariances give the 1σ; ``solver="window"`` smooths long
+  flights in overlapping windows, each held at its start by the previous window's
+  marginals, so memory is bounded by the window.
 * Gyro drift: the bias random walk of the IMU factor, with a density that includes the
   temperature-driven bias change the datasheet allows over the logged temperature
   span, instead of extra bias-rate states (see :mod:`.config`; the smoothed gyro bias
@@ -52,6 +53,7 @@ from mavpost.fusion.smoother.graph import (
 from mavpost.fusion.smoother.measurements import GnssRows, LocalFrame, gnss_rows
 from mavpost.fusion.smoother.seed import Seed, seed_biases, seed_from_filter, seed_from_gnss
 from mavpost.fusion.smoother.solution import measurement_records, solution_table
+from mavpost.geo.rotations import C_from_euler
 from mavpost.log import FlightLog, NavSolution
 
 if TYPE_CHECKING:
@@ -123,6 +125,19 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
         DataError: no IMU, no GNSS observations or ephemerides, or no overlap.
     """
     cfg = config or SmootherConfig()
+    if cfg.solver == "window":
+        return _run_windows(_window(log, t_start_gps_s, t_end_gps_s), cfg, filter_result,
+                            progress)
+    return _run_batch(log, cfg, seed, filter_result, t_start_gps_s, t_end_gps_s, progress)
+
+
+def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
+               filter_result: FilterResult | None, t_start_gps_s: float | None,
+               t_end_gps_s: float | None, progress: Callable[[int, float], None] | None,
+               handover: SmootherResult | None = None) -> SmootherResult:
+    """The batch smoother of one graph (see :func:`run_smoother`); ``handover``: a
+    previous window's result whose state and marginals at this graph's first epoch
+    replace the seed's first state and the alignment priors."""
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     log = _window(log, t_start_gps_s, t_end_gps_s)
@@ -147,8 +162,12 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
         raise DataError("fewer than two GNSS epochs inside the IMU log: nothing to smooth")
     if seed is None and filter_result is not None:
         seed = seed_from_filter(filter_result, t_ep_all)
+    if seed is None and cfg.seed == "gnss":
+        seed = seed_from_gnss(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
     if seed is None:
         seed = default_seed(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
+    if handover is not None:
+        seed = _handover(seed, handover)
     times["seed"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
@@ -208,6 +227,88 @@ def default_seed(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float
         return seed_from_filter(res, t_gps_s)
     except MavpostError:
         return seed_from_gnss(log, t_gps_s, acc_bias_sigma_mps2)
+
+
+def _handover(seed: Seed, prev: SmootherResult) -> Seed:
+    """The seed with its first state and prior covariances from a previous window."""
+    tab = prev.solution.table
+    t = tab["t_gps_s"].to_numpy()
+    j = int(np.argmin(np.abs(t - seed.t_gps_s[0])))
+    if abs(t[j] - seed.t_gps_s[0]) > 1e-3 or prev.marginal is None:
+        raise DataError("smoother windows do not share an epoch: make the overlap longer "
+                        "than the GNSS interval")
+    m = prev.marginal
+    r = prev.solution.r_eb_e()[j]
+    C_nw = prev.frame.C_nw(r)
+    r_all, v_all, C_all = seed.r_eb_e.copy(), seed.v_eb_n.copy(), seed.C_nb.copy()
+    r_all[0] = r
+    v_all[0] = tab[["vn_mps", "ve_mps", "vd_mps"]].to_numpy()[j]
+    C_all[0] = C_from_euler(tab["roll_rad"].iloc[j], tab["pitch_rad"].iloc[j],
+                            tab["yaw_rad"].iloc[j])
+    b = seed_biases(seed).copy()
+    b[0] = tab[[f"ba_{a}_mps2" for a in "xyz"] + [f"bg_{a}_rps" for a in "xyz"]].to_numpy()[j]
+    clk, drift = seed.clk_m.copy(), seed.clk_drift_mps.copy()
+    clk[0], drift[0] = tab["clk_m"].iloc[j], tab["clk_drift_mps"].iloc[j]
+    cov = {"pose": m.pose[j], "vel_n": C_nw @ m.vel[j] @ C_nw.T, "bias": m.bias[j],
+           "clk": m.clk[j]}
+    return dataclasses.replace(seed, r_eb_e=r_all, v_eb_n=v_all, C_nb=C_all,
+                               acc_bias_mps2=b[:, :3], gyro_bias_rps=b[:, 3:], clk_m=clk,
+                               clk_drift_mps=drift, prior_cov=cov,
+                               source=seed.source + "; held by the previous window")
+
+
+def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResult | None,
+                 progress: Callable[[int, float], None] | None) -> SmootherResult:
+    """Overlapping batch windows; each keeps the epochs away from its ends."""
+    if log.imu is None or len(log.imu) < 2:
+        raise DataError("the smoother needs IMU samples; the log holds none")
+    t_imu = log.imu["t_gps_s"].to_numpy(dtype=np.float64)
+    ta, tb = float(t_imu[0]), float(t_imu[-1])
+    if cfg.seed == "filter" and filter_result is None:
+        from mavpost.fusion.config import load_config
+        from mavpost.fusion.filter import run_filter
+
+        try:
+            filter_result = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+        except MavpostError:
+            filter_result = None
+    batch = dataclasses.replace(cfg, solver="batch", seed="gnss" if filter_result is None
+                                else cfg.seed)
+    step = cfg.window_s - cfg.overlap_s
+    half = 0.5 * cfg.overlap_s
+    prev: SmootherResult | None = None
+    tabs, meas, margs = [], [], []
+    iters, t_total = 0, 0.0
+    s0 = ta
+    while True:
+        s1 = min(s0 + cfg.window_s, tb)
+        last = s1 >= tb - 1e-6
+        res = _run_batch(log, batch, None, filter_result, s0, s1, progress, handover=prev)
+        t = res.solution.table["t_gps_s"].to_numpy()
+        lo = -np.inf if prev is None else s0 + half
+        hi = np.inf if last else s1 - half
+        keep = (t >= lo) & (t < hi)
+        tabs.append(res.solution.table.loc[keep])
+        mt = res.measurements["t_gps_s"].to_numpy()
+        meas.append(res.measurements.loc[(mt >= lo) & (mt < hi)])
+        if res.marginal is not None:
+            margs.append(Marginal(res.marginal.pose[keep], res.marginal.vel[keep],
+                                  res.marginal.bias[keep], res.marginal.clk[keep]))
+        iters += res.stats.iterations
+        t_total += res.timings["total"]
+        if last:
+            break
+        prev, s0 = res, s0 + step
+    sol = NavSolution(pd.concat(tabs, ignore_index=True), name="gtsam",
+                      config={**res.solution.config, "solver": "window",
+                              "window_s": cfg.window_s, "overlap_s": cfg.overlap_s,
+                              "windows": len(tabs)})
+    marg = (Marginal(*(np.concatenate([getattr(m, f) for m in margs])
+                       for f in ("pose", "vel", "bias", "clk"))) if margs else None)
+    stats = SolveStats(iters, float("nan"), res.stats.cost_end, res.stats.factorisation,
+                       t_total, [])
+    return SmootherResult(sol, pd.concat(meas, ignore_index=True), stats,
+                          {"total": t_total}, marg, res.frame)
 
 
 def _resample_seed(seed: Seed, t: FloatArray) -> Seed:

@@ -164,7 +164,7 @@ def clock_process(dt_s: float | np.ndarray, sf: float, sg: float
     return phi, q
 
 
-SOLVERS = ("batch", "fixed-lag")
+SOLVERS = ("batch", "window")
 KERNELS = ("huber", "cauchy", "none")
 
 
@@ -174,8 +174,10 @@ class SmootherConfig:
 
     Attributes:
         solver: ``"batch"`` (Levenberg-Marquardt over the whole flight) or
-            ``"fixed-lag"`` (incremental, bounded memory, for long flights).
-        lag_s: window of the fixed-lag smoother, s.
+            ``"window"`` (sliding windows of ``window_s`` overlapping by
+            ``overlap_s``, each a batch problem whose first epoch is held by the
+            previous window's marginals: memory bounded by the window, for long flights).
+        window_s, overlap_s: window length and overlap of the ``"window"`` solver, s.
         max_iter: Levenberg-Marquardt iterations of the batch solver.
         rel_tol: stop when the cost decreases by less than this fraction.
         kernel: robust kernel of the GNSS factors: ``"huber"``, ``"cauchy"`` or ``"none"``.
@@ -191,12 +193,16 @@ class SmootherConfig:
             satellite over blocks of this length, with the GNSS layer's σ as prior;
             0: no range-bias states, the whole σ of the GNSS layer is taken as white.
         marginals: compute marginal covariances for the 1σ columns.
+        seed: where the initial trajectory comes from when none is given:
+            ``"filter"`` (a run of the forward filter, ``tdcp20``) or ``"gnss"``
+            (SPP + TDCP velocity, levelling, course over ground).
         noise_overrides: datasheet figures given by the user (keys of
             :data:`DEFAULT_SPECS`), winning over the log's.
     """
 
     solver: str = "batch"
-    lag_s: float = 10.0
+    window_s: float = 300.0
+    overlap_s: float = 60.0
     max_iter: int = 12
     rel_tol: float = 1e-5
     kernel: str = "huber"
@@ -207,16 +213,20 @@ class SmootherConfig:
     use_pseudorange: bool = True
     range_bias_block_s: float = 0.0
     marginals: bool = True
+    seed: str = "filter"
     noise_overrides: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
             raise ConfigError(f"smoother solver {self.solver!r}: use one of {SOLVERS}")
+        if self.seed not in ("filter", "gnss"):
+            raise ConfigError(f"smoother seed {self.seed!r}: use 'filter' or 'gnss'")
         if self.kernel not in KERNELS:
             raise ConfigError(f"smoother kernel {self.kernel!r}: use one of {KERNELS}")
         if not (0.0 < self.kernel_k <= self.reject_k):
             raise ConfigError("smoother kernel_k must be > 0 and ≤ reject_k "
                               f"(got {self.kernel_k}, {self.reject_k})")
-        if self.lag_s <= 0.0 or self.range_bias_block_s < 0.0 or self.max_iter < 1:
-            raise ConfigError("smoother lag_s must be > 0, range_bias_block_s ≥ 0, "
-                              "max_iter ≥ 1")
+        if not (0.0 < self.overlap_s < self.window_s) or self.range_bias_block_s < 0.0 \
+                or self.max_iter < 1:
+            raise ConfigError("smoother windows need 0 < overlap_s < window_s, "
+                              "range_bias_block_s ≥ 0 and max_iter ≥ 1")

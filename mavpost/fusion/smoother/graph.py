@@ -510,20 +510,37 @@ def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows
     C_wb = pose0.rotation().matrix()
     C_nw0 = frame.C_nw(seed.r_eb_e[0])
     # attitude 1σ: roll/pitch and yaw about the local axes, as a body-tangent covariance
-    sd = np.array([seed.roll_pitch_sigma_rad, seed.roll_pitch_sigma_rad, seed.yaw_sigma_rad])
-    C_bn = (C_nw0 @ C_wb).T
-    cov_rot = C_bn @ np.diag(sd**2) @ C_bn.T
-    cov = np.zeros((6, 6))
-    cov[:3, :3] = cov_rot
-    cov[3:, 3:] = np.eye(3) * 30.0**2
-    g.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Gaussian.Covariance(cov)))
-    g.add(gtsam.PriorFactorVector(V(0), vals.atVector(V(0)),
-                                  gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
-    bsd = np.r_[np.full(3, noise.acc_bias_sigma_mps2), np.full(3, noise.gyro_bias_sigma_rps)]
-    g.add(gtsam.PriorFactorConstantBias(B(0), vals.atConstantBias(B(0)),
-                                        gtsam.noiseModel.Diagonal.Sigmas(bsd)))
-    g.add(gtsam.PriorFactorVector(K(0), vals.atVector(K(0)), gtsam.noiseModel.Diagonal.Sigmas(
-        np.array([1.0e4, max(noise.clock_drift_sigma_mps, 1.0)]))))
+    pc = seed.prior_cov
+    if pc is not None:  # a previous window's marginals at this epoch
+        C_wn = C_nw0.T
+        g.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Gaussian.Covariance(
+            np.asarray(pc["pose"]))))
+        g.add(gtsam.PriorFactorVector(V(0), vals.atVector(V(0)),
+                                      gtsam.noiseModel.Gaussian.Covariance(
+                                          C_wn @ np.asarray(pc["vel_n"]) @ C_wn.T)))
+        g.add(gtsam.PriorFactorConstantBias(B(0), vals.atConstantBias(B(0)),
+                                            gtsam.noiseModel.Gaussian.Covariance(
+                                                np.asarray(pc["bias"]))))
+        g.add(gtsam.PriorFactorVector(K(0), vals.atVector(K(0)),
+                                      gtsam.noiseModel.Gaussian.Covariance(
+                                          np.asarray(pc["clk"]))))
+    else:
+        # attitude 1σ: roll/pitch and yaw about the local axes, as a body-tangent covariance
+        sd = np.array([seed.roll_pitch_sigma_rad, seed.roll_pitch_sigma_rad,
+                       seed.yaw_sigma_rad])
+        C_bn = (C_nw0 @ C_wb).T
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = C_bn @ np.diag(sd**2) @ C_bn.T
+        cov[3:, 3:] = np.eye(3) * 30.0**2
+        g.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Gaussian.Covariance(cov)))
+        g.add(gtsam.PriorFactorVector(V(0), vals.atVector(V(0)),
+                                      gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
+        bsd = np.r_[np.full(3, noise.acc_bias_sigma_mps2), np.full(3, noise.gyro_bias_sigma_rps)]
+        g.add(gtsam.PriorFactorConstantBias(B(0), vals.atConstantBias(B(0)),
+                                            gtsam.noiseModel.Diagonal.Sigmas(bsd)))
+        g.add(gtsam.PriorFactorVector(K(0), vals.atVector(K(0)),
+                                      gtsam.noiseModel.Diagonal.Sigmas(np.array(
+                                          [1.0e4, max(noise.clock_drift_sigma_mps, 1.0)]))))
     for j in range(rows.n_bias):
         g.add(gtsam.PriorFactorVector(S(j), np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(
             1, float(rows.bias_sigma_m[j]))))

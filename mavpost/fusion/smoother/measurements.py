@@ -215,7 +215,8 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     sig_tot = tab.sigma_pr_m[i]
     sig_w = code_sigma_m(tab.config, el)
     sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
-    sat = tab.sat_ids[tab.sat[i]].astype("U3") if hasattr(tab, "sat_ids") else tab.sat[i]
+    sat_str = np.asarray(tab.sat_ids).astype("U3")  # (M,) per table row
+    sat = sat_str[i]
     if block_s > 0.0:
         block = np.floor((t_ep[ep] - t_ep[0]) / block_s).astype(np.int64)
         bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
@@ -237,7 +238,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     else:
         k = np.flatnonzero(iv.sys == 0)
         ep1 = tab.epoch[iv.row1[k]].astype(np.int64)
-        s1 = tab.sat_ids[iv.sat[k]].astype("U3") if hasattr(tab, "sat_ids") else iv.sat[k]
+        s1 = sat_str[iv.row1[k]]
         td = TdcpRows(ep0=tab.epoch[iv.row0[k]].astype(np.int64), ep1=ep1, sat=np.asarray(s1),
                       t_gps_s=t_ep[ep1], rs0_e_m=np.ascontiguousarray(iv.r_s0_e_m[k]),
                       rs1_e_m=np.ascontiguousarray(iv.r_s1_e_m[k]), z_m=iv.z_m[k],

@@ -25,6 +25,7 @@ is the better seed: :class:`Seed` is the interface both fill.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -62,6 +63,10 @@ class Seed:
         roll_pitch_sigma_rad, yaw_sigma_rad: 1σ of the initial attitude.
         heading_valid_gps_s: time from which the heading is from motion (NaN: never).
         source: how the seed was made (echoed into the solution).
+        prior_cov: optional covariances of the first epoch's state that replace the
+            alignment priors (a previous window's marginals): ``pose`` (6, 6) in gtsam's
+            body tangent (rotation, translation), ``vel_n`` (3, 3) NED, ``bias`` (6, 6)
+            accelerometer then gyro, ``clk`` (2, 2).
     """
 
     t_gps_s: FloatArray
@@ -76,6 +81,7 @@ class Seed:
     yaw_sigma_rad: float
     heading_valid_gps_s: float
     source: str
+    prior_cov: Mapping[str, FloatArray] | None = None
 
 
 def seed_biases(seed: Seed) -> FloatArray:

@@ -1,0 +1,66 @@
+"""The gtsam smoother on a 90 s window of the sample flight (static end, take-off, climb),
+with 50 m outliers injected on one satellite: attitude and velocity against the truth,
+the outliers rejected, honest 1σ.  The whole flight is measured in
+benchmarks/bench_smoother.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mavpost.formats.registry import open_log
+from mavpost.fusion.smoother import SmootherConfig, run_smoother
+from mavpost.geo.rotations import C_from_euler, C_from_quat, attitude_error
+from mavpost.sample_data import sample_data_dir
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def smoothed():
+    d = sample_data_dir()
+    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    obs = log.gnss_obs.copy()
+    t = obs["t_gps_s"].to_numpy()
+    sat0 = obs.loc[(t > t0 + 100) & (t < t0 + 101), "sat"].iloc[0]
+    bad = (obs["sat"] == sat0).to_numpy() & (t > t0 + 100) & (t < t0 + 102)
+    obs.loc[bad, "pr_m"] += 50.0
+    res = run_smoother(log.replace(gnss_obs=obs), SmootherConfig(seed="gnss"),
+                       t_start_gps_s=t0 + 40.0, t_end_gps_s=t0 + 130.0)
+    truth = np.load(d / "truth.npz")
+    return res, truth, sat0, (t0 + 100, t0 + 102)
+
+
+def test_attitude_velocity_and_sigma_against_the_truth(smoothed) -> None:
+    res, truth, _, _ = smoothed
+    tab = res.solution.table
+    t = tab["t_gps_s"].to_numpy()
+    tt = truth["traj_t_gps_s"]
+    k = np.clip(np.searchsorted(tt, t - 1e-4), 0, len(tt) - 1)
+    on = np.abs(tt[k] - t) < 1e-3
+    C_est = C_from_euler(tab.roll_rad.to_numpy(), tab.pitch_rad.to_numpy(),
+                         tab.yaw_rad.to_numpy())[on]
+    dpsi = np.degrees(attitude_error(C_est, C_from_quat(truth["traj_q_nb"][k[on]])))
+    rms = np.sqrt((dpsi**2).mean(axis=0))
+    assert rms[0] < 0.3 and rms[1] < 0.3 and rms[2] < 1.0, rms
+    dv = tab[["vn_mps", "ve_mps", "vd_mps"]].to_numpy()[on] - truth["traj_v_eb_n"][k[on]]
+    assert np.sqrt((dv**2).mean()) < 0.05
+    sig = np.degrees(tab[["roll_sigma_rad", "pitch_sigma_rad", "yaw_sigma_rad"]].to_numpy()[on])
+    assert np.all(np.isfinite(sig)) and np.all(sig > 0)
+    # the attitude 1σ is neither wildly optimistic nor useless: errors mostly within 3σ
+    frac = np.mean(np.abs(dpsi) < 3.0 * np.maximum(sig, 1e-6), axis=0)
+    assert np.all(frac > 0.8), frac
+    assert np.all(sig.mean(axis=0) < 3.0)
+
+
+def test_injected_outliers_are_rejected_and_recorded(smoothed) -> None:
+    res, _, sat0, (a, b) = smoothed
+    m = res.measurements
+    hit = (m["kind"] == "pr") & (m["sat"] == sat0) & (m["t_gps_s"] > a) & (m["t_gps_s"] < b)
+    assert hit.sum() >= 6
+    assert set(m.loc[hit, "status"]) == {"rejected"}
+    assert np.all(np.abs(m.loc[hit, "innovation"]) > 40.0)
+    clean = (m["kind"] == "pr") & ~hit
+    assert (m.loc[clean, "status"] == "rejected").mean() < 0.01
+    assert set(m["status"]) <= {"used", "down-weighted", "rejected"}
