@@ -28,7 +28,7 @@ from benchmarks._common import machine, write_section
 from mavpost.formats.registry import open_log
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
-from mavpost.fusion.smoother import run_smoother
+from mavpost.fusion.smoother import SmootherConfig, run_smoother
 from mavpost.geo.frames import C_ne, ecef_from_lla
 from mavpost.geo.rotations import C_from_euler, C_from_quat, attitude_error, euler_from_C
 
@@ -74,6 +74,7 @@ def main() -> None:
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--window", type=float, default=0.0, help="smooth only the first S s")
     ap.add_argument("--from-json", help="write the section from this script's saved output")
+    ap.add_argument("--solver", default="batch", choices=["batch", "window"])
     a = ap.parse_args()
     if a.from_json:
         write_text(json.loads(Path(a.from_json).read_text()))
@@ -86,12 +87,16 @@ def main() -> None:
                           gnss_obs=log.gnss_obs[log.gnss_obs.t_gps_s <= t0 + a.window])
     airborne = t0 + 100.0
     tf = time.perf_counter()
+    cpu_f0 = time.process_time()
     fres = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
     t_filter = time.perf_counter() - tf
+    cpu_filter = time.process_time() - cpu_f0
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     ts = time.perf_counter()
-    sres = run_smoother(log, filter_result=fres)
+    cpu0 = time.process_time()
+    sres = run_smoother(log, SmootherConfig(solver=a.solver), filter_result=fres)
     t_smooth = time.perf_counter() - ts
+    cpu_smooth = time.process_time() - cpu0
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     e_s, ok, k = errors(sres.solution.table, truth, airborne)
     fsub = fres.solution.table.iloc[fres.epochs["imu_index"].to_numpy()].reset_index(drop=True)
@@ -114,6 +119,7 @@ def main() -> None:
     meas = sres.measurements["status"].value_counts().to_dict()
     out = {"machine": machine(), "filter_tdcp20": e_f, "smoother": e_s,
            "filter_time_s": round(t_filter, 1), "smoother_time_s": round(t_smooth, 1),
+           "smoother_cpu_s": round(cpu_smooth, 1), "filter_cpu_s": round(cpu_filter, 1), "solver": a.solver,
            "smoother_timings_s": {kk: round(v, 2) for kk, v in sres.timings.items()},
            "iterations": sres.stats.iterations, "factorisation": sres.stats.factorisation,
            "peak_rss_mib_before_smoother": round(rss0), "peak_rss_mib_after": round(rss1),
@@ -145,8 +151,9 @@ attitude NEES inside the 95 % χ²(3) band on {e_s.get('att_nees_in_95_band_pct'
 the epochs (mean NEES {e_s.get('att_nees_mean')}; one seed — the flight of the sample data).
 Measurements at the solution: {meas}.
 
-Time: filter {out['filter_time_s']} s; smoother {out['smoother_time_s']} s
-({out['iterations']} Levenberg-Marquardt iterations, {out['factorisation']};
+Time: filter {out['filter_time_s']} s; smoother {out['smoother_time_s']} s wall,
+{out.get('smoother_cpu_s')} s CPU of this process (solver `{out.get('solver')}`;
+{out['iterations']} Levenberg-Marquardt iterations, {out['factorisation']};
 stages {out['smoother_timings_s']}); peak RSS {out['peak_rss_mib_after']} MiB
 ({out['peak_rss_mib_before_smoother']} MiB before the smoother).
 <!-- smoother:end -->
