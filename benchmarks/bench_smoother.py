@@ -141,7 +141,7 @@ Command: `python benchmarks/bench_smoother.py --write` (from the repository root
 Truth: `sample_data/truth.npz` (evaluation only); airborne epochs (from 100 s), at the
 GNSS epochs that fall on the 10 Hz truth grid ({e_s['epochs']} epochs).
 
-| | roll / pitch / yaw error 1σ (°) | share |roll err| < 0.5° | position RMS N/E/D (m) | velocity RMS N/E/D (m/s) |
+| | roll / pitch / yaw error 1σ (°) | share of epochs with roll error < 0.5° | position RMS N/E/D (m) | velocity RMS N/E/D (m/s) |
 |---|---|---|---|---|
 | filter `tdcp20` (after each epoch's update) | {' / '.join(map(str, e_f['att_err_std_deg']))} | {e_f['roll_abs_lt_0p5_pct']} % | {' / '.join(map(str, e_f['pos_rms_ned_m']))} | {' / '.join(map(str, e_f['vel_rms_ned_mps']))} |
 | smoother `--smoother gtsam` | {' / '.join(map(str, e_s['att_err_std_deg']))} | {e_s['roll_abs_lt_0p5_pct']} % | {' / '.join(map(str, e_s['pos_rms_ned_m']))} | {' / '.join(map(str, e_s['vel_rms_ned_mps']))} |

@@ -126,10 +126,7 @@ def _smooth_gtsam(log: Any, result: Any, output: str,
     from mavpost.fusion.output import write_result
     from mavpost.fusion.smoother import run_smoother
 
-    if windows:
-        raise ConfigError("--gnss-outage with --smoother gtsam is not supported: the "
-                          "smoother uses every measurement; run the filter for outage tests")
-    res = run_smoother(log, filter_result=result,
+    res = run_smoother(log, filter_result=result, outages=windows,
                        progress=lambda it, cost: click.echo(
                            f"smoother iteration {it}: cost {cost:.1f}", err=True))
     sol_path, meas_path = write_result(output, res)  # type: ignore[arg-type]

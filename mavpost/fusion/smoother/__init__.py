@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -88,6 +88,18 @@ class SmootherResult:
     frame: LocalFrame
 
 
+def _withhold(log: FlightLog, outages: Sequence[tuple[float, float]]) -> FlightLog:
+    """The log without GNSS observations in the outage windows (s from the log start)."""
+    if not outages or log.gnss_obs is None or log.imu is None:
+        return log
+    t0 = float(min(log.imu["t_gps_s"].iloc[0], log.gnss_obs["t_gps_s"].iloc[0]))
+    t = log.gnss_obs["t_gps_s"].to_numpy() - t0
+    drop = np.zeros(t.size, dtype=bool)
+    for a, d in outages:
+        drop |= (t >= a) & (t < a + d)
+    return log.replace(gnss_obs=log.gnss_obs.loc[~drop].reset_index(drop=True))
+
+
 def _window(log: FlightLog, t_start: float | None, t_end: float | None) -> FlightLog:
     if t_start is None and t_end is None:
         return log
@@ -108,6 +120,7 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
                  seed: Seed | None = None, filter_result: FilterResult | None = None,
                  t_start_gps_s: float | None = None,
                  t_end_gps_s: float | None = None,
+                 outages: Sequence[tuple[float, float]] = (),
                  progress: Callable[[int, float], None] | None = None) -> SmootherResult:
     """Smooth a flight with the factor graph.
 
@@ -119,12 +132,15 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
             ``filter_result`` when given, else from a run of the forward filter
             (``tdcp20``), else (a log the filter cannot start on) :func:`seed_from_gnss`.
         filter_result: a forward filter's result on the same log, to seed from.
+        outages: (start, duration) in s from the log start: GNSS withheld there (the
+            graph then has no epoch in the outage; the IMU factor spans it).
         t_start_gps_s, t_end_gps_s: smooth only this window of the log.
         progress: called with (iteration, cost) after each accepted step.
     Raises:
         DataError: no IMU, no GNSS observations or ephemerides, or no overlap.
     """
     cfg = config or SmootherConfig()
+    log = _withhold(log, outages)
     if cfg.solver == "window":
         return _run_windows(_window(log, t_start_gps_s, t_end_gps_s), cfg, filter_result,
                             progress)
