@@ -1,7 +1,7 @@
 """The gtsam smoother on a 90 s window of the sample flight (static end, take-off, climb),
-with 50 m outliers injected on one satellite: attitude and velocity against the truth,
-the outliers rejected, honest 1σ.  The whole flight is measured in
-benchmarks/bench_smoother.py."""
+with 50 m outliers injected on one satellite and a 10 s GNSS outage: attitude and
+velocity against the truth, the outliers rejected, the outage bridged by the IMU.
+The whole flight is measured in benchmarks/bench_smoother.py."""
 
 from __future__ import annotations
 
@@ -27,7 +27,8 @@ def smoothed():
     bad = (obs["sat"] == sat0).to_numpy() & (t > t0 + 100) & (t < t0 + 102)
     obs.loc[bad, "pr_m"] += 50.0
     res = run_smoother(log.replace(gnss_obs=obs), SmootherConfig(seed="gnss"),
-                       t_start_gps_s=t0 + 40.0, t_end_gps_s=t0 + 130.0)
+                       t_start_gps_s=t0 + 40.0, t_end_gps_s=t0 + 130.0,
+                       outages=[(110.0, 10.0)])
     truth = np.load(d / "truth.npz")
     return res, truth, sat0, (t0 + 100, t0 + 102)
 
@@ -64,3 +65,23 @@ def test_injected_outliers_are_rejected_and_recorded(smoothed) -> None:
     clean = (m["kind"] == "pr") & ~hit
     assert (m.loc[clean, "status"] == "rejected").mean() < 0.01
     assert set(m["status"]) <= {"used", "down-weighted", "rejected"}
+
+
+def test_outage_epochs_stay_in_the_solution_without_measurements(smoothed) -> None:
+    res, truth, _, (a, _) = smoothed
+    t0 = a - 100.0
+    tab = res.solution.table
+    t = tab["t_gps_s"].to_numpy()
+    assert np.allclose(np.diff(t), 0.25, atol=1e-3)  # no gap: the IMU carries the outage
+    inside = (t >= t0 + 110.0) & (t < t0 + 120.0)
+    assert inside.sum() == 40
+    assert tab.loc[inside, "n_sat"].max() == 0
+    m = res.measurements["t_gps_s"].to_numpy()
+    assert not np.any((m >= t0 + 110.0) & (m < t0 + 120.0))
+    tt = truth["traj_t_gps_s"]
+    k = np.clip(np.searchsorted(tt, t - 1e-4), 0, len(tt) - 1)
+    on = (np.abs(tt[k] - t) < 1e-3) & inside
+    C_est = C_from_euler(tab.roll_rad.to_numpy(), tab.pitch_rad.to_numpy(),
+                         tab.yaw_rad.to_numpy())[on]
+    dpsi = np.degrees(attitude_error(C_est, C_from_quat(truth["traj_q_nb"][k[on]])))
+    assert np.abs(dpsi).max() < 1.0

@@ -88,15 +88,23 @@ class SmootherResult:
     frame: LocalFrame
 
 
-def _withhold(log: FlightLog, outages: Sequence[tuple[float, float]]) -> FlightLog:
-    """The log without GNSS observations in the outage windows (s from the log start)."""
+def _absolute(log: FlightLog, outages: Sequence[tuple[float, float]]
+              ) -> list[tuple[float, float]]:
+    """Outages (start s from the log start, duration) → (start, end) GPS times."""
     if not outages or log.gnss_obs is None or log.imu is None:
-        return log
+        return []
     t0 = float(min(log.imu["t_gps_s"].iloc[0], log.gnss_obs["t_gps_s"].iloc[0]))
-    t = log.gnss_obs["t_gps_s"].to_numpy() - t0
+    return [(t0 + a, t0 + a + d) for a, d in outages]
+
+
+def _withhold(log: FlightLog, windows: Sequence[tuple[float, float]]) -> FlightLog:
+    """The log without GNSS observations in the (start, end) GPS-time windows."""
+    if not windows or log.gnss_obs is None:
+        return log
+    t = log.gnss_obs["t_gps_s"].to_numpy()
     drop = np.zeros(t.size, dtype=bool)
-    for a, d in outages:
-        drop |= (t >= a) & (t < a + d)
+    for a, b in windows:
+        drop |= (t >= a) & (t < b)
     return log.replace(gnss_obs=log.gnss_obs.loc[~drop].reset_index(drop=True))
 
 
@@ -140,20 +148,23 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
         DataError: no IMU, no GNSS observations or ephemerides, or no overlap.
     """
     cfg = config or SmootherConfig()
-    log = _withhold(log, outages)
+    held = _absolute(log, outages)
     if cfg.solver == "window":
         return _run_windows(_window(log, t_start_gps_s, t_end_gps_s), cfg, filter_result,
-                            progress)
-    return _run_batch(log, cfg, seed, filter_result, t_start_gps_s, t_end_gps_s, progress)
+                            progress, outages, held)
+    return _run_batch(log, cfg, seed, filter_result, t_start_gps_s, t_end_gps_s, progress,
+                      held_gps_s=held)
 
 
 def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
                filter_result: FilterResult | None, t_start_gps_s: float | None,
                t_end_gps_s: float | None, progress: Callable[[int, float], None] | None,
-               handover: SmootherResult | None = None) -> SmootherResult:
+               handover: SmootherResult | None = None,
+               held_gps_s: Sequence[tuple[float, float]] = ()) -> SmootherResult:
     """The batch smoother of one graph (see :func:`run_smoother`); ``handover``: a
     previous window's result whose state and marginals at this graph's first epoch
-    replace the seed's first state and the alignment priors."""
+    replace the seed's first state and the alignment priors.  Epochs inside the
+    ``held_gps_s`` (start, end) GPS-time windows stay in the graph without GNSS factors."""
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     log = _window(log, t_start_gps_s, t_end_gps_s)
@@ -178,17 +189,25 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
         raise DataError("fewer than two GNSS epochs inside the IMU log: nothing to smooth")
     if seed is None and filter_result is not None:
         seed = seed_from_filter(filter_result, t_ep_all)
+    held = _withhold(log, held_gps_s)
+    obs_held = held.gnss_obs
+    assert obs_held is not None
+    t_held = obs_held["t_gps_s"].to_numpy(dtype=np.float64)
+    obs_held = obs_held.loc[(t_held > t_imu[0]) & (t_held <= t_imu[-1])].reset_index(drop=True)
     if seed is None and cfg.seed == "gnss":
-        seed = seed_from_gnss(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
+        seed = seed_from_gnss(held.replace(gnss_obs=obs_held), t_ep_all,
+                              noise.acc_bias_sigma_mps2)
     if seed is None:
-        seed = default_seed(log.replace(gnss_obs=obs), t_ep_all, noise.acc_bias_sigma_mps2)
+        seed = default_seed(held.replace(gnss_obs=obs_held), t_ep_all,
+                            noise.acc_bias_sigma_mps2)
     if handover is not None:
         seed = _handover(seed, handover)
     times["seed"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
     r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
-    rows = gnss_rows(obs, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
+    rows = gnss_rows(obs_held, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
+                     t_epochs=t_ep_all,
                      code_sigma_zenith_m=noise.code_sigma_zenith_m,
                      phase_sigma_m=noise.phase_sigma_m, elev_mask_deg=cfg.elev_mask_deg,
                      block_s=cfg.range_bias_block_s)
@@ -274,8 +293,11 @@ def _handover(seed: Seed, prev: SmootherResult) -> Seed:
 
 
 def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResult | None,
-                 progress: Callable[[int, float], None] | None) -> SmootherResult:
-    """Overlapping batch windows; each keeps the epochs away from its ends."""
+                 progress: Callable[[int, float], None] | None,
+                 outages: Sequence[tuple[float, float]] = (),
+                 held_gps_s: Sequence[tuple[float, float]] = ()) -> SmootherResult:
+    """Overlapping batch windows; each keeps the epochs away from its ends.  ``outages``
+    (s from the log start) reach the filter that seeds; ``held_gps_s`` the windows."""
     if log.imu is None or len(log.imu) < 2:
         raise DataError("the smoother needs IMU samples; the log holds none")
     t_imu = log.imu["t_gps_s"].to_numpy(dtype=np.float64)
@@ -285,7 +307,8 @@ def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResul
         from mavpost.fusion.filter import run_filter
 
         try:
-            filter_result = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+            filter_result = run_filter(log, load_config("tdcp20", log.meta.sensor_specs),
+                                       outages)
         except MavpostError:
             filter_result = None
     batch = dataclasses.replace(cfg, solver="batch", seed="gnss" if filter_result is None
@@ -299,7 +322,8 @@ def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResul
     while True:
         s1 = min(s0 + cfg.window_s, tb)
         last = s1 >= tb - 1e-6
-        res = _run_batch(log, batch, None, filter_result, s0, s1, progress, handover=prev)
+        res = _run_batch(log, batch, None, filter_result, s0, s1, progress, handover=prev,
+                         held_gps_s=held_gps_s)
         t = res.solution.table["t_gps_s"].to_numpy()
         lo = -np.inf if prev is None else s0 + half
         hi = np.inf if last else s1 - half

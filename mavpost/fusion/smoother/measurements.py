@@ -175,7 +175,8 @@ class GnssRows:
 def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, object],
               seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, seed_clk_m: FloatArray, *,
               code_sigma_zenith_m: float, phase_sigma_m: float, elev_mask_deg: float = 10.0,
-              block_s: float = 60.0, systems: tuple[str, ...] = ("G",)) -> GnssRows:
+              block_s: float = 60.0, systems: tuple[str, ...] = ("G",),
+              t_epochs: FloatArray | None = None) -> GnssRows:
     """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
     Args:
@@ -187,6 +188,9 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
             σ model: code b/sin el, phase a).
         elev_mask_deg: elevation mask; block_s: range-bias block length (0: none).
         systems: constellations; the first one's clock is the receiver clock.
+        t_epochs: the graph's epochs (a superset of the observations' epochs, e.g. with
+            the epochs of a GNSS outage); None: the observations' epochs.  A TDCP pair
+            is kept only between consecutive graph epochs.
     Raises:
         DataError: no navigation data, or no usable pseudorange.
     """
@@ -207,18 +211,22 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                        for i in range(3)], axis=1)
     clk_seed = np.interp(t_ep, seed_t_gps_s, seed_clk_m) / 299792458.0
     tab = tab0.with_receiver(r_seed, clk_seed)
+    grid = t_ep if t_epochs is None else np.asarray(t_epochs, dtype=np.float64)
+    gi = np.clip(np.searchsorted(grid, t_ep - 1e-4), 0, grid.size - 1)
+    if np.any(np.abs(grid[gi] - t_ep) > 1e-3):
+        raise DataError("GNSS epochs outside the smoother's epoch grid")
     sysok = tab.sys == 0  # one receiver clock: the first system
     i = tab.pr_idx[sysok[tab.pr_idx]]
     if i.size == 0:
         raise DataError("no pseudorange with a valid ephemeris above the elevation mask")
-    ep, el = tab.epoch[i].astype(np.int64), tab.el_rad[i]
+    ep, el = gi[tab.epoch[i]].astype(np.int64), tab.el_rad[i]
     sig_tot = tab.sigma_pr_m[i]
     sig_w = code_sigma_m(tab.config, el)
     sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
     sat_str = np.asarray(tab.sat_ids).astype("U3")  # (M,) per table row
     sat = sat_str[i]
     if block_s > 0.0:
-        block = np.floor((t_ep[ep] - t_ep[0]) / block_s).astype(np.int64)
+        block = np.floor((grid[ep] - grid[0]) / block_s).astype(np.int64)
         bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
         used_keys, bias_id = np.unique(bkey, return_inverse=True)
         bias_sig = np.zeros(used_keys.size)
@@ -226,7 +234,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     else:  # no range-bias states: the slow part goes into the white σ
         bias_id, bias_sig = np.full(i.size, -1), np.zeros(0)
         sig_w = sig_tot
-    prr = PseudorangeRows(ep=ep, sat=np.asarray(sat), t_gps_s=t_ep[ep],
+    prr = PseudorangeRows(ep=ep, sat=np.asarray(sat), t_gps_s=grid[ep],
                           rs_e_m=np.ascontiguousarray(tab.r_s_e_m[i]), z_m=tab.pr_m[i],
                           dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
                           sigma_m=sig_w, bias_sigma_m=sig_slow,
@@ -236,14 +244,16 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
         td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
                       np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), *(np.zeros(0),) * 4)
     else:
-        k = np.flatnonzero(iv.sys == 0)
-        ep1 = tab.epoch[iv.row1[k]].astype(np.int64)
+        e0 = gi[tab.epoch[iv.row0]].astype(np.int64)
+        e1 = gi[tab.epoch[iv.row1]].astype(np.int64)
+        k = np.flatnonzero((iv.sys == 0) & (e1 == e0 + 1))
+        ep1 = e1[k]
         s1 = sat_str[iv.row1[k]]
-        td = TdcpRows(ep0=tab.epoch[iv.row0[k]].astype(np.int64), ep1=ep1, sat=np.asarray(s1),
-                      t_gps_s=t_ep[ep1], rs0_e_m=np.ascontiguousarray(iv.r_s0_e_m[k]),
+        td = TdcpRows(ep0=e0[k], ep1=ep1, sat=np.asarray(s1), t_gps_s=grid[ep1],
+                      rs0_e_m=np.ascontiguousarray(iv.r_s0_e_m[k]),
                       rs1_e_m=np.ascontiguousarray(iv.r_s1_e_m[k]), z_m=iv.z_m[k],
                       ddts_m=iv.ddts_m[k], ddelay_m=iv.ddelay_m[k], sigma_m=iv.sigma_m[k])
-    return GnssRows(t_epoch_gps_s=t_ep, pr=prr, tdcp=td, n_bias=int(bias_sig.size),
+    return GnssRows(t_epoch_gps_s=grid, pr=prr, tdcp=td, n_bias=int(bias_sig.size),
                     bias_sigma_m=np.maximum(bias_sig, 1e-3),
                     n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps)
 
