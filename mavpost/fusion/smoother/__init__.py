@@ -16,8 +16,10 @@ every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
   marginals, so memory is bounded by the window.
 * Gyro drift: the bias random walk of the IMU factor, with a density that includes the
   temperature-driven bias change the datasheet allows over the logged temperature
-  span, instead of extra bias-rate states (see :mod:`.config`; the smoothed gyro bias
-  against the simulated truth is measured in benchmarks/bench_smoother.py).
+  span, instead of extra bias-rate states (see :mod:`.config`): a ramp of the full
+  datasheet size costs the random walk one σ², so the smoother follows it; on the
+  sample flight its attitude error is below the 20-state filter's on every axis
+  (benchmarks/RESULTS.md).
 
 This package is the only place in mavpost that imports gtsam.
 """
