@@ -1,0 +1,310 @@
+"""GNSS measurement rows of the smoother and their models on the graph's state (numpy only).
+
+The graph's navigation frame w is a local north-east-down tangent frame fixed to the
+Earth at an origin r₀ near the start of the flight (:class:`LocalFrame`); a pose holds
+C_wb and the IMU point p_wb_w.  The antenna is at r_a = r₀ + C_ew (p + C_wb l_ba_b).
+
+Pseudorange of satellite s at epoch k (residual = model − measurement):
+
+    e = ρ(r_s, r_a,k) + b_k + β_s,j − z,    z = P + c(δt_s − TGD) − I − T
+
+with ρ the geometric range with the Sagnac term (:func:`mavpost.gnss.ephemeris.geometric_range`,
+satellite at transmission in the ECEF frame of transmission), b_k the receiver clock
+(m), β_s,j the slowly varying range bias of satellite s over block j (orbit and clock
+of the broadcast ephemeris, residual ionosphere and troposphere) with the GNSS
+layer's σ as its prior, and I, T the broadcast ionosphere and the troposphere at the
+seed position.  σ of the white part: the datasheet's zenith code noise / sin(el).
+
+Time-differenced carrier phase over the interval k−1 → k (no slip on either epoch):
+
+    e = ρ(r_s,k, r_a,k) − ρ(r_s,k−1, r_a,k−1) + b_k − b_{k−1} − z,
+    z = λ(Φ_k − Φ_{k−1}) + c(δt_s,k − δt_s,k−1) + (I_k − I_{k−1}) − (T_k − T_{k−1})
+
+σ = √2 × the datasheet phase noise.  Jacobians w.r.t. the pose tangent of gtsam's
+Pose3 (rotation δθ then translation δt, both in the body frame: C ← C Exp(δθ),
+p ← p + C δt): ∂r_a/∂δθ = −C_ew C [l×], ∂r_a/∂δt = C_ew C; ∂ρ/∂r_a from
+:func:`mavpost.gnss.spp.design_matrix` (line of sight and Sagnac gradient).
+
+The epoch's states are at the receiver's time tag; the true sampling instant differs by
+the receiver clock (≤ 1 ms: ≤ 3 cm at 30 m/s, below the code noise; over a TDCP interval
+the difference changes by the drift × Δt / c, < 1 µm), so it is not modelled.
+
+The corrected observations and the predictions come from the GNSS measurement layer:
+:func:`mavpost.gnss.corrected.corrected_observations` (satellite states, clocks, group
+delays, atmosphere, σ, valid TDCP pairs of one track) and the row kernels of
+:mod:`mavpost.gnss.models` (``pseudorange_kernel``, ``tdcp_kernel``: range with the Sagnac
+term and its gradient); receiver clock jumps and slips from :mod:`mavpost.gnss.slips`.
+Only the chain rule from the antenna to the graph's pose is written here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from mavpost.errors import DataError
+from mavpost.geo.frames import C_ne, lla_from_ecef
+from mavpost.geo.rotations import skew
+from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import code_sigma_m, corrected_observations
+from mavpost.gnss.models import pseudorange_kernel, tdcp_kernel
+from mavpost.gnss.slips import detect_clock_jumps, detect_slips, repair_clock_jumps
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class LocalFrame:
+    """The Earth-fixed local NED frame w of the graph.
+
+    Attributes:
+        r0_e_m: (3,) origin, ECEF, m.
+        lat0_rad, lon0_rad: geodetic latitude and longitude of the origin.
+        C_we: (3, 3) rotation ECEF → w (= C_ne at the origin).
+    """
+
+    r0_e_m: FloatArray
+    lat0_rad: float
+    lon0_rad: float
+    C_we: FloatArray
+
+    @classmethod
+    def at(cls, r0_e_m: npt.ArrayLike) -> LocalFrame:
+        """The frame with its origin at ``r0_e_m``."""
+        r0 = np.asarray(r0_e_m, dtype=np.float64).reshape(3)
+        lat, lon, _ = lla_from_ecef(r0)
+        return cls(r0, float(lat), float(lon), np.asarray(C_ne(float(lat), float(lon))))
+
+    def to_w(self, r_e_m: npt.ArrayLike) -> FloatArray:
+        """(…, 3) ECEF positions → w."""
+        return np.asarray((np.asarray(r_e_m) - self.r0_e_m) @ self.C_we.T)
+
+    def to_e(self, p_w_m: npt.ArrayLike) -> FloatArray:
+        """(…, 3) w positions → ECEF."""
+        return np.asarray(self.r0_e_m + np.asarray(p_w_m) @ self.C_we)
+
+    def C_nw(self, r_e_m: npt.ArrayLike) -> FloatArray:
+        """(…, 3, 3) rotation w → the local NED frame n at ECEF position(s) r_e_m."""
+        lat, lon, _ = lla_from_ecef(np.asarray(r_e_m, dtype=np.float64))
+        return np.asarray(C_ne(lat, lon) @ self.C_we.T)
+
+
+@dataclass(frozen=True, eq=False)
+class PseudorangeRows:
+    """Corrected pseudoranges, one per (epoch, satellite).
+
+    Attributes:
+        ep: (N,) epoch index; sat: (N,) satellite ids; t_gps_s: (N,) epoch times.
+        rs_e_m: (N, 3) satellite at transmission, ECEF of transmission.
+        z_m: (N,) pseudorange; dts_m: (N,) c(δt_s − TGD); delay_m: (N,) I + T.
+        sigma_m: (N,) 1σ white part; bias_sigma_m: (N,) 1σ of the slow part.
+        bias_id: (N,) index of the (satellite, block) range bias (−1: none).
+        el_rad: (N,) elevation at the seed position.
+    """
+
+    ep: IntArray
+    sat: npt.NDArray[np.str_]
+    t_gps_s: FloatArray
+    rs_e_m: FloatArray
+    z_m: FloatArray
+    dts_m: FloatArray
+    delay_m: FloatArray
+    sigma_m: FloatArray
+    bias_sigma_m: FloatArray
+    bias_id: IntArray
+    el_rad: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.ep)
+
+
+@dataclass(frozen=True, eq=False)
+class TdcpRows:
+    """Time-differenced carrier phases, one per (interval, satellite).
+
+    Attributes:
+        ep0, ep1: (M,) epoch indices of the interval's ends; sat: (M,) ids;
+        t_gps_s: (M,) time of the interval's end.
+        rs0_e_m, rs1_e_m: (M, 3) satellite at transmission at both ends.
+        z_m: (M,) λ(Φ₁ − Φ₀), m; ddts_m: (M,) satellite clock change c Δδt_s;
+        ddelay_m: (M,) ΔT − ΔI; sigma_m: (M,) 1σ.
+    """
+
+    ep0: IntArray
+    ep1: IntArray
+    sat: npt.NDArray[np.str_]
+    t_gps_s: FloatArray
+    rs0_e_m: FloatArray
+    rs1_e_m: FloatArray
+    z_m: FloatArray
+    ddts_m: FloatArray
+    ddelay_m: FloatArray
+    sigma_m: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.ep0)
+
+
+@dataclass(frozen=True, eq=False)
+class GnssRows:
+    """Everything the GNSS factors need.
+
+    Attributes:
+        t_epoch_gps_s: (E,) epoch times (receiver time tags).
+        pr: :class:`PseudorangeRows`; tdcp: :class:`TdcpRows`.
+        n_bias: number of (satellite, block) range biases; bias_sigma_m: (n_bias,)
+            their prior 1σ (the largest of their rows).
+        n_slips: phase rows flagged as slips; clock_jumps: the receiver clock jumps
+            repaired (``t_gps_s``, ``code_jump_ms``, ``phase_jump_ms``).
+    """
+
+    t_epoch_gps_s: FloatArray
+    pr: PseudorangeRows
+    tdcp: TdcpRows
+    n_bias: int
+    bias_sigma_m: FloatArray
+    n_slips: int
+    clock_jumps: pd.DataFrame
+
+
+def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, object],
+              seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, seed_clk_m: FloatArray, *,
+              code_sigma_zenith_m: float, phase_sigma_m: float, elev_mask_deg: float = 10.0,
+              block_s: float = 60.0, systems: tuple[str, ...] = ("G",),
+              t_epochs: FloatArray | None = None) -> GnssRows:
+    """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
+
+    Args:
+        obs: :data:`~mavpost.log.GNSS_OBS` table; eph: broadcast ephemerides;
+        iono: broadcast ionosphere coefficients (Klobuchar when GPS α/β are there).
+        seed_t_gps_s, seed_r_ant_e_m, seed_clk_m: (K,) times, (K, 3) ECEF antenna positions
+            and (K,) receiver clocks (m) of the seed, for elevation, atmosphere and σ.
+        code_sigma_zenith_m, phase_sigma_m: datasheet noise figures (white parts of the
+            σ model: code b/sin el, phase a).
+        elev_mask_deg: elevation mask; block_s: range-bias block length (0: none).
+        systems: constellations; the first one's clock is the receiver clock.
+        t_epochs: the graph's epochs (a superset of the observations' epochs, e.g. with
+            the epochs of a GNSS outage); None: the observations' epochs.  A TDCP pair
+            is kept only between consecutive graph epochs.
+    Raises:
+        DataError: no navigation data, or no usable pseudorange.
+    """
+    if eph is None or len(eph) == 0:
+        raise DataError("the smoother needs broadcast ephemerides: give the navigation file")
+    cfg = GnssModelConfig(systems=systems, elev_mask_deg=elev_mask_deg, code_a_m=0.0,
+                          code_b_m=code_sigma_zenith_m, phase_a_m=phase_sigma_m, phase_b_m=0.0)
+    obs = obs.sort_values(["t_gps_s", "sat"], kind="stable").reset_index(drop=True)
+    jumps = detect_clock_jumps(obs)
+    obs = repair_clock_jumps(obs, jumps)
+    slips = detect_slips(obs).reasons
+    tab0 = corrected_observations(obs, eph, dict(iono), cfg, slip_reasons=slips)  # type: ignore[arg-type]
+    t_ep = tab0.t_epoch_s
+    good = np.all(np.isfinite(seed_r_ant_e_m), axis=1)
+    if not good.any():
+        raise DataError("the smoother's seed has no position: the GNSS data give no fix")
+    r_seed = np.stack([np.interp(t_ep, seed_t_gps_s[good], seed_r_ant_e_m[good, i])
+                       for i in range(3)], axis=1)
+    clk_seed = np.interp(t_ep, seed_t_gps_s, seed_clk_m) / 299792458.0
+    tab = tab0.with_receiver(r_seed, clk_seed)
+    grid = t_ep if t_epochs is None else np.asarray(t_epochs, dtype=np.float64)
+    gi = np.clip(np.searchsorted(grid, t_ep - 1e-4), 0, grid.size - 1)
+    if np.any(np.abs(grid[gi] - t_ep) > 1e-3):
+        raise DataError("GNSS epochs outside the smoother's epoch grid")
+    sysok = tab.sys == 0  # one receiver clock: the first system
+    i = tab.pr_idx[sysok[tab.pr_idx]]
+    if i.size == 0:
+        raise DataError("no pseudorange with a valid ephemeris above the elevation mask")
+    ep, el = gi[tab.epoch[i]].astype(np.int64), tab.el_rad[i]
+    sig_tot = tab.sigma_pr_m[i]
+    sig_w = code_sigma_m(tab.config, el)
+    sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
+    sat_str = np.asarray(tab.sat_ids).astype("U3")  # (M,) per table row
+    sat = sat_str[i]
+    if block_s > 0.0:
+        block = np.floor((grid[ep] - grid[0]) / block_s).astype(np.int64)
+        bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
+        used_keys, bias_id = np.unique(bkey, return_inverse=True)
+        bias_sig = np.zeros(used_keys.size)
+        np.maximum.at(bias_sig, bias_id, sig_slow)
+    else:  # no range-bias states: the slow part goes into the white σ
+        bias_id, bias_sig = np.full(i.size, -1), np.zeros(0)
+        sig_w = sig_tot
+    prr = PseudorangeRows(ep=ep, sat=np.asarray(sat), t_gps_s=grid[ep],
+                          rs_e_m=np.ascontiguousarray(tab.r_s_e_m[i]), z_m=tab.pr_m[i],
+                          dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
+                          sigma_m=sig_w, bias_sigma_m=sig_slow,
+                          bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el)
+    iv = tab.iv
+    if iv is None or len(iv.row1) == 0:
+        td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
+                      np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), *(np.zeros(0),) * 4)
+    else:
+        e0 = gi[tab.epoch[iv.row0]].astype(np.int64)
+        e1 = gi[tab.epoch[iv.row1]].astype(np.int64)
+        k = np.flatnonzero((iv.sys == 0) & (e1 == e0 + 1))
+        ep1 = e1[k]
+        s1 = sat_str[iv.row1[k]]
+        td = TdcpRows(ep0=e0[k], ep1=ep1, sat=np.asarray(s1), t_gps_s=grid[ep1],
+                      rs0_e_m=np.ascontiguousarray(iv.r_s0_e_m[k]),
+                      rs1_e_m=np.ascontiguousarray(iv.r_s1_e_m[k]), z_m=iv.z_m[k],
+                      ddts_m=iv.ddts_m[k], ddelay_m=iv.ddelay_m[k], sigma_m=iv.sigma_m[k])
+    return GnssRows(t_epoch_gps_s=grid, pr=prr, tdcp=td, n_bias=int(bias_sig.size),
+                    bias_sigma_m=np.maximum(bias_sig, 1e-3),
+                    n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps)
+
+
+# --- models and Jacobians ---------------------------------------------------------------
+
+
+def antenna_e(frame: LocalFrame, C_wb: FloatArray, p_w: FloatArray, l_ba_b: FloatArray
+              ) -> FloatArray:
+    """(E, 3) ECEF antenna positions of poses C_wb (E, 3, 3), p_wb_w (E, 3)."""
+    return frame.to_e(p_w + C_wb @ l_ba_b)
+
+
+def _pose_jacobian(frame: LocalFrame, g_e: FloatArray, C_wb: FloatArray, l_ba_b: FloatArray
+                   ) -> FloatArray:
+    """(N, 6) ∂/∂(δθ, δt) of the pose tangent from (N, 3) gradients w.r.t. r_a (ECEF)."""
+    g_b = np.einsum("ni,ij,njk->nk", g_e, frame.C_we.T, C_wb)  # ∂/∂(C_wb x_b)
+    return np.concatenate([-g_b @ skew(l_ba_b), g_b], axis=1)
+
+
+def pseudorange_model(rows: PseudorangeRows, frame: LocalFrame, C_wb: FloatArray,
+                      p_w: FloatArray, clk_m: FloatArray, bias_m: FloatArray, l_ba_b: FloatArray
+                      ) -> tuple[FloatArray, FloatArray]:
+    """Residuals (N,) model − measurement and Jacobians (N, 6) w.r.t. the epoch's pose.
+
+    Args:
+        rows: the pseudorange rows; frame: the graph frame.
+        C_wb (E, 3, 3), p_w (E, 3): poses of all epochs; clk_m (E,): receiver clocks;
+        bias_m (n_bias,): range biases; l_ba_b (3,): lever arm.
+    The Jacobians w.r.t. the clock bias and the range bias are 1.
+    """
+    e = rows.ep
+    r_a = np.ascontiguousarray(antenna_e(frame, C_wb[e], p_w[e], l_ba_b))
+    bias = bias_m[np.maximum(rows.bias_id, 0)] if bias_m.size else np.zeros(len(e))
+    clk = np.ascontiguousarray(clk_m[e] + np.where(rows.bias_id >= 0, bias, 0.0))
+    z_hat, g = pseudorange_kernel(r_a, clk, rows.rs_e_m, rows.dts_m, rows.delay_m)
+    return z_hat - rows.z_m, _pose_jacobian(frame, g, C_wb[e], l_ba_b)
+
+
+def tdcp_model(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, p_w: FloatArray,
+               clk_m: FloatArray, l_ba_b: FloatArray
+               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Residuals (M,) and Jacobians (M, 6) w.r.t. the poses at the interval's start and end.
+
+    The Jacobians w.r.t. the clock biases are −1 (start) and +1 (end).
+    """
+    e0, e1 = rows.ep0, rows.ep1
+    r_a0 = np.ascontiguousarray(antenna_e(frame, C_wb[e0], p_w[e0], l_ba_b))
+    r_a1 = np.ascontiguousarray(antenna_e(frame, C_wb[e1], p_w[e1], l_ba_b))
+    dclk = np.ascontiguousarray(clk_m[e1] - clk_m[e0])
+    z_hat, g0, g1 = tdcp_kernel(r_a0, r_a1, dclk, rows.rs0_e_m, rows.rs1_e_m, rows.ddts_m,
+                                rows.ddelay_m)
+    return (z_hat - rows.z_m, _pose_jacobian(frame, g0, C_wb[e0], l_ba_b),
+            _pose_jacobian(frame, g1, C_wb[e1], l_ba_b))
