@@ -1,30 +1,60 @@
-"""The demo: the main job on the bundled sample flight, with what is built today.
+"""The demo: the main job on the bundled sample flight.
 
 It reads the sample flight (RINEX observation and navigation files and the MCAP log),
-computes the GNSS-only solution (single point positions, velocities from
-time-differenced carrier phase), writes it as a solution CSV, and compares it with the
-flight's reference navigation system, carrying the reference to the antenna with the
-logged lever arm.  The integrated GPS/INS filters, the smoother and the HTML report
-join it as they are built.
+runs every estimator of :data:`ESTIMATORS` on it and writes each solution as a solution
+CSV, compares them with the flight's reference navigation system (boresight estimated,
+the antenna lever arm from the log), and writes the comparison as JSON and the HTML
+report.  Adding an estimator to the demo is one :class:`Estimator` entry.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mavpost import __version__
-from mavpost.evaluate.errors import error_stats, nav_errors
+from mavpost.errors import DataError
+from mavpost.evaluate.align import AlignConfig
+from mavpost.evaluate.compare import Comparison, comparison_json, format_table1
 from mavpost.fileio import atomic_output, jsonable
 from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import write_solution_csv
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
-from mavpost.log import FlightLog
+from mavpost.log import FlightLog, NavSolution
+from mavpost.reports.assemble import report_inputs
+from mavpost.reports.html import write_html
 from mavpost.sample_data import sample_data_dir
 
 SAMPLE_FILES = ("flight.obs", "flight.nav", "flight.mcap")
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """One estimator the demo runs.
+
+    Attributes:
+        name: its short name (solution file ``<name>_solution.csv``, table column).
+        description: what it is, in words.
+        run: ``run(log) -> NavSolution``.
+    """
+
+    name: str
+    description: str
+    run: Callable[[FlightLog], NavSolution]
+
+
+def _gnss_only(log: FlightLog) -> NavSolution:
+    return gnss_solution(log, GnssConfig())
+
+
+ESTIMATORS: tuple[Estimator, ...] = (
+    Estimator("gnss", "GNSS only: single point positions, carrier-phase (TDCP) velocities",
+              _gnss_only),
+)
+"""The estimators of the demo, in the order of the table."""
 
 
 @dataclass(frozen=True)
@@ -34,15 +64,18 @@ class DemoResult:
     Attributes:
         outdir: the output folder.
         files: the files written.
-        stats: per solution name, :func:`~mavpost.evaluate.errors.error_stats` of its
-            errors against the reference.
-        n_epochs: per solution name, its epochs with a position.
+        report: the HTML report.
+        comparison: the solutions against the reference (None: no reference).
+        names: the solution names, in order.
+        table: the Table-1 text.
     """
 
     outdir: Path
     files: tuple[Path, ...]
-    stats: dict[str, dict[str, dict[str, float]]]
-    n_epochs: dict[str, int]
+    report: Path
+    comparison: Comparison | None
+    names: tuple[str, ...]
+    table: str
 
 
 def load_sample_flight() -> FlightLog:
@@ -51,32 +84,62 @@ def load_sample_flight() -> FlightLog:
     return open_log([d / f for f in SAMPLE_FILES])
 
 
-def run_demo(outdir: str | Path) -> DemoResult:
+def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = None,
+             estimators: tuple[Estimator, ...] = ESTIMATORS) -> DemoResult:
     """Process the sample flight into ``outdir`` (created if needed).
 
-    Writes ``gnss_solution.csv`` and ``demo_summary.json`` (the error statistics).
+    Writes ``<name>_solution.csv`` per estimator, ``compare.json`` (the statistics),
+    ``report.html`` and ``demo_summary.json``.  ``progress`` gets one line per step.
     """
+    say = progress or (lambda _msg: None)
     out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise DataError(f"{out} is a file: give a folder for the demo's results")
     out.mkdir(parents=True, exist_ok=True)
+    n_steps = len(estimators) + 3
+    say(f"[1/{n_steps}] reading the sample flight ({', '.join(SAMPLE_FILES)})")
     log = load_sample_flight()
-    sol = gnss_solution(log, GnssConfig())
-    files = [write_solution_csv(out / "gnss_solution.csv", sol)]
-    stats: dict[str, dict[str, dict[str, float]]] = {}
-    n_epochs: dict[str, int] = {}
-    if log.reference is not None:
-        err = nav_errors(sol, log.reference, lever_arm_ba_b_m=log.meta.lever_arm_ba_b_m)
-        stats["gnss"] = error_stats(err)
-    n_epochs["gnss"] = int(sol.table["lat_rad"].notna().sum())
+    files: list[Path] = []
+    sols: list[NavSolution] = []
+    for k, est in enumerate(estimators):
+        say(f"[{k + 2}/{n_steps}] {est.name}: {est.description}")
+        sol = est.run(log)
+        sols.append(sol)
+        files.append(write_solution_csv(out / f"{est.name}_solution.csv", sol))
+    names = tuple(e.name for e in estimators)
+    say(f"[{n_steps - 1}/{n_steps}] comparing with the reference system "
+        "(boresight estimated, lever arm from the log)")
+    cfg = AlignConfig(boresight="estimate", antenna_lever_arm_b_m=log.meta.lever_arm_ba_b_m)
+    options = {"input": [str(sample_data_dir() / f) for f in SAMPLE_FILES],
+               "estimators": {e.name: e.description for e in estimators},
+               "boresight": "estimate", "lever_arm_ba_b_m": log.meta.lever_arm_ba_b_m}
+    inp = report_inputs(sols, names=names, reference=log.reference, log=log,
+                        align_config=cfg, options=options,
+                        title="mavpost demo: the sample flight")
+    comp = inp.comparison
+    doc: dict[str, Any] | None = comparison_json(comp, names) if comp is not None else None
+    if doc is not None:
+        path = out / "compare.json"
+        with atomic_output(path) as tmp:
+            tmp.write_text(json.dumps(jsonable(doc, "comparison"), indent=1) + "\n")
+        files.append(path)
+    say(f"[{n_steps}/{n_steps}] writing the report")
+    report = write_html(out / "report.html", inp)
+    files.append(report)
     summary: dict[str, Any] = {
         "mavpost": __version__,
-        "input": [str(sample_data_dir() / f) for f in SAMPLE_FILES],
-        "solutions": {"gnss": {"file": files[0].name, "epochs": len(sol.table),
-                               "epochs_with_position": n_epochs["gnss"],
-                               "config": dict(sol.config)}},
-        "errors_vs_reference": stats,
+        "input": options["input"],
+        "solutions": {n: {"file": f.name, "epochs": len(s),
+                          "epochs_without_position": int(
+                              s.table[["lat_rad", "lon_rad", "h_m"]].isna().any(axis=1).sum()),
+                          "config": dict(s.config)}
+                      for n, s, f in zip(names, sols, files, strict=False)},
+        "comparison": doc,
     }
     path = out / "demo_summary.json"
     with atomic_output(path) as tmp:
         tmp.write_text(json.dumps(jsonable(summary, "demo summary"), indent=1) + "\n")
     files.append(path)
-    return DemoResult(outdir=out, files=tuple(files), stats=stats, n_epochs=n_epochs)
+    table = format_table1(comp, names) if comp is not None else \
+        "the sample flight has no reference: nothing compared"
+    return DemoResult(out, tuple(files), report, comp, names, table)

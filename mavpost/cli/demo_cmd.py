@@ -2,27 +2,33 @@
 
 from __future__ import annotations
 
+import time
+
 import click
 
 
 @click.command()
-@click.option("-o", "--outdir", type=click.Path(file_okay=False), default="mavpost-demo",
-              show_default=True, help="Where the results go.")
-def demo(outdir: str) -> None:
-    """Run the main job on the bundled sample flight and compare with its reference.
+@click.argument("outdir", required=False, type=click.Path(file_okay=False))
+@click.option("-o", "--outdir", "outdir_opt", type=click.Path(file_okay=False), default=None,
+              help="Where the results go (same as OUTDIR).  [default: mavpost-demo]")
+def demo(outdir: str | None, outdir_opt: str | None) -> None:
+    """Run the main job on the bundled sample flight into OUTDIR (default mavpost-demo).
 
-    Today that is the GNSS-only solution (SPP positions, TDCP velocities); the
-    integrated GPS/INS filters and the HTML report join as they are built.
+    Processes the flight with each estimator, compares the solutions with the flight's
+    reference navigation system, and writes the solutions, the statistics (JSON) and
+    the HTML report; prints the report's path and the Table-1 numbers.
     """
     from mavpost.demo import run_demo
 
-    res = run_demo(outdir)
-    click.echo(f"sample flight: {res.n_epochs['gnss']} GNSS epochs with a position")
-    for name, st in res.stats.items():
-        def rms(cols: tuple[str, ...], st: dict = st) -> str:
-            return " / ".join(f"{st[c]['rms']:.3g}" if st[c].get("n") else "-" for c in cols)
-        click.echo(f"{name} vs reference, RMS N/E/D: position "
-                   f"{rms(('dn_m', 'de_m', 'dd_m'))} m, velocity "
-                   f"{rms(('dvn_mps', 'dve_mps', 'dvd_mps'))} m/s")
+    if outdir and outdir_opt and outdir != outdir_opt:
+        raise click.UsageError("give the output folder once (OUTDIR or --outdir)")
+    t0 = time.monotonic()
+
+    def progress(msg: str) -> None:
+        click.echo(f"{time.monotonic() - t0:6.1f} s  {msg}", err=True)
+
+    res = run_demo(outdir or outdir_opt or "mavpost-demo", progress=progress)
     for p in res.files:
         click.echo(f"wrote {p}")
+    click.echo(res.table)
+    click.echo(f"report: {res.report}")

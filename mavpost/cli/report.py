@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
-from mavpost.cli.common import not_built
+from mavpost.cli.compare import (
+    alignment_options,
+    check_output,
+    load_solutions,
+    log_lever_arm,
+    make_align_config,
+)
 
 
 @click.group()
@@ -13,8 +21,43 @@ def report() -> None:
 
 
 @report.command("html")
-@click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True))
-@click.option("-o", "--output", type=click.Path(), required=True, help="Report file (.html).")
-def report_html(paths: tuple[str, ...], output: str) -> None:
-    """A self-contained HTML report of solutions and comparisons."""
-    raise not_built("report html")
+@click.argument("solutions", nargs=-1, required=True, type=click.Path(exists=True,
+                                                                      dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
+              help="Report file (.html).")
+@click.option("--reference", "reference", type=click.Path(exists=True, dir_okay=False),
+              default=None, help="A reference solution to compare with.")
+@click.option("--log", "logs", multiple=True, type=click.Path(exists=True),
+              help="The flight's log files (GNSS observations and navigation data, "
+              "metadata); may be repeated.")
+@alignment_options
+@click.option("--name", "names", multiple=True,
+              help="Name of a solution (once per solution, in order).")
+@click.option("--title", default="mavpost report", show_default=True, help="Page title.")
+def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
+                logs: tuple[str, ...], boresight: str, time_offset: str, ref_time: str,
+                lever_arm: str | None, ref_lever_arm: str, max_gap_s: float,
+                names: tuple[str, ...], title: str) -> None:
+    """A self-contained HTML report of SOLUTION files (one file, figures embedded, opens
+    offline): summary and configuration, the comparison with the reference (Table 1 and
+    Figures 4–6 of the source paper), position and velocity errors, ground track, sky
+    plot and measurement use, estimated biases.  Sections whose data the inputs lack say
+    so."""
+    from mavpost.evaluate.reference import read_reference
+    from mavpost.reports.assemble import report_inputs
+    from mavpost.reports.html import write_html
+
+    out = check_output(output, [*solutions, *(logs or ()), *([reference] if reference else [])])
+    log, la = log_lever_arm(logs)
+    cfg = make_align_config(boresight, time_offset, ref_time, lever_arm, ref_lever_arm,
+                            max_gap_s, la)
+    sols, labels = load_solutions(solutions, names)
+    ref = read_reference(reference) if reference else None
+    options = {"solutions": list(solutions), "reference": reference, "log": list(logs),
+               "boresight": boresight, "time_offset": time_offset, "reference_time": ref_time,
+               "lever_arm": lever_arm or (list(la) if la else None),
+               "reference_lever_arm": ref_lever_arm, "max_gap_s": max_gap_s}
+    inp = report_inputs(sols, names=labels, reference=ref, log=log, align_config=cfg,
+                        options=options, title=title)
+    write_html(out, inp)
+    click.echo(f"wrote {Path(out)}")

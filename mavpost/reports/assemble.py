@@ -1,0 +1,47 @@
+"""From solutions, a reference and a log to the inputs of a report (the work behind
+``mavpost report html``): the comparison and the GNSS measurement use are computed here,
+so the HTML assembly only draws."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from mavpost.errors import DataError
+from mavpost.evaluate.align import AlignConfig
+from mavpost.evaluate.compare import compare
+from mavpost.evaluate.gnss_use import gnss_use
+from mavpost.log import FlightLog, NavSolution
+from mavpost.reports.html import ReportInputs
+
+
+def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | None = None,
+                  reference: NavSolution | None = None, log: FlightLog | None = None,
+                  align_config: AlignConfig | None = None,
+                  innovations: Mapping[str, Any] | None = None,
+                  options: Mapping[str, Any] | None = None,
+                  title: str = "mavpost report") -> ReportInputs:
+    """Compare (when a reference is given), work out the GNSS measurement use (when a log
+    with observations and ephemerides is given) and gather everything for
+    :func:`~mavpost.reports.html.render_html`.
+
+    Raises:
+        DataError: a solution does not overlap the reference (see
+            :func:`~mavpost.evaluate.align.align`).
+    """
+    nm = tuple(names) if names else tuple(s.name for s in solutions)
+    comp = compare(solutions, reference, align_config) if reference is not None else None
+    use, note = None, ""
+    if log is None:
+        note = "No log given (--log): no sky plot or measurement use."
+    elif log.gnss_obs is None or log.ephemeris is None:
+        note = "The log holds no GNSS observations with ephemerides: no sky plot."
+    else:
+        try:
+            use = gnss_use(log)
+        except DataError as err:
+            note = f"No sky plot: {err}"
+    return ReportInputs(solutions=tuple(solutions), names=nm, reference=reference,
+                        comparison=comp, log=log, gnss=use, gnss_note=note,
+                        innovations=dict(innovations or {}), options=dict(options or {}),
+                        title=title)
