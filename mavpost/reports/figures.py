@@ -296,14 +296,19 @@ def states_over_time(t_gps_s: npt.ArrayLike, columns: Mapping[str, npt.ArrayLike
 
 
 def svg_text(fig: Figure) -> str:
-    """``fig`` rendered as SVG text (Agg-free vector backend, no date stamp, fixed ids)."""
+    """``fig`` rendered as SVG text (no date stamp, fixed ids: the same figure gives the
+    same text)."""
     import io
 
     from matplotlib.backends.backend_svg import FigureCanvasSVG
 
+    from matplotlib import rc_context
+
     FigureCanvasSVG(fig)
     buf = io.StringIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None})
+    # text as SVG text (not glyph paths): smaller files, and much faster to write
+    with rc_context({"svg.fonttype": "none", "svg.hashsalt": "mavpost"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None})
     return buf.getvalue()
 
 

@@ -14,11 +14,16 @@ from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.sample_data import sample_data_dir
 
 
-def test_demo_writes_a_solution_and_its_errors(tmp_path: Path) -> None:
+def test_demo_writes_solutions_comparison_and_report(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    res = CliRunner().invoke(cli, ["demo", "-o", str(out)])
+    res = CliRunner().invoke(cli, ["demo", str(out)])
     assert res.exit_code == 0, res.output
-    assert "gnss vs reference" in res.output
+    lines = res.output.splitlines()
+    # ends with the Table-1 numbers and the report's path
+    assert lines[-1] == f"report: {out / 'report.html'}"
+    assert any(ln.startswith("Position north RMS [m]") for ln in lines)
+    assert any("without a position, point compared: antenna" in ln for ln in lines)
+    assert "[1/" in res.output  # progress
     sol = read_solution_csv(out / "gnss_solution.csv")
     t = sol.table["t_gps_s"].to_numpy()
     # one row per observation epoch of the sample flight's RINEX file (4 Hz)
@@ -27,12 +32,21 @@ def test_demo_writes_a_solution_and_its_errors(tmp_path: Path) -> None:
     np.testing.assert_allclose(t, epochs["t_gps_s"].to_numpy(), atol=1e-6)
     assert np.allclose(np.diff(t).min(), 0.25)
     summary = json.loads((out / "demo_summary.json").read_text())
-    err = summary["errors_vs_reference"]["gnss"]
-    assert summary["solutions"]["gnss"]["epochs_with_position"] == err["dn_m"]["n"]
+    comp = json.loads((out / "compare.json").read_text())
+    assert summary["comparison"] == comp
+    g = comp["solutions"][0]
+    assert g["name"] == "gnss" and g["point_compared"] == "antenna"
+    n_pos = summary["solutions"]["gnss"]["epochs"] - summary["solutions"]["gnss"][
+        "epochs_without_position"]
+    assert g["position_m"]["north"]["n"] == n_pos == g["epochs_compared"]
+    # no attitude: no empty entries
+    assert "attitude_deg" not in g
     # single-frequency SPP with 30 % of the ionosphere unmodelled: metres, not tens
-    assert err["dn_m"]["p50_abs"] < 5 and err["de_m"]["p50_abs"] < 5
-    assert err["dd_m"]["p50_abs"] < 10
+    assert g["position_m"]["north"]["p50"] < 5 and g["position_m"]["east"]["p50"] < 5
+    assert g["position_m"]["down"]["p50"] < 10
     # TDCP velocities: centimetres per second
-    for c in ("dvn_mps", "dve_mps", "dvd_mps"):
-        assert err[c]["p50_abs"] < 0.05
-    assert not any(p.name.endswith(".tmp") for p in out.iterdir())
+    for axis in ("north", "east", "down"):
+        assert g["velocity_mps"][axis]["p50"] < 0.05
+    text = (out / "report.html").read_text()
+    assert '<table class="table1">' in text and 'id="fig-sky-plot"' in text
+    assert not any(p.name.endswith(".tmp") or p.name.startswith(".") for p in out.iterdir())

@@ -54,9 +54,10 @@ class PageResult:
 def load_page(path: Path, script: str, timeout_s: float = 30.0) -> PageResult:
     """Open ``path`` (file://), run ``script`` (an expression returning JSON-able data)
     after the load event, and screenshot the page."""
-    import websocket  # websocket-client: the DevTools protocol runs over a WebSocket
-
     exe = chromium_or_skip()
+    # websocket-client (a test extra): the DevTools protocol runs over a WebSocket
+    websocket = pytest.importorskip("websocket", reason="websocket-client is not installed "
+                                    "(pip install -e '.[test]')")
     profile = tempfile.mkdtemp(prefix="mavpost-chromium-")
     proc = subprocess.Popen([exe, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
