@@ -300,9 +300,8 @@ def svg_text(fig: Figure) -> str:
     same text)."""
     import io
 
-    from matplotlib.backends.backend_svg import FigureCanvasSVG
-
     from matplotlib import rc_context
+    from matplotlib.backends.backend_svg import FigureCanvasSVG
 
     FigureCanvasSVG(fig)
     buf = io.StringIO()

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from mavpost.evaluate.align import AlignConfig
 from mavpost.evaluate.gnss_use import GnssUse
 from mavpost.geo.rotations import C_from_euler
-from mavpost.log import FlightLog, Metadata, NavSolution
+from mavpost.log import FlightLog, Metadata
 from mavpost.reports.assemble import report_inputs
 from mavpost.reports.html import SECTIONS, ReportInputs, render_html, write_html
 from tests.unit.evaluate.flights import T0, circle
