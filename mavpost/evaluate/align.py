@@ -159,6 +159,8 @@ class Aligned:
         boresight: the boresight used.
         time_offset_s: the time offset applied (0 when none).
         time_offset_source: ``"none"``, ``"given"`` or ``"estimated"``.
+        time_offset_sigma_s: formal 1σ of an estimated offset (NaN otherwise; errors
+            correlated in time make it optimistic).
         n_epochs: solution epochs; n_matched: compared (a reference value there and
             some quantity of the solution);
         n_no_position: solution epochs without a position.
@@ -172,6 +174,7 @@ class Aligned:
     boresight: Boresight
     time_offset_s: float
     time_offset_source: str
+    time_offset_sigma_s: float
     n_epochs: int
     n_matched: int
     n_no_position: int
@@ -386,26 +389,47 @@ def _raw_errors(s: pd.DataFrame, rf: _Ref, C_nb_ref: FloatArray | None
     return out
 
 
+def _offset_step(e: FloatArray, x: FloatArray) -> tuple[float, float, int]:
+    """Least-squares dt of e ≈ b − x dt (constant b per axis) with its formal 1σ and the
+    number of epochs; NaN when x hardly varies (dt not observable from it)."""
+    ok = np.isfinite(e).all(axis=1) & np.isfinite(x).all(axis=1)
+    n = int(ok.sum())
+    if n < 10:
+        return float("nan"), float("nan"), n
+    ec = e[ok] - e[ok].mean(axis=0)
+    xc = x[ok] - x[ok].mean(axis=0)
+    den = float(np.sum(xc * xc))
+    if den < 1e-6 * n:
+        return float("nan"), float("nan"), n
+    step = -float(np.sum(xc * ec)) / den
+    res = ec + xc * step
+    dof = max(3 * n - 3 - 1, 1)
+    return step, float(np.sqrt(np.sum(res * res) / dof / den)), n
+
+
 def _estimate_offset(s: pd.DataFrame, r: pd.DataFrame, t_ref: FloatArray, t: FloatArray,
-                     cfg: AlignConfig, transport: Any) -> float:
-    """Least-squares constant offset dt with e ≈ b − v dt (module docstring), iterated."""
-    dt = 0.0
-    for _ in range(4):
+                     cfg: AlignConfig, transport: Any) -> tuple[float, float]:
+    """Constant offset dt (module docstring) and its formal 1σ: least squares on the
+    position errors (e ≈ b − v dt) and on the velocity errors (e ≈ b − a dt, a from the
+    reference's velocities), combined by their inverse variances, iterated."""
+    dt, sd = 0.0, float("nan")
+    for _ in range(5):
         rf = transport(_interp_ref(r, t_ref, t - dt, cfg))
         err = _raw_errors(s, rf, None)
-        e = np.column_stack([err[c] for c in POS_ERR])
-        v = rf.v_n
-        ok = np.isfinite(e).all(axis=1) & np.isfinite(v).all(axis=1)
-        if ok.sum() < 10:
-            raise DataError("too few epochs with positions and reference velocities to "
-                            "estimate a time offset; give it (seconds) or use none")
-        ec = e[ok] - e[ok].mean(axis=0)
-        vc = v[ok] - v[ok].mean(axis=0)
-        den = float(np.sum(vc * vc))
-        if den < 1e-6 * ok.sum():
-            raise DataError("the reference hardly moves: a time offset is not observable; "
-                            "give it (seconds) or use none")
-        step = -float(np.sum(vc * ec)) / den
+        e_p = np.column_stack([err[c] for c in POS_ERR])
+        e_v = np.column_stack([err[c] for c in VEL_ERR])
+        fin = np.isfinite(rf.v_n).all(axis=1)
+        a = np.full_like(rf.v_n, np.nan)
+        if fin.sum() > 2:
+            a[fin] = np.gradient(rf.v_n[fin], t[fin], axis=0)
+        parts = [p for p in (_offset_step(e_p, rf.v_n), _offset_step(e_v, a))
+                 if np.isfinite(p[0]) and p[1] > 0]
+        if not parts:
+            raise DataError("a time offset is not observable here (too few compared epochs, "
+                            "or the reference hardly moves); give it (seconds) or use none")
+        w = np.array([1.0 / p[1] ** 2 for p in parts])
+        step = float(np.sum(w * np.array([p[0] for p in parts])) / w.sum())
+        sd = float(1.0 / np.sqrt(w.sum()))
         dt += step
         if abs(dt) > cfg.max_time_offset_s:
             raise DataError(f"the estimated time offset {dt:.3f} s is beyond "
@@ -413,7 +437,7 @@ def _estimate_offset(s: pd.DataFrame, r: pd.DataFrame, t_ref: FloatArray, t: Flo
                             "flight? Give the offset or use none")
         if abs(step) < 1e-6:
             break
-    return dt
+    return dt, sd
 
 
 def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None) -> Aligned:
@@ -440,11 +464,11 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     ref_att = has_attitude(ref)
     sol_att = has_attitude(sol)
     l_sol, point = _sol_lever(sol, cfg)
-    if l_sol is None:
-        notes.append("the solution is the antenna's and no lever arm was given: positions "
-                     "are compared as they are, off by the lever arm")
     ref_is_antenna = isinstance(cfg.ref_lever_arm_b_m, str) or ref.config.get("point") == \
         "antenna"
+    if l_sol is None and not ref_is_antenna:
+        notes.append("the solution is the antenna's and no lever arm was given: positions "
+                     "are compared as they are, off by the lever arm")
     if ref_is_antenna:
         l_ref = (np.asarray(cfg.antenna_lever_arm_b_m, np.float64)
                  if cfg.antenna_lever_arm_b_m is not None else None)
@@ -493,9 +517,10 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     if ref_att and d_b is not None and np.any(d_b):
         # carried at the reference's own rate, where its attitude rate is resolved
         r = _shift_table(r, t_ref, bs, d_b)
+    dt_sd = float("nan")
     if isinstance(cfg.time_offset, str):
         if cfg.time_offset == "estimate":
-            dt = _estimate_offset(s, r, t_ref, t, cfg, sol_transport)
+            dt, dt_sd = _estimate_offset(s, r, t_ref, t, cfg, sol_transport)
             src = "estimated"
         else:
             dt, src = 0.0, "none"
@@ -526,5 +551,6 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     shown_point = point if d_b is not None or point != "antenna" else "antenna (no lever arm)"
     return Aligned(name=sol.name, errors=pd.DataFrame(out), has_attitude=ref_att and sol_att,
                    point=shown_point, boresight=bs, time_offset_s=dt, time_offset_source=src,
+                   time_offset_sigma_s=dt_sd,
                    n_epochs=len(t), n_matched=int((rf.ok & any_err).sum()), n_no_position=n_no_pos,
                    notes=tuple(dict.fromkeys(notes)))

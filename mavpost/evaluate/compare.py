@@ -124,6 +124,8 @@ def comparison_json(c: Comparison, names: Sequence[str] | None = None) -> dict[s
             "epochs_compared": al.n_matched,
             "epochs_without_position": al.n_no_position,
             "time_offset_s": {"value": al.time_offset_s, "source": al.time_offset_source},
+            **({"time_offset_sigma_s": al.time_offset_sigma_s}
+               if al.time_offset_source == "estimated" else {}),
         }
         if al.boresight.source in ("estimated", "given"):
             b: dict[str, Any] = {"roll_pitch_yaw_deg": _deg3(al.boresight.euler_rad),
@@ -213,7 +215,9 @@ def format_table1(c: Comparison, names: Sequence[str] | None = None) -> str:
             extra.append(f"boresight {al.boresight.source} roll/pitch/yaw "
                          f"{r:.3f}/{p:.3f}/{y:.3f}°")
         if al.time_offset_source != "none":
-            extra.append(f"time offset {al.time_offset_source} {al.time_offset_s * 1e3:.1f} ms")
+            sd = (f" ± {al.time_offset_sigma_s * 1e3:.1f}" if al.time_offset_source == "estimated"
+                  else "")
+            extra.append(f"time offset {al.time_offset_source} {al.time_offset_s * 1e3:.1f}{sd} ms")
         lines.append(f"{name}: {al.n_matched} of {al.n_epochs} epochs compared, "
                      f"{al.n_no_position} without a position, point compared: {al.point}"
                      + ("; " + "; ".join(extra) if extra else ""))
