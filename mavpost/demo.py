@@ -1,22 +1,26 @@
 """The demo: the main job on the bundled sample flight.
 
 It reads the sample flight (RINEX observation and navigation files and the MCAP log),
-runs every estimator of :data:`ESTIMATORS` on it and writes each solution as a solution
-CSV, compares them with the flight's reference navigation system (boresight estimated,
-the antenna lever arm from the log), and writes the comparison as JSON and the HTML
+runs every estimator of :data:`ESTIMATORS` on it (the 17- and 20-state GNSS/INS filters
+aided by pseudoranges and time-differenced carrier phase, and the GNSS-only solution) and
+writes each solution as a solution CSV (the filters at 10 Hz), compares them with the
+flight's reference navigation system (boresight estimated, the antenna lever arm from the
+log), and writes the comparison as JSON and the HTML
 report.  Adding an estimator to the demo is one :class:`Estimator` entry.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from mavpost import __version__
-from mavpost.errors import DataError
+from mavpost.errors import ConfigError, DataError
 from mavpost.evaluate.align import AlignConfig
 from mavpost.evaluate.compare import Comparison, comparison_json, format_table1
 from mavpost.fileio import atomic_output, jsonable
@@ -24,11 +28,20 @@ from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import write_solution_csv
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
 from mavpost.log import FlightLog, NavSolution
-from mavpost.reports.assemble import report_inputs
+from mavpost.reports.assemble import innovations_table, report_inputs
 from mavpost.reports.html import write_html
 from mavpost.sample_data import sample_data_dir
 
 SAMPLE_FILES = ("flight.obs", "flight.nav", "flight.mcap")
+
+
+@dataclass(frozen=True)
+class EstimatorRun:
+    """What an estimator gave: its solution and, for a filter, its measurement records
+    (``t_gps_s, sat, kind, used, reason, slip, innovation, innovation_var, sigma``)."""
+
+    solution: NavSolution
+    measurements: pd.DataFrame | None = None
 
 
 @dataclass(frozen=True)
@@ -38,23 +51,41 @@ class Estimator:
     Attributes:
         name: its short name (solution file ``<name>_solution.csv``, table column).
         description: what it is, in words.
-        run: ``run(log) -> NavSolution``.
+        run: ``run(log) -> EstimatorRun``.
     """
 
     name: str
     description: str
-    run: Callable[[FlightLog], NavSolution]
+    run: Callable[[FlightLog], EstimatorRun]
 
 
-def _gnss_only(log: FlightLog) -> NavSolution:
-    return gnss_solution(log, GnssConfig())
+REPORT_RATE_HZ = 10.0
+"""Filter solutions are written and compared at this rate (the IMU's 100 Hz thinned)."""
+
+
+def _gnss_only(log: FlightLog) -> EstimatorRun:
+    return EstimatorRun(gnss_solution(log, GnssConfig()))
+
+
+def _filter(variant: str) -> Callable[[FlightLog], EstimatorRun]:
+    def run(log: FlightLog) -> EstimatorRun:
+        from mavpost.fusion.config import load_config
+        from mavpost.fusion.filter import resample, run_filter
+
+        res = resample(run_filter(log, load_config(variant, log.meta.sensor_specs,
+                                                   toml_path=None)), REPORT_RATE_HZ)
+        return EstimatorRun(res.solution, res.measurements)
+    return run
 
 
 ESTIMATORS: tuple[Estimator, ...] = (
+    Estimator("tdcp17", "GNSS/INS filter, 17 states, pseudorange and time-differenced "
+              "carrier phase", _filter("tdcp17")),
+    Estimator("tdcp20", "GNSS/INS filter, 20 states (gyro drifts too)", _filter("tdcp20")),
     Estimator("gnss", "GNSS only: single point positions, carrier-phase (TDCP) velocities",
               _gnss_only),
 )
-"""The estimators of the demo, in the order of the table."""
+"""The estimators of the demo, in the order of the table; adding one is one entry."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +115,18 @@ def load_sample_flight() -> FlightLog:
     return open_log([d / f for f in SAMPLE_FILES])
 
 
+def select_estimators(names: Sequence[str] = ()) -> tuple[Estimator, ...]:
+    """The estimators named (all when none); ConfigError names the known ones."""
+    if not names:
+        return ESTIMATORS
+    known = {e.name: e for e in ESTIMATORS}
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise ConfigError(f"unknown estimator {', '.join(bad)}: choose from "
+                          f"{', '.join(known)}")
+    return tuple(known[n] for n in dict.fromkeys(names))
+
+
 def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = None,
              estimators: tuple[Estimator, ...] = ESTIMATORS) -> DemoResult:
     """Process the sample flight into ``outdir`` (created if needed).
@@ -101,11 +144,14 @@ def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = Non
     log = load_sample_flight()
     files: list[Path] = []
     sols: list[NavSolution] = []
+    innovations: dict[str, pd.DataFrame] = {}
     for k, est in enumerate(estimators):
         say(f"[{k + 2}/{n_steps}] {est.name}: {est.description}")
-        sol = est.run(log)
-        sols.append(sol)
-        files.append(write_solution_csv(out / f"{est.name}_solution.csv", sol))
+        run = est.run(log)
+        sols.append(run.solution)
+        if run.measurements is not None and len(run.measurements):
+            innovations[est.name] = innovations_table(run.measurements)
+        files.append(write_solution_csv(out / f"{est.name}_solution.csv", run.solution))
     names = tuple(e.name for e in estimators)
     say(f"[{n_steps - 1}/{n_steps}] comparing with the reference system "
         "(boresight estimated, lever arm from the log)")
@@ -114,7 +160,7 @@ def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = Non
                "estimators": {e.name: e.description for e in estimators},
                "boresight": "estimate", "lever_arm_ba_b_m": log.meta.lever_arm_ba_b_m}
     inp = report_inputs(sols, names=names, reference=log.reference, log=log,
-                        align_config=cfg, options=options,
+                        align_config=cfg, options=options, innovations=innovations,
                         title="mavpost demo: the sample flight")
     comp = inp.comparison
     doc: dict[str, Any] | None = comparison_json(comp, names) if comp is not None else None

@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from mavpost.errors import ConfigError, DataError
-from mavpost.fileio import atomic_output, jsonable
+from mavpost.fileio import atomic_output, check_output_file, jsonable
 
 BORESIGHT_HELP = ("Boresight between the reference IMU and the body: 'estimate' (a constant "
                   "rotation, reported), 'none', or roll,pitch,yaw in degrees.")
@@ -50,20 +50,6 @@ def parse_time_offset(text: str) -> str | float:
     if not math.isfinite(v):
         raise ConfigError(f"--time-offset {text!r}: not a finite number of seconds")
     return v
-
-
-def check_output(path: str | Path, inputs: Sequence[str | Path]) -> Path:
-    """An output path that can be written: its folder exists, it is not a folder and
-    not one of the inputs.  Raises ConfigError saying what to do."""
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"output {p} is a folder: give a file name")
-    if not p.parent.exists():
-        raise ConfigError(f"output {p}: the folder {p.parent} does not exist; create it first")
-    for i in inputs:
-        if Path(i).exists() and p.exists() and p.resolve() == Path(i).resolve():
-            raise ConfigError(f"output {p} is also an input: give another file name")
-    return p
 
 
 def alignment_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -171,7 +157,8 @@ def compare_reference(solutions: tuple[str, ...], reference: str, boresight: str
     from mavpost.evaluate.compare import comparison_json, format_table1
     from mavpost.evaluate.reference import read_reference
 
-    out = check_output(json_out, [*solutions, reference, *logs]) if json_out else None
+    out = (check_output_file(json_out, what="--json", inputs=[*solutions, reference, *logs])
+           if json_out else None)
     _, la = log_lever_arm(logs)
     cfg = make_align_config(boresight, time_offset, ref_time, lever_arm, ref_lever_arm,
                             max_gap_s, la)

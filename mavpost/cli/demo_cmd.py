@@ -11,23 +11,28 @@ import click
 @click.argument("outdir", required=False, type=click.Path(file_okay=False))
 @click.option("-o", "--outdir", "outdir_opt", type=click.Path(file_okay=False), default=None,
               help="Where the results go (same as OUTDIR).  [default: mavpost-demo]")
-def demo(outdir: str | None, outdir_opt: str | None) -> None:
+@click.option("--estimator", "estimators", multiple=True,
+              help="Run only this estimator (tdcp17, tdcp20, gnss); may be repeated.  "
+              "[default: all]")
+def demo(outdir: str | None, outdir_opt: str | None, estimators: tuple[str, ...]) -> None:
     """Run the main job on the bundled sample flight into OUTDIR (default mavpost-demo).
 
     Processes the flight with each estimator, compares the solutions with the flight's
     reference navigation system, and writes the solutions, the statistics (JSON) and
     the HTML report; prints the report's path and the Table-1 numbers.
     """
-    from mavpost.demo import run_demo
+    from mavpost.demo import run_demo, select_estimators
+    from mavpost.fileio import check_output_dir
 
     if outdir and outdir_opt and outdir != outdir_opt:
         raise click.UsageError("give the output folder once (OUTDIR or --outdir)")
+    target = check_output_dir(outdir or outdir_opt or "mavpost-demo", what="output folder")
     t0 = time.monotonic()
 
     def progress(msg: str) -> None:
         click.echo(f"{time.monotonic() - t0:6.1f} s  {msg}", err=True)
 
-    res = run_demo(outdir or outdir_opt or "mavpost-demo", progress=progress)
+    res = run_demo(target, progress=progress, estimators=select_estimators(estimators))
     for p in res.files:
         click.echo(f"wrote {p}")
     click.echo(res.table)

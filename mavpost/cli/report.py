@@ -8,7 +8,6 @@ import click
 
 from mavpost.cli.compare import (
     alignment_options,
-    check_output,
     load_solutions,
     log_lever_arm,
     make_align_config,
@@ -41,23 +40,34 @@ def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
     """A self-contained HTML report of SOLUTION files (one file, figures embedded, opens
     offline): summary and configuration, the comparison with the reference (Table 1 and
     Figures 4–6 of the source paper), position and velocity errors, ground track, sky
-    plot and measurement use, estimated biases.  Sections whose data the inputs lack say
-    so."""
+    plot and measurement use, innovations (from a filter's SOLUTION.measurements.csv beside
+    its solution), estimated biases.  Sections whose data the inputs lack say so."""
+    import pandas as pd
+
     from mavpost.evaluate.reference import read_reference
-    from mavpost.reports.assemble import report_inputs
+    from mavpost.fileio import check_output_file
+    from mavpost.fusion.output import measurements_path
+    from mavpost.reports.assemble import innovations_table, report_inputs
     from mavpost.reports.html import write_html
 
-    out = check_output(output, [*solutions, *(logs or ()), *([reference] if reference else [])])
+    out = check_output_file(output, what="-o", inputs=[*solutions, *logs,
+                                                       *([reference] if reference else [])])
     log, la = log_lever_arm(logs)
     cfg = make_align_config(boresight, time_offset, ref_time, lever_arm, ref_lever_arm,
                             max_gap_s, la)
     sols, labels = load_solutions(solutions, names)
+    innovations = {}
+    if len(sols) == len(solutions):  # one solution per file: its measurement records
+        for path, label in zip(solutions, labels, strict=True):
+            mp = measurements_path(path)
+            if mp.is_file():
+                innovations[label] = innovations_table(pd.read_csv(mp))
     ref = read_reference(reference) if reference else None
     options = {"solutions": list(solutions), "reference": reference, "log": list(logs),
                "boresight": boresight, "time_offset": time_offset, "reference_time": ref_time,
                "lever_arm": lever_arm or (list(la) if la else None),
                "reference_lever_arm": ref_lever_arm, "max_gap_s": max_gap_s}
     inp = report_inputs(sols, names=labels, reference=ref, log=log, align_config=cfg,
-                        options=options, title=title)
+                        options=options, title=title, innovations=innovations)
     write_html(out, inp)
     click.echo(f"wrote {Path(out)}")

@@ -7,6 +7,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+import pandas as pd
+
 from mavpost.errors import DataError
 from mavpost.evaluate.align import AlignConfig
 from mavpost.evaluate.compare import compare
@@ -45,3 +48,17 @@ def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | No
                         comparison=comp, log=log, gnss=use, gnss_note=note,
                         innovations=dict(innovations or {}), options=dict(options or {}),
                         title=title)
+
+
+def innovations_table(measurements: pd.DataFrame) -> pd.DataFrame:
+    """A filter's measurement records as the report's innovation table (used ones):
+    ``t_gps_s, kind, value, sigma, unit`` (kind named in words)."""
+    m = measurements[measurements["used"].astype(bool)]
+    kinds = m["kind"].astype(str)
+    words = {"pr": "pseudorange", "tdcp": "carrier-phase range change", "doppler": "Doppler"}
+    units = {"pr": "m", "tdcp": "m", "doppler": "m/s"}
+    return pd.DataFrame({"t_gps_s": m["t_gps_s"].to_numpy(np.float64),
+                         "kind": kinds.map(lambda k: words.get(k, k)).to_numpy(),
+                         "value": m["innovation"].to_numpy(np.float64),
+                         "sigma": np.sqrt(m["innovation_var"].to_numpy(np.float64)),
+                         "unit": kinds.map(lambda k: units.get(k, "")).to_numpy()})
