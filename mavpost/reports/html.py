@@ -373,7 +373,7 @@ def _innovations(inp: ReportInputs) -> str:
     for k, (name, tab) in enumerate(inp.innovations.items()):
         for j, kind in enumerate(sorted(set(tab["kind"].astype(str)))):
             m = tab["kind"].astype(str) == kind
-            sub = tab[m].iloc[_thin(int(m.sum()), 20000)]
+            sub = tab[m].iloc[_thin(int(m.sum()), MAX_POINTS)]
             parts.append(_img(figures.innovations(
                 sub["t_gps_s"].to_numpy(), sub["value"].to_numpy(), sub["sigma"].to_numpy(),
                 unit=str(sub["unit"].iloc[0]) if "unit" in sub else "", title=f"{name}: {kind}"),

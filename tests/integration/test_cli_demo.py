@@ -50,3 +50,10 @@ def test_demo_writes_solutions_comparison_and_report(tmp_path: Path) -> None:
     text = (out / "report.html").read_text()
     assert '<table class="table1">' in text and 'id="fig-sky-plot"' in text
     assert not any(p.name.endswith(".tmp") or p.name.startswith(".") for p in out.iterdir())
+
+
+def test_demo_names_the_estimators_it_knows(tmp_path: Path) -> None:
+    res = CliRunner().invoke(cli, ["demo", str(tmp_path / "d"), "--estimator", "kalman"])
+    assert res.exit_code == 2
+    assert "unknown estimator kalman: choose from tdcp17, tdcp20, gnss" in res.output
+    assert not (tmp_path / "d").exists()

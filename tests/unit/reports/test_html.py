@@ -159,3 +159,17 @@ def test_the_report_in_a_real_browser(report: tuple[Path, str]) -> None:
     assert px.shape[0] > 500 and px.shape[1] > 800
     grey = px[..., :3].mean(axis=2)
     assert grey.std() > 0.05 and (grey < 0.5).mean() > 0.005  # text and lines, not blank
+
+
+def test_a_filters_measurement_records_become_the_innovation_table() -> None:
+    from mavpost.reports.assemble import innovations_table
+
+    m = pd.DataFrame({"t_gps_s": [1.0, 1.0, 2.0], "sat": ["G01", "G02", "G01"],
+                      "kind": ["pr", "tdcp", "pr"], "used": [True, True, False],
+                      "reason": ["", "", "gate"], "slip": [False] * 3,
+                      "innovation": [1.5, 0.01, 40.0], "innovation_var": [4.0, 1e-4, 4.0],
+                      "sigma": [2.0, 0.01, 2.0]})
+    tab = innovations_table(m)
+    assert tab["kind"].tolist() == ["pseudorange", "carrier-phase range change"]
+    np.testing.assert_allclose(tab["sigma"], [2.0, 0.01])
+    assert tab["unit"].tolist() == ["m", "m"]
