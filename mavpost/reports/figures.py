@@ -215,7 +215,7 @@ def sky_plot(sat: npt.ArrayLike, az_rad: npt.ArrayLike, el_rad: npt.ArrayLike) -
     zen = 90.0 - np.degrees(np.asarray(el_rad, np.float64))
     for name in sorted(set(s.tolist())):
         m = s == name
-        ax.plot(az[m], zen[m], ".", ms=1.5)
+        ax.plot(az[m], zen[m], ".", ms=1.5, rasterized=True)
         k = int(np.flatnonzero(m)[-1])
         ax.annotate(name, (az[k], zen[k]), fontsize=7)
     ax.set_rlim(0, 90)
@@ -261,9 +261,12 @@ def innovations(t_gps_s: npt.ArrayLike, value: npt.ArrayLike, sigma: npt.ArrayLi
     v = np.asarray(value, np.float64)
     sd = np.asarray(sigma, np.float64)
     order = np.argsort(tt, kind="stable")
-    ax.plot(tt[order], v[order], ".", ms=1.0, color="tab:blue", label="innovation")
-    ax.plot(tt[order], 3 * sd[order], ",", color="tab:red")
-    ax.plot(tt[order], -3 * sd[order], ",", color="tab:red", label="±3σ")
+    # dense point clouds are embedded as an image inside the SVG (axes and text stay vector)
+    ax.plot(tt[order], v[order], ".", ms=1.0, color="tab:blue", label="innovation",
+            rasterized=True)
+    ax.plot(tt[order], 3 * sd[order], ".", ms=0.5, color="tab:red", rasterized=True)
+    ax.plot(tt[order], -3 * sd[order], ".", ms=0.5, color="tab:red", label="±3σ",
+            rasterized=True)
     inside = np.abs(v) <= 3 * sd
     fin = np.isfinite(v) & np.isfinite(sd)
     share = 100.0 * float(inside[fin].mean()) if fin.any() else float("nan")
