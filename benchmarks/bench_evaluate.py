@@ -5,8 +5,9 @@ and how long comparison, report and demo take.
   flight's reference system: the boresight estimate against the simulated one, the
   reference's noise as 1σ, and a known time offset put on the truth and estimated back.
 * Walk (real data): the GNSS-only solution against the receiver's RTK .pos.
+* The demo's Table 1 (the filters against the reference).
 * Timings: ``compare`` of truth vs reference (8201 epochs against 41001 samples), the
-  HTML report of the demo's inputs, the whole demo — taken on a machine shared with
+  HTML report of the GNSS-only solution, the whole demo — taken on a machine shared with
   other work (the load average is printed); compare them with each other, not across
   runs.
 
@@ -101,7 +102,7 @@ def walk() -> dict[str, Any] | None:
     return out
 
 
-def timings() -> dict[str, float]:
+def timings() -> dict[str, Any]:
     log = load_sample_flight()
     sol = gnss_solution(log)
     t0 = time.perf_counter()
@@ -114,13 +115,14 @@ def timings() -> dict[str, float]:
     t_html = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        run_demo(d)
+        res = run_demo(d)
         t_demo = time.perf_counter() - t0
+        demo_mb = (Path(d) / "report.html").stat().st_size / 1e6
     return {"report_inputs_s": t_inputs, "render_html_s": t_html, "html_mb": len(html) / 1e6,
-            "demo_s": t_demo}
+            "demo_s": t_demo, "demo_html_mb": demo_mb, "table": res.table}
 
 
-def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, float]) -> str:
+def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, Any]) -> str:
     b_s, b_e = sf["boresight_sim_deg"], sf["boresight_est_deg"]
     lines = [
         START,
@@ -169,12 +171,23 @@ def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, float])
             "",
         ]
     lines += [
+        "### The demo's Table 1 (`mavpost demo`, boresight estimated)",
+        "",
+        "The filters as they are on this branch today (the estimated boresight also takes in "
+        "each filter's constant attitude error, so it differs from the simulated one):",
+        "",
+        "```",
+        tm["table"],
+        "```",
+        "",
         "### Timings (s)",
         "",
         f"compare truth vs reference (8201 epochs, 41001 samples): {sf['t_compare_s']:.2f}; "
-        f"report inputs of the demo (comparison, GNSS use by SPP): {tm['report_inputs_s']:.2f}; "
-        f"HTML rendering: {tm['render_html_s']:.2f} ({tm['html_mb']:.1f} MB); "
-        f"whole demo: {tm['demo_s']:.1f}.",
+        f"report of the GNSS-only solution: inputs (comparison, GNSS use by SPP) "
+        f"{tm['report_inputs_s']:.2f}, HTML rendering {tm['render_html_s']:.2f} "
+        f"({tm['html_mb']:.1f} MB); "
+        f"whole demo (two filters, GNSS-only, report of {tm['demo_html_mb']:.1f} MB): "
+        f"{tm['demo_s']:.1f}.",
         END,
     ]
     return "\n".join(lines)

@@ -28,7 +28,7 @@ from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import write_solution_csv
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
 from mavpost.log import FlightLog, NavSolution
-from mavpost.reports.assemble import innovations_table, report_inputs
+from mavpost.reports.assemble import report_inputs
 from mavpost.reports.html import write_html
 from mavpost.sample_data import sample_data_dir
 
@@ -144,13 +144,13 @@ def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = Non
     log = load_sample_flight()
     files: list[Path] = []
     sols: list[NavSolution] = []
-    innovations: dict[str, pd.DataFrame] = {}
+    measurements: dict[str, pd.DataFrame] = {}
     for k, est in enumerate(estimators):
         say(f"[{k + 2}/{n_steps}] {est.name}: {est.description}")
         run = est.run(log)
         sols.append(run.solution)
-        if run.measurements is not None and len(run.measurements):
-            innovations[est.name] = innovations_table(run.measurements)
+        if run.measurements is not None:
+            measurements[est.name] = run.measurements
         files.append(write_solution_csv(out / f"{est.name}_solution.csv", run.solution))
     names = tuple(e.name for e in estimators)
     say(f"[{n_steps - 1}/{n_steps}] comparing with the reference system "
@@ -160,7 +160,7 @@ def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = Non
                "estimators": {e.name: e.description for e in estimators},
                "boresight": "estimate", "lever_arm_ba_b_m": log.meta.lever_arm_ba_b_m}
     inp = report_inputs(sols, names=names, reference=log.reference, log=log,
-                        align_config=cfg, options=options, innovations=innovations,
+                        align_config=cfg, options=options, measurements=measurements,
                         title="mavpost demo: the sample flight")
     comp = inp.comparison
     doc: dict[str, Any] | None = comparison_json(comp, names) if comp is not None else None

@@ -47,7 +47,7 @@ def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
     from mavpost.evaluate.reference import read_reference
     from mavpost.fileio import check_output_file
     from mavpost.fusion.output import measurements_path
-    from mavpost.reports.assemble import innovations_table, report_inputs
+    from mavpost.reports.assemble import report_inputs
     from mavpost.reports.html import write_html
 
     out = check_output_file(output, what="-o", inputs=[*solutions, *logs,
@@ -56,18 +56,18 @@ def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
     cfg = make_align_config(boresight, time_offset, ref_time, lever_arm, ref_lever_arm,
                             max_gap_s, la)
     sols, labels = load_solutions(solutions, names)
-    innovations = {}
+    measurements = {}
     if len(sols) == len(solutions):  # one solution per file: its measurement records
         for path, label in zip(solutions, labels, strict=True):
             mp = measurements_path(path)
             if mp.is_file():
-                innovations[label] = innovations_table(pd.read_csv(mp))
+                measurements[label] = pd.read_csv(mp)
     ref = read_reference(reference) if reference else None
     options = {"solutions": list(solutions), "reference": reference, "log": list(logs),
                "boresight": boresight, "time_offset": time_offset, "reference_time": ref_time,
                "lever_arm": lever_arm or (list(la) if la else None),
                "reference_lever_arm": ref_lever_arm, "max_gap_s": max_gap_s}
     inp = report_inputs(sols, names=labels, reference=ref, log=log, align_config=cfg,
-                        options=options, title=title, innovations=innovations)
+                        options=options, title=title, measurements=measurements)
     write_html(out, inp)
     click.echo(f"wrote {Path(out)}")

@@ -21,18 +21,21 @@ from mavpost.reports.html import ReportInputs
 def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | None = None,
                   reference: NavSolution | None = None, log: FlightLog | None = None,
                   align_config: AlignConfig | None = None,
-                  innovations: Mapping[str, Any] | None = None,
+                  measurements: Mapping[str, pd.DataFrame] | None = None,
                   options: Mapping[str, Any] | None = None,
                   title: str = "mavpost report") -> ReportInputs:
     """Compare (when a reference is given), work out the GNSS measurement use (when a log
     with observations and ephemerides is given) and gather everything for
-    :func:`~mavpost.reports.html.render_html`.
+    :func:`~mavpost.reports.html.render_html`.  ``measurements``: per solution name, a
+    filter's measurement records (``t_gps_s, sat, kind, used, reason, slip, innovation,
+    innovation_var``), for its innovations and per-satellite use.
 
     Raises:
         DataError: a solution does not overlap the reference (see
             :func:`~mavpost.evaluate.align.align`).
     """
     nm = tuple(names) if names else tuple(s.name for s in solutions)
+    meas = {k: m for k, m in (measurements or {}).items() if len(m)}
     comp = compare(solutions, reference, align_config) if reference is not None else None
     use, note = None, ""
     if log is None:
@@ -46,7 +49,9 @@ def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | No
             note = f"No sky plot: {err}"
     return ReportInputs(solutions=tuple(solutions), names=nm, reference=reference,
                         comparison=comp, log=log, gnss=use, gnss_note=note,
-                        innovations=dict(innovations or {}), options=dict(options or {}),
+                        innovations={k: innovations_table(m) for k, m in meas.items()},
+                        measurement_use={k: measurement_use(m) for k, m in meas.items()},
+                        options=dict(options or {}),
                         title=title)
 
 
@@ -62,3 +67,16 @@ def innovations_table(measurements: pd.DataFrame) -> pd.DataFrame:
                          "value": m["innovation"].to_numpy(np.float64),
                          "sigma": np.sqrt(m["innovation_var"].to_numpy(np.float64)),
                          "unit": kinds.map(lambda k: units.get(k, "")).to_numpy()})
+
+
+def measurement_use(measurements: pd.DataFrame) -> pd.DataFrame:
+    """Per satellite: the filter's measurements ``offered``, ``used``, ``rejected`` (by its
+    innovation test) and ``slips`` (phase slips it flagged), over every kind."""
+    m = measurements.assign(sat=measurements["sat"].astype(str),
+                            used=measurements["used"].astype(bool),
+                            rejected=measurements["reason"].astype(str) == "gate",
+                            slips=measurements["slip"].astype(bool))
+    out = m.groupby("sat").agg(offered=("used", "size"), used=("used", "sum"),
+                               rejected=("rejected", "sum"), slips=("slips", "sum"))
+    return out.reset_index().astype({"offered": np.int64, "used": np.int64,
+                                     "rejected": np.int64, "slips": np.int64})

@@ -77,6 +77,8 @@ class ReportInputs:
         gnss_note: why ``gnss`` is None (shown in its section).
         innovations: per solution name, a table with ``t_gps_s, kind, value, sigma``
             (the filter's innovations), when the estimator gave them.
+        measurement_use: per solution name, per satellite ``sat, offered, used,
+            rejected, slips`` of a filter's GNSS measurements.
         planner_replays: per replay name, a figure of it, when present.
         options: the options of the command, echoed in the summary.
         title: the page title.
@@ -90,6 +92,7 @@ class ReportInputs:
     gnss: GnssUse | None = None
     gnss_note: str = ""
     innovations: Mapping[str, Any] = field(default_factory=dict)
+    measurement_use: Mapping[str, Any] = field(default_factory=dict)
     planner_replays: Mapping[str, Figure] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     title: str = "mavpost report"
@@ -342,11 +345,25 @@ def _track(inp: ReportInputs) -> str:
                 "Ground track (east/north from the first position)")
 
 
+def _filter_use(inp: ReportInputs) -> str:
+    parts = []
+    for k, (name, per) in enumerate(inp.measurement_use.items()):
+        parts.append(_img(figures.satellite_use(
+            per["sat"].tolist(), {"used": per["used"].to_numpy(), "rejected": per[
+                "rejected"].to_numpy(), "slips": per["slips"].to_numpy()}),
+            f"fig-filter-use-{k}", f"GNSS measurements of {name} per satellite: used, "
+            "rejected by its innovation test, phase slips"))
+        rows = [[_e(r.sat), str(r.offered), str(r.used), str(r.rejected), str(r.slips)]
+                for r in per.itertuples()]
+        parts.append(_table(["satellite", "measurements", "used", "rejected", "slips"], rows))
+    return "".join(parts)
+
+
 def _gnss(inp: ReportInputs) -> str:
     g = inp.gnss
     if g is None:
         return _note(inp.gnss_note or "No log with GNSS observations given (--log): no sky "
-                     "plot or measurement use.")
+                     "plot or measurement use.") + _filter_use(inp)
     sky = g.sky[np.isfinite(g.sky["el_rad"])]
     sky = sky.iloc[_thin(len(sky), 20000)]
     parts = [_img(figures.sky_plot(sky["sat"].to_numpy(), sky["az_rad"].to_numpy(),
@@ -362,7 +379,7 @@ def _gnss(inp: ReportInputs) -> str:
     rows = [[_e(r.sat), str(r.observations), str(r.used), str(r.rejected), str(r.slips_lli)]
             for r in per.itertuples()]
     parts.append(_table(["satellite", "pseudoranges", "used", "rejected", "slips (LLI)"], rows))
-    return "".join(parts)
+    return "".join(parts) + _filter_use(inp)
 
 
 def _innovations(inp: ReportInputs) -> str:

@@ -173,3 +173,21 @@ def test_a_filters_measurement_records_become_the_innovation_table() -> None:
     assert tab["kind"].tolist() == ["pseudorange", "carrier-phase range change"]
     np.testing.assert_allclose(tab["sigma"], [2.0, 0.01])
     assert tab["unit"].tolist() == ["m", "m"]
+
+
+def test_a_filters_records_give_innovations_and_per_satellite_use() -> None:
+    from mavpost.reports.assemble import measurement_use
+
+    t = T0 + np.arange(0.0, 30.0, 0.25)
+    ins = circle(t, name="ins")
+    n = len(t)
+    m = pd.DataFrame({"t_gps_s": np.repeat(t, 2), "sat": np.tile(["G01", "G02"], n),
+                      "kind": "pr", "used": np.tile([True, False], n),
+                      "reason": np.tile(["", "gate"], n), "slip": False,
+                      "innovation": 0.5, "innovation_var": 1.0, "sigma": 1.0})
+    m.loc[3, "slip"] = True
+    use = measurement_use(m)
+    assert use.to_dict("list") == {"sat": ["G01", "G02"], "offered": [n, n], "used": [n, 0],
+                                   "rejected": [0, n], "slips": [0, 1]}
+    text = render_html(report_inputs([ins], measurements={"ins": m}))
+    assert 'id="fig-filter-use-0"' in text and 'id="fig-innovations-0-0"' in text
