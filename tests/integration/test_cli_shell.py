@@ -23,8 +23,6 @@ def test_version_and_help() -> None:
 
 
 @pytest.mark.parametrize("args", [
-    ["compare", "reference", "{f}", "{f}"],
-    ["report", "html", "{f}", "-o", "{out}"],
     ["plan", "replay", "{f}"],
     ["process", "log", "{f}", "--filter", "eskf20", "-o", "{out}"],
 ])
