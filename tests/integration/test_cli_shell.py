@@ -24,7 +24,7 @@ def test_version_and_help() -> None:
 
 @pytest.mark.parametrize("args", [
     ["plan", "replay", "{f}"],
-    ["process", "log", "{f}", "--filter", "eskf20", "-o", "{out}"],
+    ["process", "log", "{f}", "--filter", "loose", "-o", "{out}"],
 ])
 def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_path: Path) -> None:
     f = tmp_path / "in.txt"
