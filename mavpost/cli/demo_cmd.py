@@ -2,42 +2,41 @@
 
 from __future__ import annotations
 
-import click
+import time
 
-from mavpost.cli.common import Progress, progress_option
+import click
 
 
 @click.command()
-@click.option("-o", "--outdir", type=click.Path(), default="mavpost-demo",
-              show_default=True,
-              help="Where the results go (created if missing; the folder above must exist).")
-@progress_option
-def demo(outdir: str, progress: bool | None) -> None:
-    """Run the main job on the bundled sample flight and compare with its reference.
+@click.argument("outdir", required=False, type=click.Path(file_okay=False))
+@click.option("-o", "--outdir", "outdir_opt", type=click.Path(file_okay=False), default=None,
+              help="Where the results go (same as OUTDIR).  [default: mavpost-demo]")
+@click.option("--estimator", "estimators", multiple=True,
+              help="Run only this estimator (tdcp17, tdcp20, gnss); may be repeated.  "
+              "[default: all]")
+def demo(outdir: str | None, outdir_opt: str | None, estimators: tuple[str, ...]) -> None:
+    """Run the main job on the bundled sample flight into OUTDIR (default mavpost-demo).
 
-    Today that is the GNSS-only solution (SPP positions, TDCP velocities); the
-    integrated GPS/INS filters and the HTML report join as they are built.  It takes
-    some seconds; the first run on a machine also compiles mavpost's numerical code
-    once, which can take a minute or more.
+    Processes the flight with each estimator, compares the solutions with the flight's
+    reference navigation system, and writes the solutions, the statistics (JSON) and
+    the HTML report; prints the report's path and the Table-1 numbers.  The first run on
+    a machine also compiles mavpost's numerical code once, which can take a minute or more.
     """
-    from mavpost.fileio import check_output_dir, sidecar_path
+    from mavpost.demo import run_demo, select_estimators
+    from mavpost.fileio import check_output_dir
 
-    check_output_dir(outdir, what="-o")
-    from mavpost.demo import run_demo
+    if outdir and outdir_opt and outdir != outdir_opt:
+        raise click.UsageError("give the output folder once (OUTDIR or --outdir)")
+    target = check_output_dir(outdir or outdir_opt or "mavpost-demo", what="output folder")
+    t0 = time.monotonic()
 
-    with Progress("demo", 1, progress) as bar:
-        bar.note("demo: processing the sample flight (the first run on this machine also "
-                 "compiles the numerical code once)")
-        with bar.step("sample flight: read, solve, compare, write"):
-            res = run_demo(outdir)
-    click.echo(f"sample flight: {res.n_epochs['gnss']} GNSS epochs with a position")
-    for name, st in res.stats.items():
-        def rms(cols: tuple[str, ...], st: dict = st) -> str:
-            return " / ".join(f"{st[c]['rms']:.3g}" if st[c].get("n") else "-" for c in cols)
-        click.echo(f"{name} vs reference, RMS N/E/D: position "
-                   f"{rms(('dn_m', 'de_m', 'dd_m'))} m, velocity "
-                   f"{rms(('dvn_mps', 'dve_mps', 'dvd_mps'))} m/s")
+    def progress(msg: str) -> None:
+        click.echo(f"{time.monotonic() - t0:6.1f} s  {msg}", err=True)
+
+    progress("processing the sample flight (the first run on this machine also compiles "
+             "the numerical code once)")
+    res = run_demo(target, progress=progress, estimators=select_estimators(estimators))
     for p in res.files:
         click.echo(f"wrote {p}")
-        if p.suffix == ".csv" and sidecar_path(p).is_file():
-            click.echo(f"wrote {sidecar_path(p)}")
+    click.echo(res.table)
+    click.echo(f"report: {res.report}")
