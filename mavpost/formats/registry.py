@@ -261,3 +261,5 @@ register(Reader(
     read=_lazy("mavpost.formats.rtklib_pos", "read"),
     read_all=_lazy("mavpost.formats.rtklib_pos", "read_all"),
 ))
+register(Reader("carmen", "CARMEN log (FLASER/ROBOTLASER1)", sniff=_lazy(
+    "mavpost.formats.carmen", "sniff"), read=_lazy("mavpost.formats.carmen", "read")))

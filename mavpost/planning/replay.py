@@ -1,0 +1,550 @@
+"""Replay of the planners over a log's laser scans, cycle by cycle, with metrics.
+
+Every scan (in order) is ray-cast into the evidence grid and fed to the moving-obstacle
+tracker (:mod:`mavpost.planning.grid`, :mod:`mavpost.planning.tracking`).  Every
+``every``-th scan is a *planning cycle*: from the vehicle's state at that scan, each
+planner plans to the cycle's goal in the world sensed so far (the static distance field
+plus the tracked obstacles swept over ``horizon_s``), once per seed.
+
+Goals (``goal`` in :class:`ReplayConfig`):
+
+* ``"waypoints"``: the next of the log's mission waypoints (``meta.extra["waypoints"]``,
+  (x, y[, z]) in the planning frame) that is farther than ``beyond_m / 2``;
+* a fixed point (x, y[, z]);
+* ``"beyond"`` (the default when the log has no waypoints): a goal placed *beyond a
+  detected obstacle*.  The cycle's scan is split into clusters of returns; cluster
+  number (cycle index mod number of clusters) among those nearer than
+  ``goal_max_range_m`` is taken (so that every obstacle in view gets its turn), and the
+  goal is put on the ray of its middle beam, ``beyond_m`` behind the return (pushed
+  further, up to three times, while that point is blocked), at the height of the ray
+  but no lower than ``min_alt_m``.  The straight path to such a goal crosses the
+  obstacle, so the planners have to work.  A goal is kept for ``goal_hold_s`` while no
+  new obstacle is in view and it still lies ahead.
+
+Per cycle the replay records whether the straight line start → goal was blocked in the
+sensed world, and per planner and seed: status, planning time, time to the first
+solution, validity checks, nodes, path length, the smallest clearance in the sensed world
+and — where a truth world is given — to the *true* obstacles (checked every 0.5 m, with
+the moving obstacle at the time the vehicle would be there at its speed), the turn rate
+and bank along the path (kinodynamic: of its controls; geometric: what the polyline's
+corners would need), climb, and whether the potential field was trapped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mavpost.errors import ConfigError, DataError
+from mavpost.planning.apf import PotentialField
+from mavpost.planning.base import (
+    SUCCESS,
+    Planner,
+    PlanResult,
+    Problem,
+    VehicleLimits,
+    path_length,
+    polyline_turns,
+)
+from mavpost.planning.grid import EvidenceGrid, GridSpec
+from mavpost.planning.kino import KinoRRT
+from mavpost.planning.rrt import RRT, RRTConnect
+from mavpost.planning.scans import ScanBeams
+from mavpost.planning.tracking import Tracker, TrackerConfig, split_clusters
+from mavpost.planning.truth import TruthWorld
+from mavpost.planning.world import Checker, World, path_clearance, stack_worlds
+
+FloatArray = npt.NDArray[np.float64]
+
+PLANNER_NAMES = ("apf", "rrt", "rrt-goal", "rrt-connect", "kino-rrt")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """How a replay runs.  Fields left None take the preset of the log's kind: ``air``
+    (3-D, a flight with a navigation solution) or ``ground`` (2-D, a planar log).
+
+    Attributes:
+        planners: names from :data:`PLANNER_NAMES`.
+        seeds: seeds per cycle and planner (0 … seeds−1, offset by ``seed``).
+        seed: base seed.
+        every: scans per planning cycle (1: every scan).
+        max_cycles: stop after this many planning cycles with a goal (None: all).
+        goal: ``"auto"``, ``"beyond"``, ``"waypoints"`` or a point (x, y[, z]).
+        vehicle_radius_m, margin_m: safety radius = their sum.
+        cell_m: grid cell size.
+        shadow_m: blocked depth behind each return until seen free.
+        free_band_m: 3-D beams mark free only within this height of the laser.
+        beyond_m: how far behind a return a goal is placed.
+        goal_max_range_m: returns farther than this are not used for goals.
+        goal_hold_s: how long a goal is kept when nothing new is in view.
+        box_margin_m: the planning box is the start-goal box grown by this.
+        min_alt_m, alt_band_m: 3-D box: z within ±alt_band of start and goal, and at
+            least ``min_alt_m`` above the frame's origin (the take-off point).
+        horizon_s: how far ahead moving obstacles are swept.
+        speed_mps: the planning speed (None: the vehicle's speed at the cycle, at least
+            ``min_speed_mps``).
+        min_speed_mps: lower bound of the planning speed (ground logs stand still).
+        limits: fixed-wing limits (kinodynamic planner).
+        max_iter: sampling budget of the RRT family (kinodynamic: 3/5 of it).
+        apf_rho0_m: potential field influence distance (None: 3 safety radii).
+    """
+
+    planners: tuple[str, ...] = PLANNER_NAMES
+    seeds: int = 1
+    seed: int = 0
+    every: int = 1
+    max_cycles: int | None = None
+    goal: str | tuple[float, ...] = "auto"
+    vehicle_radius_m: float | None = None
+    margin_m: float | None = None
+    cell_m: float | None = None
+    shadow_m: float | None = None
+    free_band_m: float | None = None
+    beyond_m: float | None = None
+    goal_max_range_m: float | None = None
+    goal_hold_s: float | None = None
+    box_margin_m: float | None = None
+    min_alt_m: float = 20.0
+    alt_band_m: float = 40.0
+    horizon_s: float | None = None
+    speed_mps: float | None = None
+    min_speed_mps: float | None = None
+    limits: VehicleLimits = field(default_factory=VehicleLimits)
+    max_iter: int = 5000
+    apf_rho0_m: float | None = None
+
+    def __post_init__(self) -> None:
+        bad = [p for p in self.planners if p not in PLANNER_NAMES]
+        if bad or not self.planners:
+            raise ConfigError(f"unknown planner(s) {bad}; choose from {', '.join(PLANNER_NAMES)}")
+        if self.seeds < 1 or self.every < 1:
+            raise ConfigError("seeds and every must be at least 1")
+
+
+PRESETS: dict[str, dict[str, float]] = {
+    # a small fixed-wing (2 m span) with a long-range laser at 10 Hz
+    "air": {"vehicle_radius_m": 1.0, "margin_m": 4.0, "cell_m": 2.0, "shadow_m": 60.0,
+            "free_band_m": 20.0, "beyond_m": 100.0, "goal_max_range_m": 400.0,
+            "goal_hold_s": 5.0, "box_margin_m": 150.0, "horizon_s": 30.0,
+            "min_speed_mps": 15.0},
+    # an indoor robot (~0.5 m wide) with a planar laser
+    "ground": {"vehicle_radius_m": 0.3, "margin_m": 0.1, "cell_m": 0.1, "shadow_m": 0.3,
+               "free_band_m": float("inf"), "beyond_m": 1.5, "goal_max_range_m": 8.0,
+               "goal_hold_s": 5.0, "box_margin_m": 3.0, "horizon_s": 10.0,
+               "min_speed_mps": 0.3},
+}
+
+
+def resolve(cfg: ReplayConfig, kind: str) -> ReplayConfig:
+    """The config with every None field taken from the preset of ``kind``."""
+    pre = PRESETS[kind]
+    return replace(cfg, **{k: v for k, v in pre.items() if getattr(cfg, k) is None})
+
+
+def make_planner(name: str, cfg: ReplayConfig, limits: VehicleLimits) -> Planner:
+    """The planner of a name, with the replay's budgets."""
+    r_safe = float(cfg.vehicle_radius_m or 0) + float(cfg.margin_m or 0)
+    if name == "apf":
+        rho0 = cfg.apf_rho0_m or 3.0 * r_safe
+        return PotentialField(rho0_m=rho0, step_m=max(r_safe / 2, 0.05),
+                              progress_tol_m=r_safe / 4, max_steps=max(cfg.max_iter, 500))
+    if name == "rrt":
+        return RRT(goal_bias=0.0, max_iter=cfg.max_iter, name="rrt")
+    if name == "rrt-goal":
+        return RRT(goal_bias=0.05, max_iter=cfg.max_iter, name="rrt-goal")
+    if name == "rrt-connect":
+        return RRTConnect(max_iter=cfg.max_iter)
+    return KinoRRT(limits=limits, max_iter=max(3 * cfg.max_iter // 5, 100))
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One planning cycle: its scan, state, goal and the planners' records."""
+
+    scan: int
+    t_gps_s: float
+    start_m: FloatArray
+    goal_m: FloatArray
+    goal_source: str
+    blocked_straight: bool
+    goal_obstacle: int | None
+    records: tuple[dict[str, Any], ...]
+    paths: Mapping[str, FloatArray]
+
+
+@dataclass(frozen=True)
+class PlanReplay:
+    """The result of a replay.
+
+    Attributes:
+        config: the resolved configuration.
+        kind: ``air`` or ``ground``.
+        frame, pose_source: words for the frame and the pose source.
+        n_scans: scans replayed; cycles: the cycles with a goal.
+        n_cycles_total: planning cycles (with or without a goal).
+        map_spec, occupied, blocked: the final map.
+        track_m: (N, dim) the vehicle's positions at the scans.
+        tracks: moving-obstacle track states (t, centre, velocity, status) over time.
+        truth: the truth world used for checking (None: none given).
+        truth_track_m: the vehicle track in the truth frame (3-D) or None.
+        obstacle_kinds: labels of the truth obstacles.
+    """
+
+    config: ReplayConfig
+    kind: str
+    frame: str
+    pose_source: str
+    n_scans: int
+    cycles: tuple[Cycle, ...]
+    n_cycles_total: int
+    map_spec: GridSpec
+    occupied: npt.NDArray[np.bool_]
+    blocked: npt.NDArray[np.bool_]
+    track_m: FloatArray
+    tracks: tuple[dict[str, Any], ...]
+    truth_path: str | None
+    obstacle_kinds: tuple[str, ...] = ()
+
+    def records(self) -> list[dict[str, Any]]:
+        """Every planner record of every cycle (one per planner and seed)."""
+        return [r for c in self.cycles for r in c.records]
+
+    def summary(self) -> dict[str, Any]:
+        """Per-planner statistics and the replay's counts (see :func:`summarise`)."""
+        return summarise(self)
+
+
+def _stats(x: Sequence[float]) -> dict[str, float | None]:
+    a = np.asarray([v for v in x if v is not None and np.isfinite(v)], dtype=np.float64)
+    if a.size == 0:
+        return {"median": None, "p90": None, "max": None, "n": 0}
+    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
+            "max": float(a.max()), "n": int(a.size)}
+
+
+def summarise(rep: PlanReplay) -> dict[str, Any]:
+    """Per planner: success share, and median / p90 / max over cycles and seeds of time,
+    time to first solution, checks, length, clearances, turn rate, bank; counts of the
+    replay (cycles, blocked straight lines, obstacles planned around)."""
+    out: dict[str, Any] = {"planners": {}}
+    recs = rep.records()
+    for name in rep.config.planners:
+        rs = [r for r in recs if r["planner"] == name]
+        ok = [r for r in rs if r["status"] == SUCCESS]
+        d: dict[str, Any] = {
+            "runs": len(rs), "successes": len(ok),
+            "success_share": (len(ok) / len(rs)) if rs else None,
+            "statuses": {s: sum(r["status"] == s for r in rs)
+                         for s in sorted({r["status"] for r in rs})},
+            "time_s": _stats([r["time_s"] for r in rs]),
+            "time_first_s": _stats([r["time_first_s"] for r in ok]),
+            "checks": _stats([r["checks"] for r in rs]),
+            "length_m": _stats([r["length_m"] for r in ok]),
+            "min_clearance_sensed_m": _stats([r["min_clearance_sensed_m"] for r in ok]),
+            "max_turn_rate_dps": _stats([r["max_turn_rate_dps"] for r in ok]),
+            "max_bank_deg": _stats([r["max_bank_deg"] for r in ok]),
+        }
+        if rep.truth_path is not None:
+            d["min_clearance_true_m"] = _stats([r["min_clearance_true_m"] for r in ok])
+            d["true_collisions"] = sum(bool(r["true_collision"]) for r in ok)
+        if name == "apf":
+            d["trapped"] = sum(bool(r["trapped"]) for r in rs)
+        if name == "kino-rrt":
+            d["max_climb_mps"] = _stats([r["max_climb_mps"] for r in ok])
+            d["limit_violations"] = sum(bool(r["limit_violation"]) for r in ok)
+        out["planners"][name] = d
+    blocked = [c for c in rep.cycles if c.blocked_straight]
+    solved_around: set[int] = set()
+    seen: set[int] = set()
+    for c in rep.cycles:
+        if c.goal_obstacle is None:
+            continue
+        seen.add(c.goal_obstacle)
+        if c.blocked_straight and any(r["status"] == SUCCESS for r in c.records):
+            solved_around.add(c.goal_obstacle)
+    out["cycles"] = {"planning_cycles": rep.n_cycles_total, "with_goal": len(rep.cycles),
+                     "straight_path_blocked": len(blocked)}
+    if rep.truth_path is not None:
+        out["obstacles"] = {"in_truth_world": len(rep.obstacle_kinds),
+                            "goal_targets": sorted(seen),
+                            "planned_around": sorted(solved_around),
+                            "n_planned_around": len(solved_around)}
+    out["moving_tracks"] = sorted({int(t["id"]) for t in rep.tracks if t["status"] == "moving"})
+    return out
+
+
+class _Goals:
+    """The goal rule of a replay (see module docstring)."""
+
+    def __init__(self, cfg: ReplayConfig, beams: ScanBeams, waypoints: FloatArray | None) -> None:
+        self.cfg = cfg
+        self.beams = beams
+        self.wp = waypoints
+        self.wp_i = 0
+        self.held: tuple[FloatArray, float, str, FloatArray | None] | None = None
+        self.fixed: FloatArray | None = None
+        g = cfg.goal
+        if not isinstance(g, str):
+            v = np.asarray(g, dtype=np.float64)
+            if len(v) < beams.dim:
+                v = np.concatenate([v, [beams.pos_m[0, 2] if beams.dim == 3 else 0.0]])
+            self.fixed = v[:beams.dim]
+            self.mode = "fixed"
+        elif g in ("auto", "waypoints") and waypoints is not None and len(waypoints):
+            self.mode = "waypoints"
+        elif g == "waypoints":
+            raise DataError("the log holds no mission waypoints; use the goal 'beyond' "
+                            "(behind detected obstacles) or give a goal point")
+        else:
+            self.mode = "beyond"
+
+    def pick(self, k: int, n_cycle: int, clusters: list[npt.NDArray[np.int64]],
+             blocked_at: Any) -> tuple[FloatArray, str, FloatArray | None] | None:
+        """(goal, how it was chosen, the return it lies behind) for scan k, or None."""
+        b, cfg = self.beams, self.cfg
+        pos = b.pos_m[k]
+        if self.mode == "fixed":
+            assert self.fixed is not None
+            return self.fixed, "given goal", None
+        if self.mode == "waypoints":
+            assert self.wp is not None
+            while self.wp_i < len(self.wp) and float(np.linalg.norm(
+                    self.wp[self.wp_i][:2] - pos[:2])) < float(cfg.beyond_m or 0) / 2:
+                self.wp_i += 1
+            if self.wp_i >= len(self.wp):
+                return None
+            return self.wp[self.wp_i][:b.dim], f"waypoint {self.wp_i}", None
+        r = b.range_m[k]
+        near = [c for c in clusters if float(np.median(r[c])) <= float(cfg.goal_max_range_m or 0)]
+        t = float(b.t_gps_s[k])
+        if near:
+            cl = near[n_cycle % len(near)]
+            j = int(cl[len(cl) // 2])
+            hit = b.origin_m[k] + r[j] * b.dir_m[k, j]
+            for push in range(4):
+                g = b.origin_m[k] + (r[j] + float(cfg.beyond_m or 0) * (1 + 0.5 * push)) \
+                    * b.dir_m[k, j]
+                if b.dim == 3:
+                    g[2] = min(g[2], -cfg.min_alt_m)
+                if not blocked_at(g):
+                    self.held = (g, t, f"beyond the return of beam {j} of scan {k}", hit)
+                    return g, self.held[2], hit
+        if self.held is not None:
+            g, t_set, how, hit = self.held
+            ahead = float(np.dot(g[:2] - pos[:2], b.vel_mps[k, :2])) > 0
+            far = float(np.linalg.norm(g - pos)) > float(cfg.beyond_m or 0) / 2
+            if t - t_set <= float(cfg.goal_hold_s or 0) and ahead and far:
+                return g, how + " (held)", hit
+        return None
+
+
+def _kind(beams: ScanBeams) -> str:
+    return "air" if beams.dim == 3 else "ground"
+
+
+def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
+           waypoints: FloatArray | None = None,
+           progress: Any = None) -> PlanReplay:
+    """Replay the planners over the scans (see module docstring).
+
+    Args:
+        beams: the scans' beams and the vehicle's states (:mod:`mavpost.planning.scans`).
+        cfg: the replay configuration (None fields from the preset of the log's kind).
+        truth: the true obstacle world, for checking only (never planned in).
+        waypoints: (W, dim) mission waypoints in the planning frame, or None.
+        progress: optional callable(k, n) told of each scan.
+    Raises:
+        DataError: the log is unsuitable (no scans, a truth world for a planar log).
+    """
+    if len(beams) == 0:
+        raise DataError("no laser scans to replay")
+    kind = _kind(beams)
+    cfg = resolve(cfg, kind)
+    if truth is not None and beams.origin_lla is None:
+        raise DataError("a truth world needs a flight's navigation frame; this log is planar")
+    dim = beams.dim
+    r_safe = float(cfg.vehicle_radius_m or 0) + float(cfg.margin_m or 0)
+    reach = min(beams.max_range_m, float(cfg.goal_max_range_m or 0) + float(cfg.beyond_m or 0)
+                * 2.5 + float(cfg.box_margin_m or 0))
+    lo_xy = beams.pos_m[:, :2].min(axis=0) - reach
+    hi_xy = beams.pos_m[:, :2].max(axis=0) + reach
+    spec = GridSpec.covering(lo_xy, hi_xy, float(cfg.cell_m or 1))
+    if spec.nx * spec.ny > 60_000_000:
+        raise ConfigError(f"the map would need {spec.nx} × {spec.ny} cells; give a larger "
+                          "cell size")
+    grid = EvidenceGrid(spec, shadow_m=float(cfg.shadow_m or 0),
+                        free_band_m=float(cfg.free_band_m or np.inf))
+    tracker = Tracker(TrackerConfig(gap_min_m=max(3 * float(cfg.cell_m or 1), 0.2),
+                                    gate_m=max(15.0 if kind == "air" else 0.5, 4 * r_safe),
+                                    min_speed_mps=1.0 if kind == "air" else 0.3,
+                                    radius_pad_m=r_safe / 2))
+    planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
+    goals = _Goals(cfg, beams, waypoints)
+    dalpha = float(np.median(np.abs(np.diff(np.arctan2(beams.dir_m[0, :, 1],
+                                                       beams.dir_m[0, :, 0]))))) \
+        if beams.dir_m.shape[1] > 1 else 0.01
+    cycles: list[Cycle] = []
+    n_total = 0
+    n = len(beams)
+    for k in range(n):
+        if progress is not None:
+            progress(k, n)
+        pts, ok = beams.hit_points(k)
+        r = beams.range_m[k]
+        clusters = split_clusters(pts, ok, np.where(ok, r, 0.0), dalpha, tracker.cfg.gap_min_m)
+        prior = grid.prior_free(pts[:, :2])
+        static = tracker.update(float(beams.t_gps_s[k]), pts, clusters, prior)
+        grid.integrate(np.broadcast_to(beams.origin_m[k], pts.shape), beams.dir_m[k], r,
+                       beams.max_range_m, static)
+        if k % cfg.every:
+            continue
+        n_total += 1
+        if cfg.max_cycles is not None and len(cycles) >= cfg.max_cycles:
+            break
+        start = beams.pos_m[k].copy()
+        if dim == 3 and -start[2] < cfg.min_alt_m:
+            continue
+        blk = grid.blocked()
+
+        def blocked_at(g: FloatArray, blk: npt.NDArray[np.bool_] = blk) -> bool:
+            i, j = spec.index(g[None, :2])
+            inside = 0 <= i[0] < spec.nx and 0 <= j[0] < spec.ny
+            if not inside:
+                return True
+            rr = int(np.ceil(r_safe / spec.cell_m))
+            win = blk[max(i[0] - rr, 0):i[0] + rr + 1, max(j[0] - rr, 0):j[0] + rr + 1]
+            return bool(win.any())
+
+        picked = goals.pick(k, n_total - 1, clusters, blocked_at)
+        if picked is None:
+            continue
+        goal, how, hit = picked
+        lo, hi = _box(start, goal, cfg, dim)
+        rho0 = cfg.apf_rho0_m or 3.0 * r_safe
+        static_world = grid.world(lo, hi, dim, pad_m=rho0 + r_safe)
+        speed = cfg.speed_mps or max(float(np.linalg.norm(beams.vel_mps[k])),
+                                     float(cfg.min_speed_mps or 0))
+        swept = tracker.swept_world(float(beams.t_gps_s[k]), float(cfg.horizon_s or 0), dim)
+        world: World = stack_worlds(dim, [static_world] + ([swept] if swept else []))
+        straight = Checker(world, r_safe, lo, hi)
+        blocked_line = not straight.edge_free(start, goal)
+        goal_obstacle = None
+        if truth is not None and hit is not None:
+            ce = truth.world.clearance_each(truth.from_ecef(beams.to_ecef(hit[None])),
+                                            np.array([beams.t_gps_s[k]]))
+            goal_obstacle = int(np.argmin(ce[0]))
+        heading = float(beams.heading_rad[k])
+        vel = beams.vel_mps[k]
+        gamma = float(np.arctan2(-vel[2], np.hypot(vel[0], vel[1]))) if dim == 3 else 0.0
+        records: list[dict[str, Any]] = []
+        paths: dict[str, FloatArray] = {}
+        for pi, (name, planner) in enumerate(planners.items()):
+            for s in range(cfg.seeds):
+                rng = np.random.default_rng([cfg.seed, s, k, pi])
+                ck = Checker(world, r_safe, lo, hi)
+                prob = Problem(ck, start, goal, goal_tol_m=r_safe, t0_s=float(beams.t_gps_s[k]),
+                               heading_rad=heading, gamma_rad=gamma, speed_mps=speed)
+                res = planner.plan(prob, rng)
+                rec = _record(res, k, s, beams, world, truth, speed, cfg, r_safe)
+                records.append(rec)
+                if s == 0 and res.success:
+                    paths[name] = res.samples if res.samples is not None else res.path
+        cycles.append(Cycle(k, float(beams.t_gps_s[k]), start, goal, how, blocked_line,
+                            goal_obstacle, tuple(records), paths))
+    hist = tuple({"t_gps_s": h.t_gps_s, "id": h.id, "centre_m": h.centre_m.tolist(),
+                  "velocity_mps": h.velocity_mps.tolist(), "radius_m": h.radius_m,
+                  "status": h.status, "n_seen": h.n_seen} for h in tracker.history)
+    return PlanReplay(cfg, kind, beams.frame, beams.pose_source, n, tuple(cycles), n_total,
+                      spec, grid.occupied(), grid.blocked(), beams.pos_m.copy(), hist,
+                      None if truth is None else truth.path,
+                      () if truth is None else truth.kinds)
+
+
+def _box(start: FloatArray, goal: FloatArray, cfg: ReplayConfig,
+         dim: int) -> tuple[FloatArray, FloatArray]:
+    m = float(cfg.box_margin_m or 0)
+    lo = np.minimum(start, goal) - m
+    hi = np.maximum(start, goal) + m
+    if dim == 3:
+        lo[2] = min(start[2], goal[2]) - cfg.alt_band_m
+        hi[2] = min(max(start[2], goal[2]) + cfg.alt_band_m, -cfg.min_alt_m)
+        lo[2] = min(lo[2], hi[2] - 1.0)
+    return lo, hi
+
+
+def _record(res: PlanResult, k: int, seed: int, beams: ScanBeams, world: World,
+            truth: TruthWorld | None, speed: float, cfg: ReplayConfig,
+            r_safe: float) -> dict[str, Any]:
+    rec: dict[str, Any] = {
+        "scan": k, "seed": seed, "planner": res.planner, "status": res.status,
+        "time_s": res.time_s, "time_first_s": res.time_first_s, "checks": res.n_checks,
+        "nodes": res.n_nodes, "trapped": res.trapped, "length_m": None,
+        "min_clearance_sensed_m": None, "min_clearance_true_m": None, "true_collision": None,
+        "max_turn_rate_dps": None, "max_bank_deg": None, "max_climb_mps": None,
+        "limit_violation": None,
+    }
+    if not res.success:
+        return rec
+    dense = res.samples if res.samples is not None else res.path
+    rec["length_m"] = path_length(dense)
+    t0 = float(beams.t_gps_s[k])
+    if res.sample_t_s is not None:
+        times = res.sample_t_s
+    else:
+        seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+        times = t0 + np.concatenate([[0.0], np.cumsum(seg)]) / max(speed, 1e-6)
+    rec["min_clearance_sensed_m"] = float(path_clearance(world, dense, 0.5, times)[1].min())
+    if truth is not None:
+        p_w = truth.from_ecef(beams.to_ecef(dense))
+        c = path_clearance(truth.world, p_w, 0.5, times)[1]
+        rec["min_clearance_true_m"] = float(c.min())
+        rec["true_collision"] = bool(c.min() < float(cfg.vehicle_radius_m or 0))
+    if res.controls:
+        om = np.abs(res.controls["turn_rate_rps"])
+        bank = np.abs(res.controls["bank_rad"])
+        climb = np.abs(res.controls["climb_mps"])
+        v = res.controls["speed_mps"]
+        lim = cfg.limits
+        tol = 1e-9
+        rec["max_turn_rate_dps"] = float(np.rad2deg(om.max()))
+        rec["max_bank_deg"] = float(np.rad2deg(bank.max()))
+        rec["max_climb_mps"] = float(climb.max()) if beams.dim == 3 else 0.0
+        rec["limit_violation"] = bool(
+            np.any(om > lim.max_turn_rate_rps(v) + tol) or np.any(bank > lim.max_bank_rad + tol)
+            or np.any(climb > lim.max_climb_mps + tol)
+            or np.any(v < lim.speed_range_mps[0] - tol) or np.any(v > lim.speed_range_mps[1] + tol))
+    else:
+        om, bank = polyline_turns(res.path, speed)
+        rec["max_turn_rate_dps"] = float(np.rad2deg(om.max())) if om.size else 0.0
+        rec["max_bank_deg"] = float(np.rad2deg(bank.max())) if bank.size else 0.0
+    return rec
+
+
+def replay_json(rep: PlanReplay, include_paths: bool = True) -> dict[str, Any]:
+    """The replay as plain JSON: configuration, frame, pose source, summary, cycles."""
+    cfg = asdict(rep.config)
+    out: dict[str, Any] = {
+        "what": "mavpost plan replay",
+        "config": cfg,
+        "kind": rep.kind,
+        "frame": rep.frame,
+        "pose_source": rep.pose_source,
+        "truth_world": rep.truth_path,
+        "n_scans": rep.n_scans,
+        "summary": rep.summary(),
+        "cycles": [
+            {"scan": c.scan, "t_gps_s": c.t_gps_s, "start_m": c.start_m.tolist(),
+             "goal_m": c.goal_m.tolist(), "goal_source": c.goal_source,
+             "straight_path_blocked": c.blocked_straight, "goal_obstacle": c.goal_obstacle,
+             "records": list(c.records),
+             **({"paths_seed0": {k: v.tolist() for k, v in c.paths.items()}}
+                if include_paths else {})}
+            for c in rep.cycles],
+    }
+    return out
+
