@@ -222,9 +222,9 @@ class PlanReplay:
 def _stats(x: Sequence[float]) -> dict[str, float | None]:
     a = np.asarray([v for v in x if v is not None and np.isfinite(v)], dtype=np.float64)
     if a.size == 0:
-        return {"median": None, "p90": None, "max": None, "n": 0}
-    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
-            "max": float(a.max()), "n": int(a.size)}
+        return {"min": None, "median": None, "p90": None, "max": None, "n": 0}
+    return {"min": float(a.min()), "median": float(np.median(a)),
+            "p90": float(np.percentile(a, 90)), "max": float(a.max()), "n": int(a.size)}
 
 
 def summarise(rep: PlanReplay) -> dict[str, Any]:

@@ -65,6 +65,16 @@ class ScanBeams:
     def __len__(self) -> int:
         return len(self.t_gps_s)
 
+    def select(self, keep: npt.ArrayLike) -> ScanBeams:
+        """The scans picked by a boolean mask or an index array (same frame)."""
+        import dataclasses
+
+        k = np.asarray(keep)
+        return dataclasses.replace(
+            self, t_gps_s=self.t_gps_s[k], origin_m=self.origin_m[k], dir_m=self.dir_m[k],
+            range_m=self.range_m[k], pos_m=self.pos_m[k], vel_mps=self.vel_mps[k],
+            heading_rad=self.heading_rad[k])
+
     def hit_points(self, k: int) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         """(M, dim) end points of scan k's beams and (M,) which beams returned."""
         r = self.range_m[k]
