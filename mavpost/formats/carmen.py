@@ -187,6 +187,8 @@ def read_carmen(path: str | Path, fov_rad: float | None = None, start_rad: float
     return FlightLog(laser=scans, meta=meta)
 
 
-def read(path: Path) -> FlightLog:
-    """Registry entry: :func:`read_carmen` with CARMEN's beam-geometry rules."""
-    return read_carmen(path)
+def read(path: Path, fov_rad: float | None = None, start_rad: float | None = None,
+         increment_rad: float | None = None) -> FlightLog:
+    """Registry entry: :func:`read_carmen`; the overrides come as reader options
+    (``{"carmen": {"fov_rad": …}}``), CARMEN's rules otherwise."""
+    return read_carmen(path, fov_rad, start_rad, increment_rad)
