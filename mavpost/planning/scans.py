@@ -178,15 +178,73 @@ def beams_from_poses(scans: LaserScans, source: str = "the poses logged with the
         "towards y)", origin_lla=None, pose_source=source)
 
 
+def match_scans(scans: LaserScans, iterations: int = 30, max_pair_m: float = 0.3,
+                max_range_m: float | None = None) -> FloatArray:
+    """Planar poses (N, 3) of pose-less scans by scan matching: each scan is aligned to the
+    previous one by point-to-point ICP (nearest neighbours by ``scipy.spatial.cKDTree``,
+    the rigid motion by the SVD of the cross-covariance, pairs farther than ``max_pair_m``
+    left out), starting from the previous step's motion; the poses chain the motions from
+    (0, 0, 0).  Written here because scipy has no ICP; it drifts slowly, as odometry does.
+    """
+    from scipy.spatial import cKDTree
+
+    a = np.asarray(scans.angles_rad, dtype=np.float64)
+    rmax = scans.max_range_m if max_range_m is None else max_range_m
+    pts = []
+    for r in scans.ranges_m:
+        ok = np.isfinite(r) & (r < rmax)
+        pts.append(np.stack([r[ok] * np.cos(a[ok]), r[ok] * np.sin(a[ok])], axis=1))
+    poses = np.zeros((len(pts), 3))
+    step = np.zeros(3)
+    for k in range(1, len(pts)):
+        ref, cur = pts[k - 1], pts[k]
+        if len(ref) < 10 or len(cur) < 10:
+            poses[k] = _compose(poses[k - 1], step)
+            continue
+        tree = cKDTree(ref)
+        th, t = step[2], step[:2].copy()
+        for _ in range(iterations):
+            R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+            q = cur @ R.T + t
+            d, i = tree.query(q)
+            m = d < max_pair_m
+            if m.sum() < 10:
+                break
+            src, dst = cur[m], ref[i[m]]
+            cs, cd = src.mean(axis=0), dst.mean(axis=0)
+            u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
+            Rn = (u @ vt).T
+            if np.linalg.det(Rn) < 0:
+                vt[-1] *= -1
+                Rn = (u @ vt).T
+            th_new = float(np.arctan2(Rn[1, 0], Rn[0, 0]))
+            t_new = cd - Rn @ cs
+            done = abs(th_new - th) < 1e-5 and float(np.linalg.norm(t_new - t)) < 1e-5
+            th, t = th_new, t_new
+            if done:
+                break
+        step = np.array([t[0], t[1], th])
+        poses[k] = _compose(poses[k - 1], step)
+    return poses
+
+
+def _compose(p: FloatArray, d: FloatArray) -> FloatArray:
+    """Pose p followed by the motion d given in p's frame."""
+    c, s = np.cos(p[2]), np.sin(p[2])
+    return np.array([p[0] + c * d[0] - s * d[1], p[1] + s * d[0] + c * d[1],
+                     float(np.angle(np.exp(1j * (p[2] + d[2]))))])
+
+
 def scan_beams(log: FlightLog, solution: NavSolution | None = None,
                solution_name: str = "") -> ScanBeams:
     """The beams of a log's laser scans with the best pose source it offers.
 
     Order: the given ``solution``; else the log's reference channel; else the planar poses
-    logged with the scans.
+    logged with the scans; else poses from matching consecutive scans (:func:`match_scans`,
+    2-D).
 
     Raises:
-        DataError: the log has no laser scans, or no pose source.
+        DataError: the log has no laser scans.
     """
     if log.laser is None or len(log.laser) == 0:
         raise DataError("the log holds no laser scans; plan replay needs a laser channel "
@@ -201,5 +259,8 @@ def scan_beams(log: FlightLog, solution: NavSolution | None = None,
                                    C_br=log.meta.C_br)
     if log.laser.poses is not None:
         return beams_from_poses(log.laser)
-    raise DataError("the log has laser scans but no poses: no reference channel, no poses "
-                    "with the scans; give a navigation solution of the flight with --solution")
+    import dataclasses
+
+    matched = dataclasses.replace(log.laser, poses=match_scans(log.laser))
+    return beams_from_poses(matched, "scan matching of consecutive scans (ICP): the log has "
+                            "no poses")
