@@ -116,7 +116,10 @@ class PlanResult:
 class Planner(Protocol):
     """The interface every planner follows."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The planner's name."""
+        ...
 
     def plan(self, problem: Problem, rng: np.random.Generator) -> PlanResult:
         """Plan from ``problem.start`` to ``problem.goal``."""

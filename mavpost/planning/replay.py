@@ -142,8 +142,8 @@ PRESETS: dict[str, dict[str, float]] = {
 
 def resolve(cfg: ReplayConfig, kind: str) -> ReplayConfig:
     """The config with every None field taken from the preset of ``kind``."""
-    pre = PRESETS[kind]
-    return replace(cfg, **{k: v for k, v in pre.items() if getattr(cfg, k) is None})
+    pre: dict[str, Any] = {k: v for k, v in PRESETS[kind].items() if getattr(cfg, k) is None}
+    return replace(cfg, **pre)
 
 
 def make_planner(name: str, cfg: ReplayConfig, limits: VehicleLimits) -> Planner:
@@ -382,7 +382,7 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
     tracker = Tracker(TrackerConfig(gap_min_m=max(3 * float(cfg.cell_m or 1), 0.2),
                                     gate_m=max(15.0 if kind == "air" else 0.5, 4 * r_safe),
                                     min_speed_mps=1.0 if kind == "air" else 0.3,
-                                    radius_pad_m=r_safe / 2))
+                                    radius_pad_m=r_safe))
     planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
     goals = _Goals(cfg, beams, waypoints)
     dalpha = float(np.median(np.abs(np.diff(np.arctan2(beams.dir_m[0, :, 1],
@@ -398,7 +398,8 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
         r = beams.range_m[k]
         clusters = split_clusters(pts, ok, np.where(ok, r, 0.0), dalpha, tracker.cfg.gap_min_m)
         prior = grid.prior_free(pts[:, :2])
-        static = tracker.update(float(beams.t_gps_s[k]), pts, clusters, prior)
+        static = tracker.update(float(beams.t_gps_s[k]), pts, clusters, prior,
+                                beams.origin_m[k])
         grid.integrate(np.broadcast_to(beams.origin_m[k], pts.shape), beams.dir_m[k], r,
                        beams.max_range_m, static)
         if k % cfg.every:
@@ -430,7 +431,8 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
         speed = cfg.speed_mps or max(float(np.linalg.norm(beams.vel_mps[k])),
                                      float(cfg.min_speed_mps or 0))
         swept = tracker.swept_world(float(beams.t_gps_s[k]), float(cfg.horizon_s or 0), dim)
-        world: World = stack_worlds(dim, [static_world] + ([swept] if swept else []))
+        parts: list[World] = [static_world] + ([swept] if swept else [])
+        world: World = stack_worlds(dim, parts)
         straight = Checker(world, r_safe, lo, hi)
         blocked_line = not straight.edge_free(start, goal)
         goal_obstacle = None

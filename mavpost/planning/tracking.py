@@ -13,12 +13,14 @@ observations and a speed of at least ``min_speed_mps`` is *moving*; one that is 
 ``max_age_s`` is dropped.
 
 The planners see each moving track as a capsule: the segment swept by its centre from
-now to now + horizon at its estimated velocity, with radius twice the cluster's extent (the returns
-are the near face; the body lies behind it) plus ``radius_pad_m`` — replanning at every scan against the predicted positions.
+now to now + horizon at its estimated velocity, with the radius estimated from the
+cluster's extent (see :meth:`Tracker.update`) plus ``radius_pad_m`` — replanning at every
+scan against the predicted positions.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,7 +40,7 @@ def split_clusters(points: FloatArray, ok: npt.NDArray[np.bool_], ranges: FloatA
         return []
     out: list[npt.NDArray[np.int64]] = []
     cur = [int(idx[0])]
-    for a, b in zip(idx[:-1], idx[1:], strict=True):
+    for a, b in itertools.pairwise(idx):
         gap = max(gap_min_m, gap_beams * float(ranges[b]) * dalpha_rad)
         if b - a <= 2 and float(np.linalg.norm(points[b] - points[a])) <= gap:
             cur.append(int(b))
@@ -96,7 +98,7 @@ class TrackerConfig:
 
     gap_min_m: float = 3.0
     gate_m: float = 15.0
-    window: int = 10
+    window: int = 20
     min_hits: int = 4
     min_speed_mps: float = 1.0
     max_age_s: float = 3.0
@@ -114,7 +116,8 @@ class Tracker:
         self.history: list[TrackState] = []
 
     def update(self, t: float, points: FloatArray, clusters: list[npt.NDArray[np.int64]],
-               prior_free: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+               prior_free: npt.NDArray[np.bool_],
+               origin: FloatArray | None = None) -> npt.NDArray[np.bool_]:
         """Feed one scan; return (M,) which beams' returns belong to the static map.
 
         Args:
@@ -122,6 +125,11 @@ class Tracker:
             points: (M, dim) beam end points.
             clusters: beam indices of each cluster (:func:`split_clusters`).
             prior_free: (M,) whether each point's cell was seen free before.
+            origin: (dim,) the laser's position: a cluster's centre is taken behind its
+                centroid, 0.62 × its extent along the line of sight (the centre of a
+                round body whose near face the returns are: its centroid lies π/4 R in
+                front of the centre and its extent is 1.27 R), so that the changing
+                viewpoint of a passing vehicle does not move the centre.
         """
         cfg = self.cfg
         static = np.ones(len(points), dtype=bool)
@@ -130,6 +138,10 @@ class Tracker:
         for cl in clusters:
             cand = float(np.mean(prior_free[cl])) >= cfg.prior_free_share
             c = points[cl].mean(axis=0)
+            ext = float(np.max(np.linalg.norm(points[cl] - c, axis=1))) if len(cl) > 1 else 0.0
+            if origin is not None:
+                los = c - origin
+                c = c + 0.62 * ext * los / max(float(np.linalg.norm(los)), 1e-9)
             best, best_d = None, np.inf
             for tr in self.tracks:
                 if tr.id in used:
@@ -148,8 +160,7 @@ class Tracker:
             used.add(tr.id)
             tr.t.append(t)
             tr.c.append(c)
-            ext = float(np.max(np.linalg.norm(points[cl] - c, axis=1))) if len(cl) > 1 else 0.0
-            tr.radius_m = max(tr.radius_m, ext)
+            tr.radius_m = max(tr.radius_m, ext / 1.27)
             if len(tr.t) >= cfg.min_hits:
                 speed = float(np.linalg.norm(tr.velocity(cfg.window)))
                 tr.status = "moving" if speed >= cfg.min_speed_mps else "static"
@@ -178,6 +189,5 @@ class Tracker:
             a = s.centre_m + s.velocity_mps * (t0 - s.t_gps_s)
             caps[k, 0] = a
             caps[k, 1] = a + s.velocity_mps * horizon_s
-            # the returns are the near face: the body reaches up to twice its extent behind
-            rad[k] = 2.0 * s.radius_m + self.cfg.radius_pad_m
+            rad[k] = s.radius_m + self.cfg.radius_pad_m
         return AnalyticWorld(dim=dim, capsules=caps, capsule_radius_m=rad)

@@ -37,7 +37,10 @@ FloatArray = npt.NDArray[np.float64]
 class World(Protocol):
     """What a planner may ask of the world."""
 
-    dim: int
+    @property
+    def dim(self) -> int:
+        """2 or 3."""
+        ...
 
     def clearance(self, p: FloatArray, t: FloatArray | None = None) -> FloatArray:
         """(N,) signed distance (m) of the points ``p`` (N, dim) to the nearest obstacle
@@ -237,7 +240,7 @@ class Checker:
         """(N,) validity of the points (N, dim)."""
         p = np.atleast_2d(p)
         self.n_checks += len(p)
-        inside = ((p >= self.lo) & (p <= self.hi)).all(axis=1)
+        inside: npt.NDArray[np.bool_] = np.asarray(((p >= self.lo) & (p <= self.hi)).all(axis=1))
         if inside.all():
             return np.asarray(self.world.clearance(p, t) >= self.r_safe_m)
         ok = inside.copy()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mavpost.planning.apf import PotentialField
-from mavpost.planning.base import SUCCESS, STUCK, Problem, VehicleLimits, polyline_turns
+from mavpost.planning.base import STUCK, SUCCESS, Problem, VehicleLimits, polyline_turns
 from mavpost.planning.kino import KinoRRT, propagate
 from mavpost.planning.rrt import RRT, LinearScanRRT, RRTConnect, Tree
 from mavpost.planning.world import Checker, path_clearance, u_trap
