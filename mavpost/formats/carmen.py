@@ -64,7 +64,10 @@ def sniff(path: Path, head: bytes) -> bool:
         text = head.decode("ascii")
     except UnicodeDecodeError:
         return False
-    lines = [ln for ln in text.splitlines()[:-1] if ln.strip()]
+    lines = text.splitlines()
+    if not text.endswith("\n"):
+        lines = lines[:-1]          # the head may end inside a line
+    lines = [ln for ln in lines if ln.strip()]
     msgs = [ln.split()[0] for ln in lines if not ln.startswith("#")]
     if not msgs:
         return "# message formats defined" in text
