@@ -33,7 +33,7 @@ corners would need), climb, and whether the potential field was trapped.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -89,7 +89,8 @@ class ReplayConfig:
         speed_mps: the planning speed (None: the vehicle's speed at the cycle, at least
             ``min_speed_mps``).
         min_speed_mps: lower bound of the planning speed (ground logs stand still).
-        limits: fixed-wing limits (kinodynamic planner).
+        limits: vehicle limits of the kinodynamic planner (None: the preset's — a small
+            fixed wing at 25 m/s in the air, a robot at 0.5 m/s on the ground).
         max_iter: sampling budget of the RRT family (kinodynamic: 3/5 of it).
         apf_rho0_m: potential field influence distance (None: 3 safety radii).
     """
@@ -114,7 +115,7 @@ class ReplayConfig:
     horizon_s: float | None = None
     speed_mps: float | None = None
     min_speed_mps: float | None = None
-    limits: VehicleLimits = field(default_factory=VehicleLimits)
+    limits: VehicleLimits | None = None
     max_iter: int = 5000
     apf_rho0_m: float | None = None
 
@@ -140,9 +141,17 @@ PRESETS: dict[str, dict[str, float]] = {
 }
 
 
+LIMITS = {"air": VehicleLimits(),
+          "ground": VehicleLimits(speed_mps=0.5, speed_range_mps=(0.3, 1.0),
+                                  max_bank_rad=float(np.deg2rad(45.0)), max_climb_mps=0.0,
+                                  max_accel_mps2=0.5)}
+
+
 def resolve(cfg: ReplayConfig, kind: str) -> ReplayConfig:
     """The config with every None field taken from the preset of ``kind``."""
     pre: dict[str, Any] = {k: v for k, v in PRESETS[kind].items() if getattr(cfg, k) is None}
+    if cfg.limits is None:
+        pre["limits"] = LIMITS[kind]
     return replace(cfg, **pre)
 
 
@@ -383,6 +392,7 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
                                     gate_m=max(15.0 if kind == "air" else 0.5, 4 * r_safe),
                                     min_speed_mps=1.0 if kind == "air" else 0.3,
                                     radius_pad_m=r_safe))
+    assert cfg.limits is not None
     planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
     goals = _Goals(cfg, beams, waypoints)
     dalpha = float(np.median(np.abs(np.diff(np.arctan2(beams.dir_m[0, :, 1],
@@ -512,6 +522,7 @@ def _record(res: PlanResult, k: int, seed: int, beams: ScanBeams, world: World,
         climb = np.abs(res.controls["climb_mps"])
         v = res.controls["speed_mps"]
         lim = cfg.limits
+        assert lim is not None
         tol = 1e-9
         rec["max_turn_rate_dps"] = float(np.rad2deg(om.max()))
         rec["max_bank_deg"] = float(np.rad2deg(bank.max()))

@@ -80,7 +80,7 @@ def test_bad_lines_name_the_line(tmp_path: Path, bad: str, what: str) -> None:
 
 def test_mixed_layouts_refused(tmp_path: Path) -> None:
     p = _log(tmp_path, [_flaser([1.0] * 180, (0, 0, 0), 1.0), _flaser([1.0] * 181, (0, 0, 0), 2.0)])
-    with pytest.raises(FormatError, match="line 3.*181 beams"):
+    with pytest.raises(FormatError, match=r"line 3.*181 beams"):
         read_carmen(p)
 
 
