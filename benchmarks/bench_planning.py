@@ -1,0 +1,200 @@
+"""Planning speed: time to a first solution of RRT-Connect and goal-biased RRT on fixed 2-D
+and 3-D worlds, against OMPL (PyPI ``ompl``, optional: geometric RRT and RRTConnect with a
+Python validity checker on the same world) and against a plain-Python linear-scan RRT; and
+the planning replay of the bundled sample flight (success, true clearance, limits).
+
+    python benchmarks/bench_planning.py [--runs 20] [--replay] [--write]
+
+Timings are taken on a shared machine under load from other jobs: compare the ratios
+within one run, not the absolute figures across runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from _common import machine, write_section
+from mavpost.planning.base import Problem
+from mavpost.planning.rrt import RRT, LinearScanRRT, RRTConnect
+from mavpost.planning.world import AnalyticWorld, Checker
+
+R_SAFE = 1.5
+START = "<!-- bench_planning start -->"
+END = "<!-- bench_planning end -->"
+
+
+def forest(dim: int) -> tuple[AnalyticWorld, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A fixed forest of 60 cylinders in a 200 m box (seed 42); 3-D: heights 20–100 m."""
+    rng = np.random.default_rng(42)
+    start = np.array([10.0, 10.0] + ([-30.0] if dim == 3 else []))
+    goal = np.array([190.0, 190.0] + ([-30.0] if dim == 3 else []))
+    xy, rad = [], []
+    while len(xy) < 60:
+        c = rng.uniform(20, 180, 2)
+        r = rng.uniform(2, 6)
+        if min(np.linalg.norm(c - start[:2]), np.linalg.norm(c - goal[:2])) > r + 10:
+            xy.append(c)
+            rad.append(r)
+    h = rng.uniform(20, 100, 60) if dim == 3 else np.full(60, np.inf)
+    w = AnalyticWorld(dim=dim, cyl_xy_m=np.array(xy), cyl_radius_m=np.array(rad), cyl_height_m=h)
+    lo = np.array([0.0, 0.0] + ([-80.0] if dim == 3 else []))
+    hi = np.array([200.0, 200.0] + ([-5.0] if dim == 3 else []))
+    return w, start, goal, lo, hi
+
+
+def ours(planner: Any, dim: int, runs: int) -> list[float]:
+    w, s, g, lo, hi = forest(dim)
+    out = []
+    for seed in range(runs):
+        ck = Checker(w, R_SAFE, lo, hi)
+        res = planner.plan(Problem(ck, s, g, R_SAFE), np.random.default_rng(seed))
+        out.append(res.time_first_s if res.success else float("nan"))
+    return out
+
+
+def ompl_times(name: str, dim: int, runs: int, step: float) -> list[float] | None:
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+    except ImportError:
+        return None
+    try:
+        from ompl import util as ou
+        ou.setLogLevel(ou.LOG_WARN)
+    except (ImportError, AttributeError):
+        pass
+    w, s, g, lo, hi = forest(dim)
+    out = []
+    for _ in range(runs):
+        sp = ob.RealVectorStateSpace(dim)
+        b = ob.RealVectorBounds(dim)
+        for k in range(dim):
+            b.setLow(k, float(lo[k]))
+            b.setHigh(k, float(hi[k]))
+        sp.setBounds(b)
+        ss = og.SimpleSetup(sp)
+
+        def valid(st: Any) -> bool:
+            q = np.array([st[k] for k in range(dim)])
+            return bool(w.clearance(q[None])[0] >= R_SAFE)
+
+        ss.setStateValidityChecker(valid)
+        a, z = sp.allocState(), sp.allocState()
+        for k in range(dim):
+            a[k] = float(s[k])
+            z[k] = float(g[k])
+        ss.setStartAndGoalStates(a, z, R_SAFE)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution((R_SAFE / 2) / si.getMaximumExtent())
+        pl = og.RRTConnect(si) if name == "RRTConnect" else og.RRT(si)
+        pl.setRange(step)
+        if name == "RRT":
+            pl.setGoalBias(0.05)
+        ss.setPlanner(pl)
+        t = time.perf_counter()
+        solved = ss.solve(60.0)
+        dt = time.perf_counter() - t
+        out.append(dt if solved and ss.haveExactSolutionPath() else float("nan"))
+    return out
+
+
+def med(x: list[float]) -> str:
+    ok = [v for v in x if np.isfinite(v)]
+    if not ok:
+        return "–"
+    return f"{statistics.median(ok) * 1e3:.1f} ms ({len(ok)}/{len(x)} solved)"
+
+
+def speed(runs: int) -> list[str]:
+    rows = ["| world | planner | mavpost | OMPL 2 (Python checker) | plain-Python linear-scan RRT |",
+            "|---|---|---|---|---|"]
+    for dim in (2, 3):
+        w, s, g, lo, hi = forest(dim)
+        step = RRT().step_for(Checker(w, R_SAFE, lo, hi))
+        lin = ours(LinearScanRRT(), dim, runs)
+        for label, mine, oname in (("RRT-Connect", RRTConnect(), "RRTConnect"),
+                                   ("goal-biased RRT (5 %)", RRT(goal_bias=0.05), "RRT")):
+            t_m = ours(mine, dim, runs)
+            t_o = ompl_times(oname, dim, runs, step)
+            rows.append(f"| {dim}-D forest | {label} | {med(t_m)} | "
+                        f"{'not installed' if t_o is None else med(t_o)} | {med(lin)} |")
+            print(rows[-1], flush=True)
+    return rows
+
+
+def replay_rows(every: int, seeds_fast: int, seeds_slow: int) -> list[str]:
+    from mavpost.formats.registry import open_log
+    from mavpost.planning.replay import ReplayConfig, replay
+    from mavpost.planning.scans import scan_beams
+    from mavpost.planning.truth import truth_world
+    from mavpost.sample_data import sample_data_dir
+
+    d = sample_data_dir()
+    beams = scan_beams(open_log([d / "flight.mcap"]))
+    truth = truth_world(d / "truth.json")
+    rows = ["| planner | seeds | runs | success | time to first median / p90 / max [s] | "
+            "checks median | true min clearance [m] | true collisions | trapped / limit "
+            "violations |", "|---|---|---|---|---|---|---|---|---|"]
+    extra = []
+    for planners, seeds in ((("apf", "rrt-goal", "rrt-connect"), seeds_fast),
+                            (("rrt", "kino-rrt"), seeds_slow)):
+        t = time.perf_counter()
+        rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, every=every), truth)
+        el = time.perf_counter() - t
+        s = rep.summary()
+        for name, p in s["planners"].items():
+            tf = p["time_first_s"]
+            ct = p.get("min_clearance_true_m", {})
+            other = p.get("trapped", p.get("limit_violations", "–"))
+            rows.append(f"| {name} | {seeds} | {p['runs']} | {p['successes']} | "
+                        f"{_f(tf['median'])} / {_f(tf['p90'])} / {_f(tf['max'])} | "
+                        f"{_f(p['checks']['median'])} | {_f(ct.get('min'))} | "
+                        f"{p.get('true_collisions')} | {other} |")
+            print(rows[-1], flush=True)
+        o = s.get("obstacles", {})
+        extra.append(f"planners {', '.join(planners)}: {el:.0f} s; cycles "
+                     f"{s['cycles']}; obstacles planned around {o.get('n_planned_around')} of "
+                     f"{o.get('in_truth_world')} ({o.get('planned_around')}); moving tracks "
+                     f"{s['moving_tracks']}")
+        print(extra[-1], flush=True)
+    return rows + [""] + [f"- {e}" for e in extra]
+
+
+def _f(v: Any) -> str:
+    return "–" if v is None else f"{v:.3g}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--replay", action="store_true")
+    ap.add_argument("--every", type=int, default=40)
+    ap.add_argument("--write", action="store_true")
+    a = ap.parse_args()
+    lines = [START, "## Planning (bench_planning.py)", "",
+             f"Machine: {machine()} — shared with other jobs, so compare within a row.", "",
+             f"Time to a first solution, median over {a.runs} seeds, on fixed forests of 60 "
+             f"cylinders in a 200 m box (start and goal at opposite corners), safety radius "
+             f"{R_SAFE} m, edges checked every {R_SAFE / 2} m, the same step for all "
+             "(OMPL: setRange, state-validity resolution set to the same spacing, "
+             "goal bias 0.05, a Python validity callback on the same world):", ""]
+    lines += speed(a.runs)
+    if a.replay:
+        lines += ["", f"Sample-flight replay (`--every {a.every}`, goals beyond detected "
+                  "obstacles, reference poses, true world for checking only):", ""]
+        lines += replay_rows(a.every, 20, 2)
+    lines.append(END)
+    text = "\n".join(lines)
+    print(text)
+    if a.write:
+        write_section(START, END, text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
