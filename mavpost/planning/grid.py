@@ -166,6 +166,15 @@ class EvidenceGrid:
             vz = np.abs(d[:, 2])
             band = np.where(vz > 1e-9, self.free_band_m / np.maximum(vz, 1e-9), np.inf)
         free_len = np.minimum(length, band) * h
+        # nothing to mark beyond the grid's edge: stop each ray where it leaves the grid
+        ux, uy = d[:, 0] / h, d[:, 1] / h
+        x0, x1, y0, y1 = self.spec.extent
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tx = np.where(ux > 0, (x1 - o[:, 0]) / ux, np.where(ux < 0, (x0 - o[:, 0]) / ux,
+                                                                  np.inf))
+            ty = np.where(uy > 0, (y1 - o[:, 1]) / uy, np.where(uy < 0, (y0 - o[:, 1]) / uy,
+                                                                  np.inf))
+        free_len = np.minimum(free_len, np.maximum(np.minimum(tx, ty), 0.0) + self.spec.cell_m)
         is_hit = ret if static is None else ret & np.asarray(static, dtype=bool)
         _cast(self.hits, self.free, self.shadow, self.spec.x0_m, self.spec.y0_m,
               self.spec.cell_m, o[:, 0].copy(), o[:, 1].copy(), (d[:, 0] / h).copy(),
