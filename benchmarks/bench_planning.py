@@ -18,8 +18,8 @@ import time
 from typing import Any
 
 import numpy as np
-
 from _common import machine, write_section
+
 from mavpost.planning.base import Problem
 from mavpost.planning.rrt import RRT, LinearScanRRT, RRTConnect
 from mavpost.planning.world import AnalyticWorld, Checker
@@ -112,10 +112,10 @@ def med(x: list[float]) -> str:
 
 
 def speed(runs: int) -> list[str]:
-    rows = ["| world | planner | mavpost | OMPL 2 (Python checker) | plain-Python linear-scan RRT |",
-            "|---|---|---|---|---|"]
+    rows = ["| world | planner | mavpost | OMPL 2 (Python checker) | plain-Python linear-scan "
+            "RRT |", "|---|---|---|---|---|"]
     for dim in (2, 3):
-        w, s, g, lo, hi = forest(dim)
+        w, _s, _g, lo, hi = forest(dim)
         step = RRT().step_for(Checker(w, R_SAFE, lo, hi))
         lin = ours(LinearScanRRT(), dim, runs)
         for label, mine, oname in (("RRT-Connect", RRTConnect(), "RRTConnect"),

@@ -388,16 +388,17 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
                           "cell size")
     grid = EvidenceGrid(spec, shadow_m=float(cfg.shadow_m or 0),
                         free_band_m=float(cfg.free_band_m or np.inf))
-    tracker = Tracker(TrackerConfig(gap_min_m=max(3 * float(cfg.cell_m or 1), 0.2),
-                                    gate_m=max(15.0 if kind == "air" else 0.5, 4 * r_safe),
-                                    min_speed_mps=1.0 if kind == "air" else 0.3,
-                                    radius_pad_m=r_safe))
-    assert cfg.limits is not None
-    planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
-    goals = _Goals(cfg, beams, waypoints)
     dalpha = float(np.median(np.abs(np.diff(np.arctan2(beams.dir_m[0, :, 1],
                                                        beams.dir_m[0, :, 0]))))) \
         if beams.dir_m.shape[1] > 1 else 0.01
+    tracker = Tracker(TrackerConfig(gap_min_m=max(3 * float(cfg.cell_m or 1), 0.2),
+                                    gate_m=max(15.0 if kind == "air" else 0.5, 4 * r_safe),
+                                    min_speed_mps=1.0 if kind == "air" else 0.3,
+                                    radius_pad_m=r_safe, dalpha_rad=dalpha,
+                                    max_radius_m=20.0 if kind == "air" else 1.5))
+    assert cfg.limits is not None
+    planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
+    goals = _Goals(cfg, beams, waypoints)
     cycles: list[Cycle] = []
     n_total = 0
     n = len(beams)

@@ -8,8 +8,9 @@ and never hit (:meth:`mavpost.planning.grid.EvidenceGrid.prior_free`): something
 there now that was not before.  Candidates are associated with the nearest track (gate
 ``gate_m`` plus the track's predicted motion); a track's velocity is the least-squares
 slope of its last ``window`` centroids against time.  A track with at least ``min_hits``
-observations and a speed of at least ``min_speed_mps`` is *moving*; one that is slower is
-*static*, and its returns go into the static map from then on.  A track not seen for
+observations, a speed of at least ``min_speed_mps`` and a motion larger than beam
+quantisation could fake is *moving* (:meth:`Tracker._classify`); any other is *static*,
+and its returns go into the static map from then on.  A track not seen for
 ``max_age_s`` is dropped.
 
 The planners see each moving track as a capsule: the segment swept by its centre from
@@ -104,6 +105,8 @@ class TrackerConfig:
     max_age_s: float = 3.0
     prior_free_share: float = 0.5
     radius_pad_m: float = 2.0
+    dalpha_rad: float = float(np.deg2rad(1.0))
+    max_radius_m: float = 20.0
 
 
 class Tracker:
@@ -162,12 +165,31 @@ class Tracker:
             tr.c.append(c)
             tr.radius_m = max(tr.radius_m, ext / 1.27)
             if len(tr.t) >= cfg.min_hits:
-                speed = float(np.linalg.norm(tr.velocity(cfg.window)))
-                tr.status = "moving" if speed >= cfg.min_speed_mps else "static"
+                tr.status = self._classify(tr, origin)
             if tr.status != "static":
                 static[cl] = False
             self.history.append(self.state(tr))
         return static
+
+    def _classify(self, tr: Track, origin: FloatArray | None) -> str:
+        """'moving' when the speed is at least ``min_speed_mps`` and the motion is real:
+        the centroids moved farther than the beam spacing at the track's range could fake
+        (a far tree hit by one beam, then the next, jumps by r·Δα), and they lie on a
+        line (residual rms below the beam spacing)."""
+        cfg = self.cfg
+        v = tr.velocity(cfg.window)
+        if float(np.linalg.norm(v)) < cfg.min_speed_mps:
+            return "static"
+        t = np.asarray(tr.t[-cfg.window:])
+        c = np.asarray(tr.c[-cfg.window:])
+        rng_m = float(np.linalg.norm(c[-1] - origin)) if origin is not None else 0.0
+        quant = max(0.5 * cfg.gap_min_m, rng_m * cfg.dalpha_rad)
+        moved = float(np.linalg.norm(c[-1] - c[0]))
+        fit = c.mean(axis=0) + (t - t.mean())[:, None] * v
+        rms = float(np.sqrt(np.mean(np.sum((c - fit) ** 2, axis=1))))
+        if moved >= 2.0 * quant and rms <= quant and tr.radius_m <= cfg.max_radius_m:
+            return "moving"
+        return "static"
 
     def state(self, tr: Track) -> TrackState:
         """The current state of a track."""
