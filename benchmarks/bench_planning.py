@@ -128,7 +128,7 @@ def speed(runs: int) -> list[str]:
     return rows
 
 
-def replay_rows(every: int, seeds_fast: int, seeds_slow: int) -> list[str]:
+def replay_rows(every: int, groups: list[tuple[tuple[str, ...], int]]) -> list[str]:
     from mavpost.formats.registry import open_log
     from mavpost.planning.replay import ReplayConfig, replay
     from mavpost.planning.scans import scan_beams
@@ -142,8 +142,7 @@ def replay_rows(every: int, seeds_fast: int, seeds_slow: int) -> list[str]:
             "checks median | true min clearance [m] | true collisions | trapped / limit "
             "violations |", "|---|---|---|---|---|---|---|---|---|"]
     extra = []
-    for planners, seeds in ((("apf", "rrt-goal", "rrt-connect"), seeds_fast),
-                            (("rrt", "kino-rrt"), seeds_slow)):
+    for planners, seeds in groups:
         t = time.perf_counter()
         rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, every=every), truth)
         el = time.perf_counter() - t
@@ -176,6 +175,9 @@ def main() -> None:
     ap.add_argument("--replay", action="store_true")
     ap.add_argument("--every", type=int, default=40)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--replay-only", action="store_true", help="skip the speed table")
+    ap.add_argument("--planners", default="", help="replay only these (comma-separated)")
+    ap.add_argument("--seeds", type=int, default=20, help="seeds of the replay")
     a = ap.parse_args()
     lines = [START, "## Planning (bench_planning.py)", "",
              f"Machine: {machine()} — shared with other jobs, so compare within a row.", "",
@@ -184,11 +186,15 @@ def main() -> None:
              f"{R_SAFE} m, edges checked every {R_SAFE / 2} m, the same step for all "
              "(OMPL: setRange, state-validity resolution set to the same spacing, "
              "goal bias 0.05, a Python validity callback on the same world):", ""]
-    lines += speed(a.runs)
-    if a.replay:
+    if not a.replay_only:
+        lines += speed(a.runs)
+    if a.replay or a.replay_only:
         lines += ["", f"Sample-flight replay (`--every {a.every}`, goals beyond detected "
                   "obstacles, reference poses, true world for checking only):", ""]
-        lines += replay_rows(a.every, 20, 2)
+        groups: list[tuple[tuple[str, ...], int]] = (
+            [(tuple(a.planners.split(",")), a.seeds)] if a.planners else
+            [(("apf", "rrt-goal", "rrt-connect"), a.seeds), (("rrt", "kino-rrt"), 2)])
+        lines += replay_rows(a.every, groups)
     lines.append(END)
     text = "\n".join(lines)
     print(text)
