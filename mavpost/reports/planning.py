@@ -45,14 +45,14 @@ def occupancy_figure(occupied: npt.NDArray[np.bool_], spec: GridSpec, *,
         ax.imshow(occupied, origin="lower", extent=(y0, y1, x0, x1), cmap="gray_r",
                   interpolation="nearest")
         if track_m is not None:
-            ax.plot(track_m[:, 1], track_m[:, 0], color="tab:blue", lw=0.6, label="track")
+            ax.plot(track_m[:, 1], track_m[:, 0], color="0.55", lw=0.6, label="track")
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
     else:
         ax.imshow(occupied.T, origin="lower", extent=(x0, x1, y0, y1), cmap="gray_r",
                   interpolation="nearest")
         if track_m is not None:
-            ax.plot(track_m[:, 0], track_m[:, 1], color="tab:blue", lw=0.6, label="track")
+            ax.plot(track_m[:, 0], track_m[:, 1], color="0.55", lw=0.6, label="track")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
