@@ -25,7 +25,6 @@ def test_version_and_help() -> None:
 @pytest.mark.parametrize("args", [
     ["compare", "reference", "{f}", "{f}"],
     ["report", "html", "{f}", "-o", "{out}"],
-    ["plan", "replay", "{f}"],
     ["process", "log", "{f}", "--filter", "eskf20", "-o", "{out}"],
 ])
 def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_path: Path) -> None:
