@@ -322,3 +322,5 @@ register(Reader(
     sniff=_lazy("mavpost.formats.novatel", "sniff"),
     read=_lazy("mavpost.formats.novatel", "read"),
 ))
+register(Reader("carmen", "CARMEN log (FLASER/ROBOTLASER1)", sniff=_lazy(
+    "mavpost.formats.carmen", "sniff"), read=_lazy("mavpost.formats.carmen", "read")))

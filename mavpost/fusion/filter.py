@@ -53,7 +53,7 @@ from scipy.special import chdtri
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
 from mavpost.fusion.config import FilterConfig
-from mavpost.fusion.gnss_input import prepare_gnss
+from mavpost.fusion.gnss_input import model_config, prepare_gnss
 from mavpost.fusion.kalman import innovation_variance, joseph_update
 from mavpost.fusion.measurements import add_clone_rows, antenna_rows, velocity_rows
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
@@ -158,7 +158,7 @@ class _Gnss:
 
 
 def _gnss_init(log: FlightLog, cfg: FilterConfig) -> tuple[_Gnss, Any]:
-    scfg = SppConfig(elev_mask_deg=cfg.elev_mask_deg)
+    scfg = SppConfig(model=model_config(cfg))
     pos = spp_log(log, scfg)
     vcfg = GnssConfig(spp=scfg).velocity_config()
     assert log.gnss_obs is not None

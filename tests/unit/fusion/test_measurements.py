@@ -13,7 +13,7 @@ from mavpost.geo.frames import C_ne, ecef_from_lla
 from mavpost.geo.rotations import C_from_euler, C_from_rotvec
 from mavpost.geo.wgs84 import meridian_radius, transverse_radius
 from mavpost.gnss.ephemeris import geometric_range
-from mavpost.gnss.spp import design_matrix
+from mavpost.gnss.models import range_kernel
 
 LEVER = np.array([0.10, 0.0, -0.15])
 SATS = np.array([[15.6e6, 5.2e6, 20.1e6], [-4.1e6, 18.0e6, 18.5e6], [20.0e6, -8.0e6, 14.0e6]])
@@ -47,9 +47,7 @@ def _pr(x: dict, dt_x: float) -> np.ndarray:
 
 def _rows(x: dict, dt_x: float, lay: StateLayout) -> np.ndarray:
     r_a = _antenna(x, dt_x)
-    d = SATS - r_a
-    u = d / np.linalg.norm(d, axis=1)[:, None]
-    g_e = design_matrix(SATS, u, np.ones((3, 1)))[:, :3]
+    g_e = range_kernel(SATS, np.broadcast_to(r_a, SATS.shape).copy())[1]
     lat, lon, _ = x["p"]
     return antenna_rows(g_e, C_ne(lat, lon), x["C"] @ LEVER, dt_x, lay)
 
@@ -102,8 +100,7 @@ def test_tdcp_rows_with_the_clone_match_finite_differences() -> None:
     H = _rows(X1, dt_x, lay)
     # previous epoch's rows, for the clone
     r_a0 = _antenna(X0, 0.0)
-    d0 = SATS - r_a0
-    g0 = design_matrix(SATS, d0 / np.linalg.norm(d0, axis=1)[:, None], np.ones((3, 1)))[:, :3]
+    g0 = range_kernel(SATS, np.broadcast_to(r_a0, SATS.shape).copy())[1]
     add_clone_rows(H, g0, C_ne(*X0["p"][:2]), X0["C"] @ LEVER, lay)
 
     def tdcp(xk: dict, xkm1: dict) -> np.ndarray:
