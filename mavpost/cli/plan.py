@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
 from mavpost.errors import ConfigError, DataError
-from mavpost.fileio import atomic_output, jsonable
-from mavpost.log import NavSolution
+from mavpost.fileio import atomic_output, check_output_file, jsonable
+
+if TYPE_CHECKING:
+    from mavpost.log import NavSolution
 
 PLANNER_CHOICES = ["apf", "rrt", "rrt-goal", "rrt-connect", "kino-rrt", "all"]
 
@@ -81,14 +83,17 @@ def plan_replay(logs: tuple[str, ...], solution_path: str | None, planner: str, 
     success, time, validity checks, path length, clearance, turn rate and bank."""
     import dataclasses
 
+    import numpy as np
+
     from mavpost.formats.registry import open_log
     from mavpost.planning.replay import PLANNER_NAMES, ReplayConfig, replay, replay_json
     from mavpost.planning.scans import scan_beams
     from mavpost.planning.truth import truth_world
 
-    for out in (json_out, html_out):
-        if out is not None and not Path(out).resolve().parent.is_dir():
-            raise ConfigError(f"{out}: its folder does not exist; create it first")
+    inputs = [*logs, *([solution_path] if solution_path else [])]
+    for out, what in ((json_out, "--json"), (html_out, "-o")):
+        if out is not None:
+            check_output_file(out, what=what, inputs=inputs)
     log = open_log(list(logs))
     if laser_fov_deg is not None and log.laser is not None:
         m = len(log.laser.angles_rad)

@@ -16,7 +16,7 @@ from mavpost.sample_data import sample_data_dir
 
 def test_demo_writes_solutions_comparison_and_report(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    res = CliRunner().invoke(cli, ["demo", str(out), "--estimator", "gnss"])
+    res = CliRunner().invoke(cli, ["demo", str(out), "--estimator", "gnss", "--progress"])
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
     # ends with the Table-1 numbers and the report's path

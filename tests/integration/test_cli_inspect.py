@@ -280,8 +280,8 @@ NAV_FILE = Path(__file__).resolve().parents[2] / "sample_data" / "flight.nav"
 
 
 def test_an_unreadable_file_does_not_stop_the_others(tmp_path: Path) -> None:
-    bad = tmp_path / "bad.ulg"
-    bad.write_bytes(b"ULog\x01\x12\x35" + bytes(100))
+    bad = tmp_path / "bad.bin"
+    bad.write_bytes(b"\x07\x12\x35 no log of any kind " + bytes(100))
     code, out, err = run(str(bad), str(NAV_FILE))
     assert code == 0, err
     assert f"== {NAV_FILE} (rinex) ==" in out and "ephemeris:" in out

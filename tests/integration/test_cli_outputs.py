@@ -57,9 +57,10 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Reading any log or running the demo fails the test: the check must come first."""
     def boom(*_a: object, **_k: object) -> None:
         raise AssertionError("the work started before the output location was checked")
-    monkeypatch.setattr("mavpost.formats.registry.open_log", boom)
+    # the modules that bind open_log by name are imported before it is replaced
     monkeypatch.setattr("mavpost.demo.run_demo", boom)
     monkeypatch.setattr("mavpost.sim.flight.simulate_flight", boom)
+    monkeypatch.setattr("mavpost.formats.registry.open_log", boom)
 
 
 def assert_refused(code: int, out: str, err: str, *needles: str) -> None:
@@ -189,12 +190,14 @@ def test_demo_progress_says_the_first_run_compiles(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     from mavpost.demo import DemoResult
 
-    def fake(outdir: str) -> DemoResult:
-        return DemoResult(Path(outdir), (), {}, {"gnss": 7})
+    def fake(outdir: Path, *, progress: object = None, estimators: object = ()) -> DemoResult:
+        assert callable(progress)
+        progress("comparing")
+        return DemoResult(Path(outdir), (), Path(outdir) / "report.html", None, (), "table 1")
     monkeypatch.setattr("mavpost.demo.run_demo", fake)
     code, out, err = run("demo", "-o", str(tmp_path / "d"), "--progress")
-    assert code == 0 and out.startswith("sample flight: 7 GNSS epochs")
-    assert "the first run on this machine also compiles" in err and "demo: 1/1" in err
+    assert code == 0 and "table 1" in out
+    assert "the first run on this machine also compiles" in err and "comparing" in err
     code, out, err = run("demo", "-o", str(tmp_path / "d"))
     assert code == 0 and err == ""
 
