@@ -15,35 +15,13 @@ import argparse
 import time
 
 import numpy as np
-import pandas as pd
 
 from benchmarks._common import machine, write_section
 from mavpost.formats.registry import open_log
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
-from mavpost.geo.frames import C_ne, ecef_from_lla
-from mavpost.geo.rotations import euler_from_quat
 from mavpost.sample_data import sample_data_dir
-
-
-def errors(tab: pd.DataFrame, z: dict[str, np.ndarray], t_from: float = 100.0
-           ) -> dict[str, np.ndarray]:
-    tt = z["traj_t_gps_s"]
-    ts = tab["t_gps_s"].to_numpy()
-    j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
-    ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= t_from)
-    s, k = tab.iloc[j[ok]], np.flatnonzero(ok)
-    r, p, y = euler_from_quat(z["traj_q_nb"][k])
-    def wrap(a: np.ndarray) -> np.ndarray:
-        return np.degrees((a + np.pi) % (2 * np.pi) - np.pi)
-
-    att = np.stack([wrap(s["roll_rad"].to_numpy() - r), wrap(s["pitch_rad"].to_numpy() - p),
-                    wrap(s["yaw_rad"].to_numpy() - y)], axis=1)
-    lat, lon = z["traj_lat_rad"][k], z["traj_lon_rad"][k]
-    d = (np.asarray(ecef_from_lla(s["lat_rad"], s["lon_rad"], s["h_m"]))
-         - np.asarray(ecef_from_lla(lat, lon, z["traj_h_m"][k])))
-    return {"att": att, "vel": s[["vn_mps", "ve_mps", "vd_mps"]].to_numpy() - z["traj_v_eb_n"][k],
-            "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d)}
+from tests.flights import truth_errors
 
 
 def main() -> None:
@@ -64,8 +42,8 @@ def main() -> None:
         t = time.perf_counter()
         res = run_filter(log, load_config(v, log.meta.sensor_specs))
         dt = time.perf_counter() - t
-        e = errors(res.solution.table, z)
-        a = e["att"]
+        e = truth_errors(res.solution.table, z, 100.0)
+        a = e["att_deg"]
         sd, rms = np.nanstd(a, axis=0), np.sqrt(np.nanmean(a ** 2, axis=0))
         vr = np.sqrt(np.mean(e["vel"] ** 2, axis=0))
         pr = np.sqrt(np.mean(e["pos"] ** 2, axis=0))
@@ -81,8 +59,8 @@ def main() -> None:
         "", f"Machine: {machine()}.  ",
         "Command: `python benchmarks/bench_filter_accuracy.py --write` (from the repository "
         f"root).  Reading the log: {t_read:.1f} s.  Errors against `sample_data/truth.npz` "
-        "(10 Hz truth) from 100 s after the log start to the end; timings under load from "
-        "other sessions on the same 2 cores.", "", *lines, "<!-- fusion-filter:end -->"])
+        "(10 Hz truth) from 100 s after the log start to the end (the load average of the run "
+        "is on the machine line).", "", *lines, "<!-- fusion-filter:end -->"])
     print(text)
     if args.write:
         write_section("<!-- fusion-filter:start -->", "<!-- fusion-filter:end -->", text)

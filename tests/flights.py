@@ -27,11 +27,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mavpost.formats.mcap import read_mcap
 from mavpost.formats.rinex import read_obs
 from mavpost.formats.solution_csv import read_solution_csv
+from mavpost.geo.frames import C_ne, ecef_from_lla
+from mavpost.geo.rotations import angle_wrap, euler_from_quat
 from mavpost.gnss.ephemeris import F_L1_HZ
 from mavpost.sim.config import SimConfig, load_config
 from mavpost.sim.flight import simulate_flight
@@ -202,3 +205,28 @@ def _reference_sigma(column: str) -> float:
     if column.endswith("_deg"):
         return 0.02
     return 0.01 if "mps" in column else 0.02
+
+
+def truth_errors(tab: pd.DataFrame, truth: Any, t_from: float) -> dict[str, np.ndarray]:
+    """A filter solution minus a simulated flight's truth (``truth.npz`` arrays ``traj_*``),
+    at the truth's times after ``t_from`` s from its start that the solution holds within
+    1 ms: attitude errors ``att_deg`` (N, 3) roll/pitch/yaw wrapped to (−180, 180], their
+    1σ ``att_sigma_deg``, ``vel`` (N, 3) NED m/s, ``pos`` (N, 3) NED m and ``pos_sigma``."""
+    tt = truth["traj_t_gps_s"]
+    ts = tab["t_gps_s"].to_numpy()
+    j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
+    ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= t_from)
+    s, k = tab.iloc[j[ok]], np.flatnonzero(ok)
+    r, p, y = euler_from_quat(truth["traj_q_nb"][k])
+    est = s[["roll_rad", "pitch_rad", "yaw_rad"]].to_numpy()
+    lat, lon = truth["traj_lat_rad"][k], truth["traj_lon_rad"][k]
+    d_e = (np.asarray(ecef_from_lla(s["lat_rad"], s["lon_rad"], s["h_m"]))
+           - np.asarray(ecef_from_lla(lat, lon, truth["traj_h_m"][k])))
+    return {
+        "att_deg": np.degrees(angle_wrap(est - np.stack([r, p, y], axis=1))),
+        "att_sigma_deg": np.degrees(s[["roll_sigma_rad", "pitch_sigma_rad",
+                                       "yaw_sigma_rad"]].to_numpy()),
+        "vel": s[["vn_mps", "ve_mps", "vd_mps"]].to_numpy() - truth["traj_v_eb_n"][k],
+        "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d_e),
+        "pos_sigma": s[["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]].to_numpy(),
+    }

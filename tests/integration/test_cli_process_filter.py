@@ -16,10 +16,9 @@ from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
-from mavpost.geo.frames import C_ne, ecef_from_lla
-from mavpost.geo.rotations import euler_from_quat
 from mavpost.log import FlightLog
 from mavpost.sample_data import sample_data_dir
+from tests.flights import truth_errors
 
 T_END_S = 180.0
 
@@ -39,34 +38,6 @@ def sample() -> tuple[FlightLog, dict[str, np.ndarray]]:
     return cut, truth
 
 
-def _errors(tab: pd.DataFrame, truth: dict[str, np.ndarray], t_from: float
-            ) -> dict[str, np.ndarray]:
-    """Solution minus truth at the truth's 10 Hz times after ``t_from`` s (from the start)."""
-    tt = truth["traj_t_gps_s"]
-    ts = tab["t_gps_s"].to_numpy()
-    j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
-    ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= t_from)
-    s, k = tab.iloc[j[ok]], np.flatnonzero(ok)
-    r, p, y = euler_from_quat(truth["traj_q_nb"][k])
-
-    def wrap(a: np.ndarray) -> np.ndarray:
-        return np.degrees((a + np.pi) % (2 * np.pi) - np.pi)
-
-    lat, lon = truth["traj_lat_rad"][k], truth["traj_lon_rad"][k]
-    d_e = (np.asarray(ecef_from_lla(s["lat_rad"], s["lon_rad"], s["h_m"]))
-           - np.asarray(ecef_from_lla(lat, lon, truth["traj_h_m"][k])))
-    return {
-        "att_deg": np.stack([wrap(s["roll_rad"].to_numpy() - r),
-                             wrap(s["pitch_rad"].to_numpy() - p),
-                             wrap(s["yaw_rad"].to_numpy() - y)], axis=1),
-        "att_sigma_deg": np.degrees(s[["roll_sigma_rad", "pitch_sigma_rad",
-                                       "yaw_sigma_rad"]].to_numpy()),
-        "vel": s[["vn_mps", "ve_mps", "vd_mps"]].to_numpy() - truth["traj_v_eb_n"][k],
-        "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d_e),
-        "pos_sigma": s[["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]].to_numpy(),
-    }
-
-
 def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: Path) -> None:
     log, truth = sample
     src = write_mcap(tmp_path / "cut.mcap", log)
@@ -82,7 +53,7 @@ def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: 
     th = sol.config["t_heading_valid_gps_s"] - float(tab["t_gps_s"].iloc[0])
     assert 60.0 < th < 75.0
     assert tab["yaw_rad"].isna().sum() > 0 and (tab["heading_valid"] == 1).sum() > 1000
-    e = _errors(tab, truth, th + 20.0)
+    e = truth_errors(tab, truth, th + 20.0)
     assert np.all(np.sqrt(np.mean(e["att_deg"] ** 2, axis=0)) < [0.6, 0.6, 1.0])
     assert np.all(np.abs(e["att_deg"]) < [1.5, 1.5, 2.5])
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
@@ -130,7 +101,7 @@ def test_outage_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, 
     s_end = tab["pn_sigma_m"].to_numpy()[(s_rel > 129.0) & (s_rel < 129.9)].max()
     s_before = tab["pn_sigma_m"].to_numpy()[(s_rel > 98.0) & (s_rel < 99.9)].max()
     assert s_end > 3 * s_before
-    during = _errors(tab[(s_rel > 100.0) & (s_rel < 130.0)], truth, 0.0)
+    during = truth_errors(tab[(s_rel > 100.0) & (s_rel < 130.0)], truth, 0.0)
     assert np.mean(np.abs(during["pos"]) > 3 * during["pos_sigma"]) < 0.05
     # clock jump found and removed
     jumps = np.asarray(res.config["clock_jumps_gps_s"]) - t0
@@ -145,7 +116,7 @@ def test_outage_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, 
     tdcp_slip = at_slip[at_slip["kind"] == "tdcp"]
     assert len(tdcp_slip) and not tdcp_slip["used"].any()
     # recovered, no divergence
-    e = _errors(tab, truth, 140.0)
+    e = truth_errors(tab, truth, 140.0)
     assert np.all(np.abs(e["pos"]) < 8.0)
     assert np.all(np.abs(e["att_deg"][:, :2]) < 1.5)
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
@@ -173,6 +144,6 @@ def test_in_flight_start(sample: tuple[FlightLog, dict]) -> None:
     res = run_filter(air, load_config("tdcp20", log.meta.sensor_specs))
     assert res.config["alignment"] == "in-flight"
     assert res.config["t_heading_valid_gps_s"] - t0 < 111.0
-    e = _errors(res.solution.table, truth, 140.0)
+    e = truth_errors(res.solution.table, truth, 140.0)
     assert np.all(np.abs(e["att_deg"]) < 2.0)
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.15
