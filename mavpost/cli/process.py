@@ -71,13 +71,15 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
                    "start); repeatable.")
 @click.option("--rate", "rate_hz", type=float, default=None,
               help="Output rate of the filter solution, Hz (default: every IMU sample).")
-@click.option("--systems", default="G", show_default=True,
+@click.option("--systems", default="auto", show_default=True,
               help="GNSS constellations: letters of G (GPS), E (Galileo), C (BeiDou), "
-                   "J (QZSS), e.g. G, GE, GEC.")
-@click.option("--elev-mask", "elev_mask_deg", type=float, default=10.0, show_default=True,
-              help="Elevation mask, degrees (0 to below 90).")
-@click.option("--iono", type=click.Choice(["auto", "klobuchar", "none"]), default="auto",
-              show_default=True,
+                   "J (QZSS), e.g. G, GE, GEC.  auto: with --filter spp every system the "
+                   "log has; with the GNSS/INS filters GPS only, as they estimate one "
+                   "receiver clock and no bias between systems (they take one system).")
+@click.option("--elev-mask", "elev_mask_deg", type=float, default=None,
+              help="Elevation mask, degrees (0 to below 90; default 10, or the filter "
+                   "profile's).")
+@click.option("--iono", type=click.Choice(["auto", "klobuchar", "none"]), default=None,
               help="Ionosphere model: auto uses the GPS broadcast (Klobuchar) model when the "
                    "navigation data hold its coefficients, else none (with a warning).")
 @click.option("--velocity", type=click.Choice(["auto", "tdcp", "doppler", "none"]),
@@ -90,7 +92,7 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
 @progress_option
 def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
                 config_path: str | None, outages: tuple[str, ...], rate_hz: float | None,
-                systems: str, elev_mask_deg: float, iono: str, velocity: str,
+                systems: str, elev_mask_deg: float | None, iono: str | None, velocity: str,
                 mixed_receivers: bool, imu_mapping: str | None, imu_axes: str | None,
                 imu_mount_rpy: str | None, topics: tuple[str, ...],
                 progress: bool | None) -> None:
@@ -103,15 +105,22 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother:
     check_output_file(output, what="-o", inputs=paths)
     check_output_file(sidecar_path(output), what="the configuration file beside -o",
                       inputs=paths)
-    from mavpost.gnss.config import GnssModelConfig, parse_systems
+    from dataclasses import replace
+
+    from mavpost.gnss.config import SIGNAL_BANDS, GnssModelConfig, parse_systems, systems_in
 
     # The GNSS measurement model is validated before any file is read.
-    model = GnssModelConfig(systems=parse_systems(systems), elev_mask_deg=elev_mask_deg,
-                            iono=iono)
+    auto = systems.strip().lower() == "auto"
+    model = GnssModelConfig(
+        systems=tuple(s for s, _, _ in SIGNAL_BANDS) if auto else parse_systems(systems),
+        elev_mask_deg=10.0 if elev_mask_deg is None else elev_mask_deg,
+        iono=iono or "auto")
     options = reader_options_from(imu_mapping, imu_axes, imu_mount_rpy, topics)
     if filter_name != "spp":
         _process_filter(paths, filter_name, output, smoother, config_path, outages, rate_hz,
-                        options, mixed_receivers, progress)
+                        options, mixed_receivers, progress,
+                        gnss={"systems": None if auto else "".join(model.systems),
+                              "elev_mask_deg": elev_mask_deg, "iono": iono})
         return
     from mavpost.formats.registry import open_log
     from mavpost.formats.solution_csv import write_solution_csv
@@ -123,14 +132,19 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother:
         with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
             log = open_log(paths, options, mixed_receivers=mixed_receivers)
         echo_warnings(log)
+        if auto and log.gnss_obs is not None and len(log.gnss_obs):
+            have = systems_in(log.gnss_obs["sat"], model.systems)
+            if have:
+                model = replace(model, systems=have)
+                cfg = GnssConfig(spp=SppConfig(model=model), velocity=velocity)
         n_ep = 0 if log.gnss_epochs is None else len(log.gnss_epochs)
         with bar.step(f"positions and velocities of {n_ep} epochs"):
             sol = gnss_solution(log, cfg)
         tab = sol.table
         n_pos = int(tab["lat_rad"].notna().sum())
         if n_pos == 0:
-            raise DataError(f"no position at any of the {len(tab)} epochs: "
-                            f"{no_solution_reason(tab, elev_mask_deg, ''.join(model.systems))}"
+            why = no_solution_reason(tab, model.elev_mask_deg, "".join(model.systems))
+            raise DataError(f"no position at any of the {len(tab)} epochs: {why}"
                             "; nothing was written")
         for note in sol.config.get("warnings", []):
             click.echo(f"mavpost: warning: {note}", err=True)
@@ -147,24 +161,29 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother:
 def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
                     config_path: str | None, outages: tuple[str, ...],
                     rate_hz: float | None, options: dict[str, Any], mixed_receivers: bool,
-                    progress: bool | None) -> None:
+                    progress: bool | None, gnss: dict[str, Any]) -> None:
     """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
     if filter_name in ("loose", "gnss"):
         raise not_built(f"process log --filter {filter_name}")
     if smoother == "rts":
         raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
-    from mavpost.fusion.config import load_config
+    from mavpost.fusion.config import FilterConfig, filter_gnss_model, load_config
     from mavpost.fusion.filter import parse_outage, resample, run_filter
     from mavpost.fusion.output import check_output_path, write_result
+    from mavpost.gnss.config import parse_systems
 
     check_output_path(output)
     windows = [parse_outage(o) for o in outages]
+    # the GNSS model choices are checked before reading (the profile's are checked again)
+    FilterConfig(variant=filter_name, gnss=filter_gnss_model(
+        {k: (parse_systems(v) if k == "systems" else v) for k, v in gnss.items()
+         if v is not None}))
     with Progress("process log", 3 if smoother == "none" else 4, progress) as bar:
         with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
             log = open_log(paths, options, mixed_receivers=mixed_receivers)
         echo_warnings(log)
-        cfg = load_config(filter_name, log.meta.sensor_specs, config_path)
+        cfg = load_config(filter_name, log.meta.sensor_specs, config_path, **gnss)
         with bar.step(f"{filter_name} filter"):
             result = run_filter(log, cfg, windows)
         if smoother == "gtsam":

@@ -17,7 +17,8 @@ TOML keys (every key; an unknown key is an error):
   ``gyro_scale_factor_pct``, ``acc_scale_factor_pct``, ``gyro_misalignment_deg``,
   ``rate_hz``.
 ``[gnss]`` — the receiver datasheet: ``code_sigma_zenith_m``, ``phase_sigma_m``,
-  ``doppler_sigma_mps``.
+  ``doppler_sigma_mps``; and the GNSS model's choices: ``systems`` (text, e.g. ``"G"``)
+  and ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``).
 ``[filter]`` — choices that are not datasheet figures (defaults in brackets):
   ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the
   time-correlated part of the code error, typical of a small airframe's antenna;
@@ -32,6 +33,16 @@ TOML keys (every key; an unknown key is an error):
   the heading; ``heading_sigma_deg`` [3.0]: its 1σ (sideslip, wind);
   ``gate_probability`` [0.001]: false-alarm probability of the innovation test;
   ``elev_mask_deg`` [10.0].
+
+The GNSS measurement model is one :class:`~mavpost.gnss.config.GnssModelConfig`,
+``FilterConfig.gnss``, the same kind of object SPP and the velocity use: systems, mask
+and ionosphere from the command line (``--systems``, ``--elev-mask``, ``--iono``), else
+the profile, else the defaults; its σ model is the datasheet's white noise
+(code σ = ``code_sigma_zenith_m``/sin el, phase ``phase_sigma_m``/sin el, Doppler
+``doppler_sigma_mps``/sin el [0.05 m/s when not given]) plus the layer's broadcast-orbit
+and residual-atmosphere terms on the code.  The inertial filters estimate one receiver
+clock and no inter-system bias, so they take exactly one system (GPS by default);
+several systems are refused with a :class:`~mavpost.errors.ConfigError`.
 
 How the figures become the filter's noise (see also README):
   * white noise: PSD = density² on velocity (accelerometer) and attitude (gyro);
@@ -53,14 +64,21 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from mavpost.errors import ConfigError
+from mavpost.gnss.config import GnssModelConfig, parse_systems
 
 G0_MPS2 = 9.80665
 VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17", "loose", "gnss")
+ONE_CLOCK_VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17")
+"""Variants with one receiver clock state and no inter-system bias: one GNSS system."""
+DEFAULT_DOPPLER_SIGMA_MPS = 0.05
+"""Doppler white noise at zenith when the datasheet gives none, m/s (a typical
+single-frequency receiver's range-rate noise at 1 Hz loop bandwidth)."""
+_GNSS_TEXT_KEYS = ("systems", "iono")
 
 _IMU_KEYS = {
     "gyro_noise_dps_rthz": "gyro_noise_rps_rthz",
@@ -87,6 +105,7 @@ _FILTER_KEYS = ("code_multipath_sigma_m", "code_multipath_tau_s", "code_bias_tau
                 "clock_h0", "clock_h_minus2",
                 "temp_rate_degc_per_s", "heading_speed_mps", "heading_sigma_deg",
                 "gate_probability", "elev_mask_deg")
+_MODEL_KEYS = ("elev_mask_deg", "systems", "iono")
 _OPTIONAL_DATASHEET = {"gyro_scale_factor_pct", "acc_scale_factor_pct", "gyro_misalignment_deg",
                        "rate_hz", "doppler_sigma_mps"}
 
@@ -138,12 +157,22 @@ class FilterConfig:
     heading_speed_mps: float = 5.0
     heading_sigma_deg: float = 3.0
     gate_probability: float = 1e-3
-    elev_mask_deg: float = 10.0
+    gnss: GnssModelConfig = field(default_factory=GnssModelConfig)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ConfigError(f"filter {self.variant!r} is not known; use one of "
                               f"{', '.join(VARIANTS)}")
+        if self.variant in ONE_CLOCK_VARIANTS and len(self.gnss.systems) != 1:
+            raise ConfigError(
+                f"the {self.variant} filter estimates one receiver clock and no bias "
+                f"between systems, so it takes one GNSS system, not "
+                f"{''.join(self.gnss.systems)}: give --systems G (or one other letter)")
+
+    @property
+    def elev_mask_deg(self) -> float:
+        """The GNSS model's elevation mask, degrees (``gnss.elev_mask_deg``)."""
+        return self.gnss.elev_mask_deg
 
     @property
     def n_states(self) -> int:
@@ -152,18 +181,46 @@ class FilterConfig:
 
     def echo(self) -> dict[str, Any]:
         """The configuration as a plain dict (for the solution's header)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["gnss"] = asdict(self.gnss)
+        return out
+
+
+def filter_gnss_model(values: Mapping[str, Any]) -> GnssModelConfig:
+    """The filter's GNSS model from the datasheet's white-noise figures (SI) and the
+    model choices ``systems``, ``iono``, ``elev_mask_deg`` (defaults where absent)."""
+    code = float(values.get("code_sigma_zenith_m", math.nan))
+    phase = float(values.get("phase_sigma_m", math.nan))
+    dop = float(values.get("doppler_sigma_mps", math.nan))
+    base = GnssModelConfig()
+    kw: dict[str, Any] = {}
+    if math.isfinite(code):
+        kw.update(code_a_m=0.0, code_b_m=code)
+    if math.isfinite(phase):
+        kw.update(phase_a_m=0.0, phase_b_m=phase)
+    kw.update(doppler_a_mps=0.0,
+              doppler_b_mps=dop if math.isfinite(dop) else DEFAULT_DOPPLER_SIGMA_MPS)
+    return replace(base, systems=tuple(values.get("systems", base.systems)),
+                   iono=str(values.get("iono", base.iono)),
+                   elev_mask_deg=float(values.get("elev_mask_deg", base.elev_mask_deg)),
+                   **kw)
 
 
 def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
-                toml_path: str | Path | None = None) -> FilterConfig:
+                toml_path: str | Path | None = None, *,
+                systems: str | None = None, elev_mask_deg: float | None = None,
+                iono: str | None = None) -> FilterConfig:
     """The filter configuration from a TOML profile, the log's datasheet and defaults.
 
+    ``systems`` (e.g. ``"G"``), ``elev_mask_deg`` and ``iono`` (the command line's
+    ``--systems``, ``--elev-mask``, ``--iono``) override the profile's; None keeps it.
+
     Raises:
-        ConfigError: unreadable TOML, unknown key, non-numeric value, or a datasheet
-            figure found neither in the TOML nor in the log.
+        ConfigError: unreadable TOML, unknown key, non-numeric value, a datasheet
+            figure found neither in the TOML nor in the log, or a GNSS model choice
+            that is not valid (several systems for a one-clock filter, bad mask, ...).
     """
-    values: dict[str, float] = {}
+    values: dict[str, Any] = {}
     where: dict[str, str] = {}
     for key, v in (sensor_specs or {}).items():
         sect, _, name = key.partition(".")
@@ -184,6 +241,13 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
                 raise ConfigError(f"{p}: unknown section [{sect}]; the profile has the "
                                   "sections [imu], [gnss] and [filter]")
             for name, v in body.items():
+                if sect == "gnss" and name in _GNSS_TEXT_KEYS:
+                    if not isinstance(v, str):
+                        raise ConfigError(f"{p}: gnss.{name} = {v!r} is not text; give e.g. "
+                                          + ('"G"' if name == "systems" else '"auto"'))
+                    values[name] = parse_systems(v) if name == "systems" else v
+                    where[name] = str(p)
+                    continue
                 if sect == "filter":
                     ok, target = name in _FILTER_KEYS, name
                 else:
@@ -203,4 +267,12 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
     if variant != "gnss" and missing:
         raise ConfigError(f"the log carries no datasheet figures for {', '.join(missing)}; "
                           "give them in a profile with --config FILE.toml (see README)")
-    return FilterConfig(variant=variant, **values)
+    if systems is not None:
+        values["systems"] = parse_systems(systems)
+    if elev_mask_deg is not None:
+        values["elev_mask_deg"] = float(elev_mask_deg)
+    if iono is not None:
+        values["iono"] = iono
+    model = filter_gnss_model(values)
+    rest = {k: v for k, v in values.items() if k not in _MODEL_KEYS}
+    return FilterConfig(variant=variant, gnss=model, **rest)

@@ -10,10 +10,11 @@ position only sets elevation and atmosphere).  The per-epoch models
 (:mod:`mavpost.gnss.models`) then give z_hat and the antenna-position gradients that
 :mod:`mavpost.fusion.measurements` maps onto the error state.
 
-The measurement noise comes from the receiver datasheet: the model configuration's
-code, phase and Doppler terms are set to σ/sin(el) with the datasheet's zenith figures
-(``gnss.code_sigma_zenith_m``, ``gnss.phase_sigma_m``, ``gnss.doppler_sigma_mps``); the
-layer adds the broadcast orbit/clock and residual-atmosphere terms to the code σ.
+The model configuration is the filter configuration's ``gnss`` field
+(:func:`mavpost.fusion.config.filter_gnss_model`): the code, phase and Doppler terms
+are σ/sin(el) with the datasheet's zenith figures (``gnss.code_sigma_zenith_m``,
+``gnss.phase_sigma_m``, ``gnss.doppler_sigma_mps``); the layer adds the broadcast
+orbit/clock and residual-atmosphere terms to the code σ.
 """
 
 from __future__ import annotations
@@ -53,12 +54,9 @@ class FilterGnss:
 
 
 def model_config(cfg: FilterConfig) -> GnssModelConfig:
-    """The GNSS model configuration with the receiver datasheet's noise figures."""
-    dop = cfg.doppler_sigma_mps if math.isfinite(cfg.doppler_sigma_mps) else 0.05
-    return GnssModelConfig(systems=("G",), elev_mask_deg=cfg.elev_mask_deg,
-                           code_a_m=0.0, code_b_m=cfg.code_sigma_zenith_m,
-                           phase_a_m=0.0, phase_b_m=cfg.phase_sigma_m,
-                           doppler_a_mps=0.0, doppler_b_mps=dop)
+    """The filter's GNSS model configuration: ``cfg.gnss`` (kept for callers that
+    predate the field)."""
+    return cfg.gnss
 
 
 def prepare_gnss(log: FlightLog, spp: SppResult, cfg: FilterConfig) -> FilterGnss:
@@ -87,4 +85,5 @@ def prepare_gnss(log: FlightLog, spp: SppResult, cfg: FilterConfig) -> FilterGns
     clk = np.interp(t_ep, spp.t_gps_s[fin], spp.clk_s[fin, 0])
     tab = tab.with_receiver(r, clk)
     s = np.maximum(np.sin(np.nan_to_num(tab.el_rad, nan=math.pi / 2)), MIN_SIN_EL)
-    return FilterGnss(tab, cfg.code_sigma_zenith_m / s, jumps["t_gps_s"].to_numpy(np.float64))
+    white = np.sqrt(mcfg.code_a_m ** 2 + (mcfg.code_b_m / s) ** 2)
+    return FilterGnss(tab, white, jumps["t_gps_s"].to_numpy(np.float64))

@@ -35,7 +35,7 @@ metadata); see :meth:`GnssModelConfig.resolve_iono`.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from mavpost.errors import ConfigError
@@ -227,3 +227,10 @@ def parse_systems(text: str) -> tuple[str, ...]:
     if not letters:
         raise ConfigError("no GNSS system given: give e.g. G, GE or GEC")
     return tuple(dict.fromkeys(letters))
+
+
+def systems_in(sats: Iterable[str], wanted: Sequence[str]) -> tuple[str, ...]:
+    """The systems of ``wanted`` (in its order) that satellite names ``sats``
+    (``"G05"``, ``"E11"`` ...) contain."""
+    have = {str(s)[:1] for s in set(sats)}
+    return tuple(s for s in wanted if s in have)
