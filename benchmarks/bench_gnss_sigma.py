@@ -8,7 +8,8 @@ error/σ near 1 per axis (the house goal: 0.7–1.3).
 * NYA1 2024-05-03 (IGS, GPS, 30 s): truth the IGS SINEX coordinate (velocity 0).
 * ESBC 2020-06-25 (EPN, GPS, 30 s): truth the RINEX header coordinate (≈ 1 m north
   offset common to all systems, see RESULTS.md; the standard deviation removes a mean).
-* The bundled sample flight (GPS, 4 Hz): truth the simulator's antenna trajectory.
+* The bundled sample flight (GPS, 4 Hz): truth the simulator's antenna trajectory; the
+  model takes the receiver datasheet noise the log carries, as the filters do.
 
 Usage::
 
@@ -25,8 +26,11 @@ import numpy as np
 from _common import machine, write_section
 
 from mavpost.formats.registry import open_log
+from mavpost.fusion.config import filter_gnss_model
 from mavpost.geo.frames import C_ne, lla_from_ecef
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
+from mavpost.gnss.spp import SppConfig
 from mavpost.log import NavSolution
 from mavpost.sim.config import SimConfig
 from mavpost.sim.trajectory import Trajectory
@@ -65,8 +69,13 @@ def station(obs: Path, navs: list[Path], truth: np.ndarray) -> dict[str, object]
 
 
 def sample_flight() -> dict[str, object]:
-    log = open_log([SAMPLE / "flight.obs", SAMPLE / "flight.nav"])
-    sol = gnss_solution(log, GnssConfig())
+    """The flight with its receiver's datasheet noise (the log's ``sensor_specs``: code
+    1.0 m, phase 3 mm at zenith, × 1/sin el), as the filters use it."""
+    log = open_log([SAMPLE / "flight.mcap", SAMPLE / "flight.obs", SAMPLE / "flight.nav"])
+    specs = log.meta.sensor_specs or {}
+    model = filter_gnss_model({k.partition(".")[2]: float(v) for k, v in specs.items()
+                               if k.startswith("gnss.")})
+    sol = gnss_solution(log, GnssConfig(spp=SppConfig(model=model)))
     with np.load(SAMPLE / "truth.npz") as z:
         traj = Trajectory(*(z[f"traj_{k}"] for k in (
             "t_gps_s", "lat_rad", "lon_rad", "h_m", "v_eb_n", "q_nb", "omega_ib_b",
@@ -96,12 +105,19 @@ def main() -> None:
                                    np.array([3582105.2910, 532589.7313, 5232754.8054])),
         "sample flight (4 Hz)": sample_flight(),
     }
+    m = GnssModelConfig()
     lines = ["<!-- gnss-sigma:start -->",
              "## GNSS-only 1σ against the errors (`benchmarks/bench_gnss_sigma.py`)", "",
              f"Machine: {machine()}.  ",
-             "Command: `python benchmarks/bench_gnss_sigma.py --write`; default measurement "
-             "model (GPS L1 C/A, code σ² = 0.3² + 0.3²/sin²el + SISRE 0.6² + (0.25 I)² + "
-             "(0.03 T)²; phase 3 mm + 3 mm/sin el, rate 2e-4 m/s).", "",
+             "Command: `python benchmarks/bench_gnss_sigma.py --write`.  Measurement model "
+             f"(GPS L1 C/A): code σ² = σ_noise² + SISRE {m.sisre('G')}² + "
+             f"({m.iono_frac} I)² + ({m.tropo_frac} T)², the atmosphere terms common to "
+             "the satellites of an epoch (SPP's covariance is the sandwich form); "
+             f"σ_noise on the stations the default {m.code_a_m} + {m.code_b_m}/sin el m, "
+             "on the flight its receiver datasheet 1.0/sin el m (from the log); phase "
+             f"{1e3 * m.phase_a_m:g} mm + {1e3 * m.phase_b_m:g} mm/sin el (flight 3 mm/sin "
+             f"el), TDCP unmodelled change {m.phase_rate_mps:g} m/s · Δt/sin el + "
+             f"{m.iono_frac} ΔI + {m.tropo_frac} ΔT.", "",
              "| data | quantity | epochs | std(error/σ) N / E / D | RMS error N / E / D |",
              "|---|---|---|---|---|"]
     for name, r in sets.items():

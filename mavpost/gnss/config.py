@@ -20,15 +20,16 @@ accepted (GPS/QZSS L1, L2; Galileo E1, E5a, E5b; BeiDou B1I, B2I, B3I).
 holds the GPS coefficients and none otherwise (with a warning in the solution's
 metadata); see :meth:`GnssModelConfig.resolve_iono`.
 
-**σ model** (1σ of one observation, independent between satellites):
+**σ model** (1σ of one observation):
 
-* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)² (the errors
-  independent between satellites: see the attributes), σ_meas from
+* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)² (the last two
+  common to the satellites of an epoch: see the attributes), σ_meas from
   the elevation model a² + b²/sin²el (or SIGMA-ε C/N0, or equal), σ_orbit the broadcast
   signal-in-space range error (``sisre_m`` per system, or the broadcast URA scaled by
   ``ura_scale``);
 * one carrier phase: a² + b²/sin²el (m); a TDCP observation adds the unmodelled change
-  rate² Δt² / sin²el;
+  rate² Δt² / sin²el + (iono_frac ΔI)² + (tropo_frac ΔT)² (ΔI, ΔT the models' change
+  over the interval), shared by consecutive intervals of a satellite;
 * Doppler (as range rate −λD): a² + b²/sin²el ((m/s)²).
 """
 
@@ -91,11 +92,16 @@ class GnssModelConfig:
         code_a_m, code_b_m: elevation-model coefficients of the code, m.
         sisre_m: per system the broadcast orbit + clock range error, m (1σ).
         ura_scale: > 0: use the broadcast URA/SISA × this instead of ``sisre_m``.
-        iono_frac, tropo_frac: the part of the applied ionosphere and troposphere
-            corrections that is an independent error of each satellite.  Klobuchar
-            leaves ≈ 50 % of the delay, about half of it common to the satellites of an
-            epoch (it goes into the clock, not the position): 0.25; the standard
-            atmosphere's zenith delay is good to ≈ 3 %: 0.03.
+        iono_frac, tropo_frac: the error of the applied ionosphere and troposphere
+            corrections as a share of each row's correction.  Textbook figures, not
+            fitted: the broadcast Klobuchar model removes about 50 % (RMS) of the
+            ionospheric delay (Klobuchar 1987, IEEE TAES 23(3); Misra & Enge, GPS,
+            ch. 5): 0.5; a standard-atmosphere zenith delay without weather data is
+            good to about 5 cm of 2.4 m (UNB3/UNB3m, Collins & Langley 1998, Leandro
+            et al. 2006): 0.02.  Both errors are one error of the epoch's model,
+            common to its satellites (see :func:`~mavpost.gnss.spp.solution_cov_m2`):
+            each row's σ holds it in full, SPP's covariance takes the correlation into
+            account.
         phase_a_m, phase_b_m: elevation model of one carrier phase, m.
         phase_rate_mps: unmodelled change of the phase range per second (mapped
             with 1/sin el) added to a TDCP observation's variance.
@@ -116,8 +122,8 @@ class GnssModelConfig:
     code_b_m: float = 0.3
     sisre_m: tuple[tuple[str, float], ...] = SISRE_M
     ura_scale: float = 0.0
-    iono_frac: float = 0.25
-    tropo_frac: float = 0.03
+    iono_frac: float = 0.5
+    tropo_frac: float = 0.02
     phase_a_m: float = 0.003
     phase_b_m: float = 0.003
     phase_rate_mps: float = 2e-4

@@ -181,21 +181,36 @@ def phase_sigma_m(config: GnssModelConfig, el_rad: npt.ArrayLike) -> FloatArray:
     return np.asarray(np.sqrt(_el_term(el_rad, config.phase_a_m, config.phase_b_m)))
 
 
-def tdcp_rate_sigma_m(config: GnssModelConfig, el1_rad: npt.ArrayLike, dt_s: npt.ArrayLike
+def tdcp_rate_sigma_m(config: GnssModelConfig, el1_rad: npt.ArrayLike, dt_s: npt.ArrayLike,
+                      d_iono_m: npt.ArrayLike = 0.0, d_tropo_m: npt.ArrayLike = 0.0
                       ) -> FloatArray:
-    """The unmodelled change of the phase range over an interval (1σ, m): rate · Δt /
-    sin el.  A slowly varying rate (ionosphere, multipath, orbit): consecutive intervals
-    of a satellite share it, unlike the phase noise."""
-    return np.asarray(np.sqrt(_el_term(el1_rad, 0.0, config.phase_rate_mps
-                                       * np.asarray(dt_s, dtype=np.float64))))
+    """The unmodelled change of the phase range over an interval (1σ, m).
+
+    Three slowly varying parts, so consecutive intervals of a satellite share them
+    (unlike the phase noise):
+
+    * ``phase_rate_mps`` · Δt / sin el: multipath, orbit and other slow errors;
+    * ``iono_frac`` · ΔI and ``tropo_frac`` · ΔT, with ΔI, ΔT the applied models' own
+      change over the interval (``d_iono_m``, ``d_tropo_m``): the residual atmosphere
+      is a share of each model (see :class:`~mavpost.gnss.config.GnssModelConfig`),
+      so the same share of the model's change is left in the time difference — the
+      fast change of the slant delays of low satellites, mapped through 1/sin el.
+    """
+    rate = _el_term(el1_rad, 0.0, config.phase_rate_mps * np.asarray(dt_s, dtype=np.float64))
+    di = config.iono_frac * np.nan_to_num(np.asarray(d_iono_m, dtype=np.float64))
+    dtr = config.tropo_frac * np.nan_to_num(np.asarray(d_tropo_m, dtype=np.float64))
+    return np.asarray(np.sqrt(rate + di * di + dtr * dtr))
 
 
 def tdcp_sigma_m(config: GnssModelConfig, el0_rad: npt.ArrayLike, el1_rad: npt.ArrayLike,
-                 dt_s: npt.ArrayLike) -> FloatArray:
-    """1σ of a TDCP observation λ(Φ₁ − Φ₀), m: both phases and the unmodelled change."""
+                 dt_s: npt.ArrayLike, d_iono_m: npt.ArrayLike = 0.0,
+                 d_tropo_m: npt.ArrayLike = 0.0) -> FloatArray:
+    """1σ of a TDCP observation λ(Φ₁ − Φ₀), m: both phases and the unmodelled change
+    (:func:`tdcp_rate_sigma_m`)."""
     return np.asarray(np.sqrt(phase_sigma_m(config, el0_rad) ** 2
                               + phase_sigma_m(config, el1_rad) ** 2
-                              + tdcp_rate_sigma_m(config, el1_rad, dt_s) ** 2))
+                              + tdcp_rate_sigma_m(config, el1_rad, dt_s, d_iono_m,
+                                                  d_tropo_m) ** 2))
 
 
 def doppler_sigma_mps(config: GnssModelConfig, el_rad: npt.ArrayLike) -> FloatArray:
@@ -420,7 +435,9 @@ class CorrectedObs:
         z = (self.cp_cyc[cur] - self.cp_cyc[prv]) * self.lam_m[cur]
         ddelay = (self.tropo_m[cur] - self.tropo_m[prv]) - (self.iono_m[cur] - self.iono_m[prv])
         dt = self.t_rx_s[cur] - self.t_rx_s[prv]
-        sig = tdcp_sigma_m(self.config, self.el_rad[prv], self.el_rad[cur], dt)
+        sig = tdcp_sigma_m(self.config, self.el_rad[prv], self.el_rad[cur], dt,
+                           self.iono_m[cur] - self.iono_m[prv],
+                           self.tropo_m[cur] - self.tropo_m[prv])
         c3 = np.ascontiguousarray
         return TdcpRows(row0=prv.astype(np.int64), row1=cur.astype(np.int64),
                         sat=self.sat[cur], sys=self.sys[cur], z_m=z, r_s0_e_m=c3(rs0),

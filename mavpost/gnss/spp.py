@@ -364,6 +364,44 @@ def _solve(b: _Batch, x0: FloatArray, clk0: FloatArray, excluded: npt.NDArray[np
                 lin.hmat, ok, (~lin.inactive).sum(axis=1).astype(np.int64))
 
 
+def solution_cov_m2(sol: _Sol, model: GnssModelConfig) -> FloatArray:
+    """(E, 3+K, 3+K) covariance of the weighted least-squares estimate when the residual
+    atmosphere is one error of each epoch's model, common to its satellites.
+
+    The weights stay 1/σ² (σ the row's code σ, whose square is the diagonal of R), but
+    R = diag(σ² − a² − b²) + a aᵀ + b bᵀ with a = ``iono_frac`` · I and
+    b = ``tropo_frac`` · T of each used row: the broadcast ionosphere model's error is
+    dominated by its vertical-TEC error, a scale error of the whole model over the
+    few-hundred-kilometre patch the pierce points of one epoch span, and the standard
+    atmosphere's error is its zenith delay error mapped to each elevation.  The
+    estimate's covariance is then the sandwich N⁻¹ Hᵀ W R W H N⁻¹: the common part that
+    the receiver clock absorbs drops out, the part that maps into the height stays.
+    """
+    w = np.where(sol.used, 1.0 / sol.sigma ** 2, 0.0)
+    a = np.where(sol.used, model.iono_frac * np.nan_to_num(sol.iono), 0.0)
+    b = np.where(sol.used, model.tropo_frac * np.nan_to_num(sol.tropo), 0.0)
+    return wls_covariance(sol.ninv, sol.hmat, w, (a, b))
+
+
+def wls_covariance(ninv: FloatArray, h: FloatArray, w: FloatArray,
+                   common: Sequence[FloatArray]) -> FloatArray:
+    """(E, P, P) covariance of weighted least squares x̂ = N⁻¹ Hᵀ W z whose weights
+    W = diag(w) = diag(1/σ²) ignore errors common to the rows of an epoch.
+
+    The true R = diag(σ² − Σ_c c²) + Σ_c c cᵀ for the common error vectors ``common``
+    (each (E, S), m; the rows' σ² hold them in full), so
+    cov = N⁻¹ Hᵀ W R W H N⁻¹ = N⁻¹ (N − Hᵀ W diag(Σ c²) W H) N⁻¹ + Σ_c g_c g_cᵀ with
+    g_c = N⁻¹ Hᵀ W c.  ``ninv`` (E, P, P) = N⁻¹, ``h`` (E, S, P), ``w`` (E, S)."""
+    c2 = sum((c * c for c in common), np.zeros_like(w))
+    nmat = np.einsum("esi,es,esj->eij", h, w, h)
+    own = np.einsum("esi,es,esj->eij", h, w * w * c2, h)
+    cov = np.einsum("eij,ejk,ekl->eil", ninv, nmat - own, ninv)
+    for c in common:
+        g = np.einsum("eij,esj,es->ei", ninv, h, w * c)
+        cov = cov + g[:, :, None] * g[:, None, :]
+    return np.asarray(cov)
+
+
 def chi2_threshold(dof: npt.ArrayLike, alpha: float) -> FloatArray:
     """χ²(1 − α, dof): the value a χ² variable with ``dof`` degrees exceeds with prob. α."""
     return np.asarray(chdtri(np.asarray(dof, dtype=np.float64), alpha))
@@ -540,7 +578,7 @@ def spp(
 
     r = np.where(none[:, None], np.nan, sol.x)
     clk_s = np.where(none[:, None], np.nan, sol.clk_m / C_MPS)
-    cov = np.where(none[:, None, None], np.nan, sol.ninv[:, :3, :3])
+    cov = np.where(none[:, None, None], np.nan, solution_cov_m2(sol, cfg.model)[:, :3, :3])
     for a in (gdop, pdop, hdop, vdop):
         a[few] = np.nan
 

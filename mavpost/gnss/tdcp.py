@@ -503,7 +503,9 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
         row0=np.where(sol.used, grid(iv.row0.astype(np.float64), -1.0), -1.0).astype(np.int64),
         row1=np.where(sol.used, grid(iv.row1.astype(np.float64), -1.0), -1.0).astype(np.int64),
         phase_var0_m2=grid(tab.sigma_cp_m[iv.row0] ** 2),
-        rate_sd_m=grid(tdcp_rate_sigma_m(tab.config, tab.el_rad[iv.row1], dt_tag)))
+        rate_sd_m=grid(tdcp_rate_sigma_m(
+            tab.config, tab.el_rad[iv.row1], dt_tag, tab.iono_m[iv.row1] - tab.iono_m[iv.row0],
+            tab.tropo_m[iv.row1] - tab.tropo_m[iv.row0])))
 
 
 def _score(sol: _Wls, good: BoolArray) -> FloatArray:
