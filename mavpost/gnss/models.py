@@ -361,3 +361,32 @@ def tdcp_model_body(r_eb0_e: npt.ArrayLike, C_eb0: npt.ArrayLike, r_eb1_e: npt.A
     return z, np.column_stack([h0, h0 @ lever_arm_jacobian(C_eb0, l_ba_b), h1,
                                h1 @ lever_arm_jacobian(C_eb1, l_ba_b), h[:, 6]]), r
 
+
+
+def antenna_velocity(v_eb_e: npt.ArrayLike, C_eb: npt.ArrayLike, l_ba_b: npt.ArrayLike,
+                     w_eb_b: npt.ArrayLike) -> FloatArray:
+    """(3,) antenna velocity v_ea_e = v_eb_e + C_eb (ω_eb_b × l_ba_b), m/s.
+
+    ``w_eb_b``: the body's turn rate relative to the Earth, body frame, rad/s
+    (ω_ib_b − C_be ω_ie_e: the gyro's rate minus its bias and the Earth rate)."""
+    return np.asarray(v_eb_e, dtype=np.float64) + np.asarray(C_eb) @ np.cross(
+        np.asarray(w_eb_b, dtype=np.float64), np.asarray(l_ba_b, dtype=np.float64))
+
+
+def doppler_model_body(r_eb_e: npt.ArrayLike, v_eb_e: npt.ArrayLike, C_eb: npt.ArrayLike,
+                       l_ba_b: npt.ArrayLike, w_eb_b: npt.ArrayLike, drift_mps: float,
+                       rows: DopplerRows) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`doppler_model` of a body point with a lever arm, turning at ``w_eb_b``.
+
+    The antenna moves with r_ea_e = r_eb_e + C_eb l and v_ea_e = v_eb_e + C_eb (ω × l)
+    (:func:`antenna_velocity`); with C_eb = Exp(θ) Ĉ_eb both move with θ:
+    ∂r_ea/∂θ = −[(Ĉ l)×], ∂v_ea/∂θ = −[(Ĉ (ω × l))×].  ω is an input (the gyro's), not
+    a state.
+
+    Returns z_hat (n,) m/s, H (n, 10) = ∂/∂(r_eb_e, v_eb_e, θ, c δṫ_r), R (n, n)."""
+    w_l = np.cross(np.asarray(w_eb_b, dtype=np.float64), np.asarray(l_ba_b, dtype=np.float64))
+    z, h, r = doppler_model(antenna_position(r_eb_e, C_eb, l_ba_b),
+                            antenna_velocity(v_eb_e, C_eb, l_ba_b, w_eb_b), drift_mps, rows)
+    hr, hv = h[:, :3], h[:, 3:6]
+    ht = hr @ lever_arm_jacobian(C_eb, l_ba_b) + hv @ (-skew(np.asarray(C_eb) @ w_l))
+    return z, np.column_stack([hr, hv, ht, h[:, 6]]), r

@@ -212,6 +212,34 @@ def test_pseudorange_body_form_matches_finite_differences() -> None:
     np.testing.assert_allclose(h[:, 3:6], _fd(f, x0, 1e-3)[:, 3:6], atol=2e-5)
 
 
+def test_doppler_body_form_matches_finite_differences() -> None:
+    """Lever arm on a turning airframe: the attitude moves both the antenna position and
+    its velocity C (ω × l); ω (the gyro's) is an input."""
+    _, tab = _table()
+    rows = tab.doppler_rows(1)
+    lever = np.array([0.4, -0.1, -0.3])
+    w = np.array([0.3, -0.5, 0.8])
+    c = C_from_rotvec(np.array([0.3, -0.2, 1.0]))
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return models.doppler_model_body(x[:3], x[3:6], C_from_rotvec(x[6:9]) @ c, lever, w,
+                                         x[9], rows)[0]
+
+    x0 = np.concatenate([synth.R_TRUE + np.array([30.0, -20.0, 10.0]), [12.0, -5.0, 2.0],
+                         np.zeros(3), [80.0]])
+    z, h, _ = models.doppler_model_body(x0[:3], x0[3:6], c, lever, w, x0[9], rows)
+    fd = np.column_stack([_fd(f, x0, 1.0)[:, :3], _fd(f, x0, 1e-3)[:, 3:]])
+    np.testing.assert_allclose(h, fd, atol=1e-7)
+    assert np.abs(h[:, 6:9]).max() > 0.05  # the turn rate's lever-arm velocity is in it
+    # the body point with zero lever arm is the antenna form
+    z0, h0, _ = models.doppler_model(x0[:3], x0[3:6], x0[9], rows)
+    zb, hb, _ = models.doppler_model_body(x0[:3], x0[3:6], c, np.zeros(3), w, x0[9], rows)
+    np.testing.assert_array_equal(zb, z0)
+    np.testing.assert_array_equal(hb[:, [0, 1, 2, 3, 4, 5, 9]], h0)
+    np.testing.assert_array_equal(hb[:, 6:9], 0.0)
+    assert not np.allclose(z, z0)
+
+
 # --- wind-up ----------------------------------------------------------------------------
 
 
