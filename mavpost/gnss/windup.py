@@ -32,6 +32,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from mavpost.geo.time import utc_from_gps
+
 FloatArray = npt.NDArray[np.float64]
 
 C_BA_UP = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
@@ -39,22 +41,31 @@ C_BA_UP = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 
 _J2000_GPS_S = 630763148.816  # 2000-01-01 12:00 TT in GPS seconds (TT − GPS = 51.184 s)
 _AU_M = 149.597870e9
+_JD_GPS_EPOCH = 2444244.5  # Julian date of 1980-01-06 00:00 UTC
 
 
 def sun_position_e(t_gps_s: npt.ArrayLike) -> FloatArray:
-    """(N, 3) low-precision Sun position, ECEF, m (Montenbruck & Gill §3.3.2 + GMST)."""
+    """(N, 3) low-precision Sun position, ECEF, m (Montenbruck & Gill §3.3.2 + GMST).
+
+    The Sun's ecliptic coordinates take Terrestrial Time; the Earth's rotation angle
+    (GMST) takes Universal Time (UT1 ≈ UTC, from the GPS time minus the leap seconds).
+    Taking TT for both would turn the Earth 69 s too far (0.29°) in 2026; the
+    longitude is referred to the equinox of date (precession added)."""
     t = np.atleast_1d(np.asarray(t_gps_s, dtype=np.float64))
     d = (t - _J2000_GPS_S) / 86400.0
+    d_ut = _JD_GPS_EPOCH + np.asarray(utc_from_gps(t), dtype=np.float64) / 86400.0 - 2451545.0
     tc = d / 36525.0
     m = np.deg2rad(357.5256 + 35999.049 * tc)
-    lam = np.deg2rad(282.9400) + m + np.deg2rad((6892.0 * np.sin(m) + 72.0 * np.sin(2 * m))
-                                                / 3600.0)
+    # ecliptic longitude, J2000 equinox, + 1.3972° per century of precession to the
+    # equinox of date that GMST refers to (0.36° in 2026)
+    lam = np.deg2rad(282.9400 + 1.3972 * tc) + m + np.deg2rad(
+        (6892.0 * np.sin(m) + 72.0 * np.sin(2 * m)) / 3600.0)
     r = (149.619 - 2.499 * np.cos(m) - 0.021 * np.cos(2 * m)) * 1e9
     eps = np.deg2rad(23.43929111)
     x = r * np.cos(lam)
     y = r * np.sin(lam) * np.cos(eps)
     z = r * np.sin(lam) * np.sin(eps)
-    gmst = np.deg2rad(np.mod(280.46061837 + 360.98564736629 * d, 360.0))
+    gmst = np.deg2rad(np.mod(280.46061837 + 360.98564736629 * d_ut, 360.0))
     c, s = np.cos(gmst), np.sin(gmst)
     return np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
 
@@ -114,3 +125,22 @@ def windup_track(r_a_e_m: npt.ArrayLike, C_ea: npt.ArrayLike, r_s_e_m: npt.Array
     (starting in (−½, ½]); arguments as :func:`windup_cycles`, one row per epoch."""
     w = windup_cycles(r_a_e_m, C_ea, r_s_e_m, t_gps_s)
     return np.asarray(w + np.concatenate([[0.0], np.cumsum(np.round(-np.diff(w)))]))
+
+
+def windup_change_cycles(r_a0_e_m: npt.ArrayLike, C_ea0: npt.ArrayLike,
+                         r_s0_e_m: npt.ArrayLike, t0_gps_s: npt.ArrayLike,
+                         r_a1_e_m: npt.ArrayLike, C_ea1: npt.ArrayLike,
+                         r_s1_e_m: npt.ArrayLike, t1_gps_s: npt.ArrayLike) -> FloatArray:
+    """(N,) wind-up change w₁ − w₀ over one interval of each row, cycles, in (−½, ½].
+
+    What a TDCP model adds (× λ).  It needs no state: each interval is computed from its
+    own two epochs, so a satellite that comes back after a tracking gap starts afresh
+    (the whole turns made during the gap are unknown and, in the phase, part of the new
+    ambiguity).  Valid while the antenna turns less than half a turn about the line of
+    sight within the interval (a 60° turn: 0.11 turn/s, so intervals up to ≈ 4 s).
+    Arguments as :func:`windup_cycles` at epochs 0 and 1.
+    """
+    w0 = windup_cycles(r_a0_e_m, C_ea0, r_s0_e_m, t0_gps_s)
+    w1 = windup_cycles(r_a1_e_m, C_ea1, r_s1_e_m, t1_gps_s)
+    d = w1 - w0
+    return np.asarray(d - np.ceil(d - 0.5))
