@@ -11,10 +11,13 @@ GPS satellite seen from the Earth).  So per row
 
     |w_layer − w_sim| ≤ δ / (|ẑ_s × ŝ| cos η_max) / 2π.
 
-On the sample flight's tracks this bound and the agreement were not known before: the
-layer's Sun turned with Terrestrial instead of Universal Time (0.29°) and missed the
-precession to the equinox of date (0.36°), which near orbit noon gave the 6.6e-3
-cycles seen then.
+The layer's Sun turned the Earth with Terrestrial instead of Universal Time (0.29°)
+and missed the precession to the equinox of date (0.36°); both are fixed.  With the old
+Sun the two implementations differed by up to 4.4e-3 cycles on these tracks, but the
+change of that difference along a track stayed below 1.1e-3 cycles: the Sun models do
+not explain the 6.6e-3 cycles of the earlier cross-check on changes along the sample
+flight's tracks (its inputs came from the truth file, not the simulator's own arrays);
+this test compares the two with identical inputs.
 """
 
 from __future__ import annotations
