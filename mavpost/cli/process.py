@@ -81,7 +81,8 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
                    "profile's).")
 @click.option("--iono", type=click.Choice(["auto", "klobuchar", "none"]), default=None,
               help="Ionosphere model: auto uses the GPS broadcast (Klobuchar) model when the "
-                   "navigation data hold its coefficients, else none (with a warning).")
+                   "navigation data hold its coefficients, else none (with a warning); "
+                   "default auto, or the filter profile's.")
 @click.option("--velocity", type=click.Choice(["auto", "tdcp", "doppler", "none"]),
               default="auto", show_default=True,
               help="Velocity for --filter spp: TDCP where carrier phase exists, else Doppler.")
