@@ -89,7 +89,9 @@ class GnssModelConfig:
         humidity: relative humidity of the standard atmosphere, 0..1.
         galileo: Galileo ephemeris message preference ``"inav"``, ``"fnav"``, ``"any"``.
         code_sigma: code σ model ``"elevation"``, ``"cn0"`` or ``"equal"``.
-        code_a_m, code_b_m: elevation-model coefficients of the code, m.
+        code_a_m, code_b_m: elevation-model coefficients of the code, m (default
+            0.3 + 0.3/sin el: RTKLIB's default code/phase error ratio 100 on its 3 mm
+            phase figures; a receiver datasheet's figure replaces them in the filters).
         sisre_m: per system the broadcast orbit + clock range error, m (1σ).
         ura_scale: > 0: use the broadcast URA/SISA × this instead of ``sisre_m``.
         iono_frac, tropo_frac: the error of the applied ionosphere and troposphere
@@ -102,10 +104,17 @@ class GnssModelConfig:
             common to its satellites (see :func:`~mavpost.gnss.spp.solution_cov_m2`):
             each row's σ holds it in full, SPP's covariance takes the correlation into
             account.
-        phase_a_m, phase_b_m: elevation model of one carrier phase, m.
+        phase_a_m, phase_b_m: elevation model of one carrier phase, m (default
+            3 mm + 3 mm/sin el, RTKLIB's default phase error factors).
         phase_rate_mps: unmodelled change of the phase range per second (mapped
-            with 1/sin el) added to a TDCP observation's variance.
-        doppler_a_mps, doppler_b_mps: elevation model of −λD, m/s.
+            with 1/sin el) added to a TDCP observation's variance.  Not a published
+            figure: 2e-4 m/s is the order of a quiet ionosphere's rate of change along
+            a satellite track (≈ 0.07 TECU/min at L1, 1 TECU = 0.162 m) and of slow
+            phase multipath; the static stations' epoch velocities say it is low there
+            (std(error/σ) 1.2–1.8, benchmarks/bench_gnss_sigma.py).
+        doppler_a_mps, doppler_b_mps: elevation model of −λD, m/s (default 0.03 +
+            0.03/sin el: a typical receiver's range-rate noise; the filters take the
+            datasheet's ``doppler_sigma_mps``).
     """
 
     systems: tuple[str, ...] = ("G",)
