@@ -234,6 +234,8 @@ RECEIVER_PVT = Schema(
         ("n_sat", "i4", "satellites used", False),
         ("h_acc_m", "f8", "horizontal accuracy estimate 1σ", False),
         ("v_acc_m", "f8", "vertical accuracy estimate 1σ", False),
+        ("vel_acc_mps", "f8", "velocity (speed) accuracy estimate 1σ, as the receiver "
+         "gives it (u-blox sAcc)", False),
     ),
     "Position/velocity solutions computed by a receiver (for logs without raw data).",
 )

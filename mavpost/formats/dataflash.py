@@ -10,7 +10,9 @@ and NED like mavpost.
 * ``IMU`` (first instance) → ``imu`` (GyrX/Y/Z rad/s, AccX/Y/Z m/s²).
 * ``GPS`` → ``receiver_pvt``: Lat/Lng, ``Alt`` (above mean sea level: ArduPilot logs no
   ellipsoidal height; a warning says so), NED velocity from ground speed, course and
-  ``VZ``, ``Status`` as fix, ``NSats``; ``GPA`` HAcc/VAcc as 1σ where logged.
+  ``VZ``, ``Status`` as fix, ``NSats``; accuracies (1σ) ``GPA`` HAcc/VAcc/SAcc where
+  logged, else the old u-blox driver's ``UBX3`` hAcc/vAcc/sAcc written just before each ``GPS``.
+  ``t_gps_s`` is the receiver's GPS week/ms of the solution.
 * ``BARO`` → ``baro``; ``ARSP`` → ``airspeed``.
 * the reference: ``XKF1`` (EKF3), else ``NKF1`` (EKF2), else ``EKF1`` (old EKF)
   attitude and NED velocity, with the position of ``POS`` (else ``AHR2``) interpolated
@@ -200,22 +202,40 @@ def _first_instance(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return d
 
 
-def _gps(path: Path, g: Mapping[str, np.ndarray], gpa: Mapping[str, np.ndarray] | None,
+def _accuracies(g: Mapping[str, np.ndarray], gpa: Mapping[str, np.ndarray] | None,
+                ubx3: Mapping[str, np.ndarray] | None) -> tuple[np.ndarray, ...]:
+    """(h_acc_m, v_acc_m, vel_acc_mps) of the GPS rows: ``GPA`` HAcc/VAcc/SAcc (one row
+    per GPS row), else the old u-blox ``UBX3`` hAcc/vAcc/sAcc written last before the GPS
+    message (and within 0.1 s of its boot time); NaN where neither is logged."""
+    n = len(g["Lat"])
+    nan = np.full(n, np.nan)
+    if gpa is not None and len(gpa.get("HAcc", ())) == n:
+        return (np.asarray(gpa["HAcc"]), np.asarray(gpa["VAcc"]),
+                np.asarray(gpa["SAcc"]) if "SAcc" in gpa else nan)
+    if ubx3 is None or not len(ubx3.get("hAcc", ())) or n == 0:
+        return nan, nan, nan
+    tg, tu = _gps_times(g)[0], _boot_s(ubx3)
+    # the driver writes UBX3 just before the GPS message of the same solution
+    i = np.clip(np.searchsorted(ubx3["_offset"], g["_offset"]) - 1, 0, len(tu) - 1)
+    ok = np.abs(tu[i] - tg) <= 0.1
+    return tuple(np.where(ok, np.asarray(ubx3[k], dtype=np.float64)[i], np.nan)
+                 for k in ("hAcc", "vAcc", "sAcc"))
+
+
+def _gps(path: Path, g: Mapping[str, np.ndarray], acc: tuple[np.ndarray, ...],
          to_gps: Any, warnings: list[str]) -> pd.DataFrame:
     boot, t_msg = _gps_times(g)
     t = np.where(np.isfinite(t_msg), t_msg, to_gps(boot))
     spd, crs = np.asarray(g["Spd"]), np.radians(np.asarray(g["GCrs"]))
     n = len(t)
-    h_acc = v_acc = np.full(n, np.nan)
-    if gpa is not None and len(gpa.get("HAcc", ())) == n:
-        h_acc, v_acc = np.asarray(gpa["HAcc"]), np.asarray(gpa["VAcc"])
     warnings.append(f"{path}: ArduPilot logs GPS height above mean sea level; h_m of the "
                     "receiver solution is that height, not the ellipsoidal one")
     return RECEIVER_PVT.make({
         "t_gps_s": t, "lat_rad": np.radians(g["Lat"]), "lon_rad": np.radians(g["Lng"]),
         "h_m": g["Alt"], "vn_mps": spd * np.cos(crs), "ve_mps": spd * np.sin(crs),
         "vd_mps": g.get("VZ", np.full(n, np.nan)), "fix": np.asarray(g["Status"]).astype(int),
-        "n_sat": np.asarray(g["NSats"]).astype(int), "h_acc_m": h_acc, "v_acc_m": v_acc})
+        "n_sat": np.asarray(g["NSats"]).astype(int), "h_acc_m": acc[0], "v_acc_m": acc[1],
+        "vel_acc_mps": acc[2]})
 
 
 def _interp(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -281,10 +301,12 @@ def _read(p: Path, lg: _Log) -> tuple[FlightLog, dict[str, NavSolution]]:
         fix = np.asarray(g["Status"]) >= 2
         gsel = {k: v[fix] for k, v in g.items()}
         if fix.any():
-            gpa = lg.table("GPA")
-            fields["receiver_pvt"] = _gps(p, gsel, _first_instance(gpa) if gpa else None,
-                                          to_gps, warnings)
-            used["receiver_pvt"] = "GPS (fix ≥ 2D)"
+            gpa, ubx3 = lg.table("GPA"), lg.table("UBX3")
+            acc = _accuracies(gsel, _first_instance(gpa) if gpa else None,
+                              _first_instance(ubx3) if ubx3 else None)
+            fields["receiver_pvt"] = _gps(p, gsel, acc, to_gps, warnings)
+            used["receiver_pvt"] = "GPS (fix ≥ 2D)" + (
+                " + GPA" if gpa else (" + UBX3" if ubx3 else ""))
     baro = lg.table("BARO")
     if baro is not None:
         b = _first_instance(baro)

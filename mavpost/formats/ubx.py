@@ -435,6 +435,7 @@ def _pvt_row(msg: Any, t_last: float | None) -> dict[str, Any] | None:
         "n_sat": int(msg.numSV),
         "h_acc_m": msg.hAcc * 1e-3,
         "v_acc_m": msg.vAcc * 1e-3,
+        "vel_acc_mps": msg.sAcc * 1e-3,
         "carr_soln": int(msg.carrSoln),
         "gnss_fix_ok": int(msg.gnssFixOk),
     }

@@ -8,7 +8,10 @@ without a rotation):
 * ``vehicle_gps_position`` (else ``sensor_gps``) → ``receiver_pvt``: latitude/longitude
   (1e-7° integers, or ``latitude_deg`` in newer PX4), ellipsoidal height
   (``alt_ellipsoid``, mm; AMSL ``alt`` only when the log has no ellipsoidal height, said
-  in a warning), NED velocity, ``fix_type``, satellites, ``eph``/``epv`` as 1σ.
+  in a warning), NED velocity, ``fix_type``, satellites, ``eph``/``epv`` as 1σ and
+  ``s_variance_m_s`` (PX4's name; it is the receiver's speed accuracy, 1σ m/s) as
+  ``vel_acc_mps``.  ``t_gps_s`` is the receiver's own time of the solution
+  (``time_utc_usec`` + leap seconds), else the mapped boot stamp.
 * ``vehicle_air_data`` (else ``sensor_baro``) → ``baro``; ``airspeed`` (else
   ``airspeed_validated``) → ``airspeed``.
 * the onboard estimator as the log's ``reference``: ``vehicle_attitude`` (``q`` is
@@ -195,7 +198,8 @@ def _gps(path: Path, d: Mapping[str, np.ndarray], to_gps: Any, warnings: list[st
         "vn_mps": _f(d, "vel_n_m_s", n), "ve_mps": _f(d, "vel_e_m_s", n),
         "vd_mps": _f(d, "vel_d_m_s", n), "fix": _f(d, "fix_type", n).astype(np.int32),
         "n_sat": _f(d, "satellites_used", n).astype(np.int32),
-        "h_acc_m": _f(d, "eph", n), "v_acc_m": _f(d, "epv", n)})
+        "h_acc_m": _f(d, "eph", n), "v_acc_m": _f(d, "epv", n),
+        "vel_acc_mps": _f(d, "s_variance_m_s", n)})
 
 
 def _baro(topics: _Topics, to_gps: Any) -> tuple[pd.DataFrame | None, str | None]:

@@ -61,6 +61,14 @@ def test_copter_counts_values_and_time(copter: tuple[FlightLog, dict]) -> None:
     assert (len(t) - 1) / (t[-1] - t[0]) == pytest.approx(50 / 1.0832, rel=1e-3)
     assert log.meta.extra["parameters"]["SYSID_SW_MREV"] == 120.0
     assert "UBX1" in ex["contents"]["not_used"]
+    # accuracies: the UBX3 message written just before each GPS (first: 3.401 m, 2.488 m,
+    # 0.77 m/s in pymavlink's own walk)
+    assert ex["contents"]["used"]["receiver_pvt"] == "GPS (fix ≥ 2D) + UBX3"
+    assert pvt.h_acc_m == pytest.approx(3.401, abs=1e-5)
+    assert pvt.v_acc_m == pytest.approx(2.488, abs=1e-5)
+    assert pvt.vel_acc_mps == pytest.approx(0.77, abs=1e-6)
+    assert log.receiver_pvt[["h_acc_m", "v_acc_m", "vel_acc_mps"]].notna().all().all()
+    assert log.receiver_pvt["vel_acc_mps"].median() == pytest.approx(0.32, abs=1e-6)
 
 
 def test_copter_reference_agrees_with_the_flown_attitude(copter: tuple[FlightLog, dict]) -> None:

@@ -160,6 +160,8 @@ def test_walk_nav_pvt(walk: FlightLog) -> None:
     t_obs = np.unique(walk.gnss_obs["t_gps_s"])
     assert np.abs(pvt["t_gps_s"].to_numpy() - t_obs).max() < 0.005
     assert set(pvt["carr_soln"]) <= {0, 1, 2}
+    assert pvt["vel_acc_mps"].between(0.053, 0.093).all()  # sAcc, mm/s → m/s
+    assert pvt["vel_acc_mps"].median() == pytest.approx(0.071, abs=1e-9)
 
 
 def test_pyubx2_rawx_fixture_glonass_frequencies() -> None:

@@ -56,6 +56,7 @@ def test_small_log_gps_time_and_solution() -> None:
     assert pvt["t_gps_s"].iloc[0] == pytest.approx(gps_from_unix(1618986658.600345), abs=1e-6)
     assert np.degrees(pvt["lat_rad"].iloc[0]) == pytest.approx(63.4170622, abs=1e-9)
     assert pvt["h_m"].iloc[0] == pytest.approx(106.766, abs=1e-9)
+    assert pvt["vel_acc_mps"].iloc[0] == pytest.approx(0.651, abs=1e-6)  # s_variance_m_s
     assert log.meta.extra["time_base"] == "gps"
     # the boot clock maps to GPS time: GPS messages arrive after their solution time, by
     # a few ms at the least (the envelope) and more at the median
