@@ -13,6 +13,15 @@ and NED like mavpost.
   ``VZ``, ``Status`` as fix, ``NSats``; accuracies (1σ) ``GPA`` HAcc/VAcc/SAcc where
   logged, else the old u-blox driver's ``UBX3`` hAcc/vAcc/sAcc written just before each ``GPS``.
   ``t_gps_s`` is the receiver's GPS week/ms of the solution.
+* raw GNSS, where the u-blox driver logged it (``GPS_RAW_DATA``): ``GRXH`` (one per
+  RXM-RAWX epoch: rcvTime, week) with the ``GRXS`` rows written after it → ``gnss_obs``
+  and ``gnss_epochs``, decoded as :mod:`mavpost.formats.ubx` decodes RXM-RAWX (time
+  ``week · 604800 + rcvTime``, validity from ``trk``, σ from prD/cpD/doD, LLI from the
+  lock time, GLONASS channel from ``freq − 7``).  GRXS carries no signal id: the signal
+  is taken as the single-band one (GPS/QZSS/SBAS L1 C/A, Galileo E1, BeiDou B1I,
+  GLONASS L1), and satellites logged twice in one epoch (a multi-band receiver) are
+  left out with a warning.  Else the legacy RXM-RAW copy ``GRAW`` (GPS/SBAS L1).
+  Neither shared log has them; the tests build such logs from the documented layouts.
 * ``BARO`` → ``baro``; ``ARSP`` → ``airspeed``.
 * the reference: ``XKF1`` (EKF3), else ``NKF1`` (EKF2), else ``EKF1`` (old EKF)
   attitude and NED velocity, with the position of ``POS`` (else ``AHR2``) interpolated
@@ -47,6 +56,7 @@ import pandas as pd
 from mavpost.errors import FormatError
 from mavpost.formats.notes import captured_output, cut_warning
 from mavpost.formats.timefit import fit_logger_clock
+from mavpost.formats.ubx import SIGNALS, obs_tables, sat_id
 from mavpost.geo.rotations import angle_wrap
 from mavpost.geo.time import SECONDS_PER_WEEK
 from mavpost.log import (
@@ -59,6 +69,7 @@ from mavpost.log import (
     Metadata,
     NavSolution,
 )
+from mavpost.signals import carrier_hz
 
 HEAD = b"\xa3\x95"
 FMT_HEAD = b"\xa3\x95\x80"
@@ -238,6 +249,105 @@ def _gps(path: Path, g: Mapping[str, np.ndarray], acc: tuple[np.ndarray, ...],
         "vel_acc_mps": acc[2]})
 
 
+def _raw_rawx(path: Path, h: Mapping[str, np.ndarray], r: Mapping[str, np.ndarray],
+              warnings: list[str]) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """``gnss_obs``/``gnss_epochs`` from the u-blox RXM-RAWX copy: ``GRXH`` (one per epoch:
+    rcvTime s of week, week, numMeas) and the ``GRXS`` rows written after it."""
+    t_ep = np.asarray(h["week"], dtype=np.float64) * SECONDS_PER_WEEK + np.asarray(
+        h["rcvTime"], dtype=np.float64)
+    k = np.searchsorted(h["_offset"], r["_offset"]) - 1  # the GRXH before each GRXS
+    keep = k >= 0
+    if not keep.all():
+        warnings.append(f"{path}: {int((~keep).sum())} GRXS measurement(s) before the first "
+                        "GRXH epoch header were left out (their time is unknown)")
+    r = {c: v[keep] for c, v in r.items()}
+    k = k[keep]
+    n_meas = np.asarray(h["numMeas"]).astype(np.int64)
+    got = np.bincount(k, minlength=len(t_ep))
+    short = np.flatnonzero(got != n_meas)
+    if short.size:
+        warnings.append(f"{path}: {short.size} GRXH epoch(s) are not followed by the number of "
+                        f"GRXS measurements they announce (the first at byte "
+                        f"{int(h['_offset'][short[0]])}); the measurements logged are used")
+    gnss, sv = np.asarray(r["gnss"]).astype(int), np.asarray(r["sv"]).astype(int)
+    t = t_ep[k]
+    # GRXS has no signal id: ArduPilot logs the single-frequency (M8) signals; a satellite
+    # logged twice in one epoch (a multi-band receiver) cannot be told apart and is left out
+    key = pd.MultiIndex.from_arrays([k, gnss, sv])
+    dup = key.duplicated(keep=False)
+    if dup.any():
+        warnings.append(f"{path}: {int(dup.sum())} GRXS measurements of satellites logged "
+                        "more than once in an epoch were left out (GRXS has no signal id, so "
+                        "the bands of a multi-band receiver cannot be told apart)")
+    sats = [sat_id(g, v) for g, v in zip(gnss, sv, strict=True)]
+    codes = [SIGNALS.get((g, 0)) for g in gnss]
+    ok = ~dup & np.array([a is not None and c is not None for a, c in zip(sats, codes,
+                                                                         strict=True)], bool)
+    trk = np.asarray(r["trk"]).astype(int)
+    freq = np.array([c[1] if c else np.nan for c in codes])
+    glo = gnss == 6
+    if glo.any():
+        freq[glo] = [carrier_hz("R", "1", int(f) - 7) for f in np.asarray(r["freq"])[glo]]
+    sel = np.flatnonzero(ok)
+    obs = {
+        "t_gps_s": t[sel], "sat": [sats[i] for i in sel],
+        "signal": [c[0] if (c := codes[i]) else "" for i in sel],
+        "pr_m": np.where(trk & 1, r["prMes"], np.nan)[sel],
+        "cp_cyc": np.where(trk & 2, r["cpMes"], np.nan)[sel],
+        "dop_hz": np.asarray(r["doMes"], dtype=np.float64)[sel],
+        "cn0_dbhz": np.asarray(r["cno"], dtype=np.float64)[sel], "freq_hz": freq[sel],
+        "locktime_ms": np.asarray(r["lock"], dtype=np.float64)[sel],
+        "half_valid": (trk & 4).astype(bool)[sel], "sub_half": (trk & 8).astype(bool)[sel],
+        "pr_std_m": 0.01 * 2.0 ** (np.asarray(r["prD"]).astype(int) & 15)[sel],
+        "cp_std_cyc": 0.004 * (np.asarray(r["cpD"]).astype(int) & 15)[sel],
+        "dop_std_hz": 0.002 * 2.0 ** (np.asarray(r["doD"]).astype(int) & 15)[sel],
+        "lli_rcv": np.zeros(sel.size, np.uint8), "legacy": np.zeros(sel.size, bool)}
+    order = np.argsort(t_ep, kind="stable")
+    return obs_tables(obs, [(float(t_ep[i]), 0) for i in order])
+
+
+def _raw_raw(path: Path, g: Mapping[str, np.ndarray]
+             ) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """``gnss_obs``/``gnss_epochs`` from the u-blox RXM-RAW copy ``GRAW`` (one row per
+    satellite: WkMS, Week, sv, prMes, cpMes, doMes, mesQI, cno, lli; GPS/SBAS L1)."""
+    t = np.asarray(g["Week"], dtype=np.float64) * SECONDS_PER_WEEK + np.asarray(
+        g["WkMS"], dtype=np.float64) * 1e-3
+    sv = np.asarray(g["sv"]).astype(int)
+    sats = [sat_id(1, v) if v >= 120 else sat_id(0, v) for v in sv]
+    sel = np.flatnonzero([s is not None for s in sats])
+    qi = np.asarray(g["mesQI"]).astype(int)
+    n = sel.size
+    obs = {
+        "t_gps_s": t[sel], "sat": [sats[i] for i in sel], "signal": ["1C"] * n,
+        "pr_m": np.where(qi >= 4, g["prMes"], np.nan)[sel],
+        "cp_cyc": np.where(qi >= 5, g["cpMes"], np.nan)[sel],
+        "dop_hz": np.where(qi >= 4, g["doMes"], np.nan)[sel],
+        "cn0_dbhz": np.asarray(g["cno"], dtype=np.float64)[sel],
+        "freq_hz": np.full(n, SIGNALS[(0, 0)][1]), "locktime_ms": np.full(n, np.nan),
+        "half_valid": np.ones(n, bool), "sub_half": np.zeros(n, bool),
+        "pr_std_m": np.full(n, np.nan), "cp_std_cyc": np.full(n, np.nan),
+        "dop_std_hz": np.full(n, np.nan),
+        "lli_rcv": (np.asarray(g["lli"]).astype(int) & 3).astype(np.uint8)[sel],
+        "legacy": np.ones(n, bool)}
+    return obs_tables(obs, [(float(x), 0) for x in np.unique(t[sel])])
+
+
+def _raw_gnss(path: Path, lg: _Log, warnings: list[str]) -> tuple[dict[str, Any], str | None]:
+    """The raw GNSS fields of the log (GRXH/GRXS, else GRAW) and what they came from."""
+    h, r = lg.table("GRXH"), lg.table("GRXS")
+    if h is not None and r is not None:
+        obs, ep = _raw_rawx(path, _first_instance(h), r, warnings)
+        src = "GRXH + GRXS"
+    elif (g := lg.table("GRAW")) is not None:
+        obs, ep = _raw_raw(path, g)
+        src = "GRAW"
+    else:
+        return {}, None
+    if obs is None or not len(obs):
+        return {}, None
+    return {"gnss_obs": obs, "gnss_epochs": ep}, src
+
+
 def _interp(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
     out = np.interp(t, ts, v) if ts.size else np.full(t.size, np.nan)
     if ts.size:
@@ -307,6 +417,10 @@ def _read(p: Path, lg: _Log) -> tuple[FlightLog, dict[str, NavSolution]]:
             fields["receiver_pvt"] = _gps(p, gsel, acc, to_gps, warnings)
             used["receiver_pvt"] = "GPS (fix ≥ 2D)" + (
                 " + GPA" if gpa else (" + UBX3" if ubx3 else ""))
+    raw, raw_src = _raw_gnss(p, lg, warnings)
+    if raw_src:
+        fields.update(raw)
+        used["gnss_obs"] = raw_src
     baro = lg.table("BARO")
     if baro is not None:
         b = _first_instance(baro)
@@ -376,8 +490,6 @@ def _read(p: Path, lg: _Log) -> tuple[FlightLog, dict[str, NavSolution]]:
                                         and k not in ("FMT", "PARM", "FMTU", "UNIT", "MULT"))},
         "parameters": params, "warnings": warnings,
     }
-    if "GRXH" in counts or "GRXS" in counts:
-        extra["raw_gnss_not_decoded"] = {k: counts[k] for k in ("GRXH", "GRXS") if k in counts}
     meta = Metadata(lever_arm_ba_b_m=lever, sources=(str(p),), extra=extra)
     return FlightLog(meta=meta, **fields), sols
 

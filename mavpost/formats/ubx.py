@@ -216,10 +216,7 @@ def read(path: str | Path) -> FlightLog:
 
     warnings: list[str] = []
     counts: Counter[str] = Counter()
-    obs: dict[str, list[Any]] = {k: [] for k in (
-        "t_gps_s", "sat", "signal", "pr_m", "cp_cyc", "dop_hz", "cn0_dbhz", "freq_hz",
-        "locktime_ms", "half_valid", "sub_half", "pr_std_m", "cp_std_cyc", "dop_std_hz",
-        "lli_rcv", "legacy")}
+    obs: dict[str, list[Any]] = {k: [] for k in OBS_KEYS}
     epochs: list[tuple[float, int]] = []
     pvt: list[dict[str, Any]] = []
     pvat: list[dict[str, Any]] = []
@@ -277,7 +274,7 @@ def read(path: str | Path) -> FlightLog:
         else:
             _add_sfrb(msg, t_rx, nav, skipped)
 
-    gnss_obs, gnss_epochs = _obs_tables(obs, epochs)
+    gnss_obs, gnss_epochs = obs_tables(obs, epochs)
     eph = nav.ephemeris()
     extra: dict[str, Any] = {
         "format": "ubx",
@@ -364,8 +361,22 @@ def _add_raw(msg: Any, t: float, obs: dict[str, list[Any]]) -> None:
         obs["legacy"].append(True)
 
 
-def _obs_tables(obs: dict[str, list[Any]],
-                epochs: list[tuple[float, int]]) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+OBS_KEYS = ("t_gps_s", "sat", "signal", "pr_m", "cp_cyc", "dop_hz", "cn0_dbhz", "freq_hz",
+            "locktime_ms", "half_valid", "sub_half", "pr_std_m", "cp_std_cyc", "dop_std_hz",
+            "lli_rcv", "legacy")
+"""The columns :func:`obs_tables` takes: the :data:`~mavpost.log.GNSS_OBS` ones plus the
+RAWX lock time (ms), the half-cycle flags (``half_valid`` = halfCyc, ``sub_half`` =
+subHalfCyc), the receiver's σ (m, cycles, Hz), a receiver LLI (``lli_rcv``) and
+``legacy`` (True: RXM-RAW style, ``lli_rcv`` is used as is)."""
+
+
+def obs_tables(obs: Mapping[str, Any], epochs: list[tuple[float, int]]
+               ) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """``(gnss_obs, gnss_epochs)`` from u-blox raw measurements, one entry per
+    measurement in ``obs`` (keys :data:`OBS_KEYS`, equal lengths) and ``epochs`` as
+    ``(t_gps_s, clock reset 0/1)``: LLI from the lock time (module docstring), the
+    receiver's σ kept as extra columns.  Used for UBX files and for the u-blox raw data
+    that autopilots log in their own formats."""
     if not epochs:
         return None, None
     df = pd.DataFrame(obs)

@@ -61,6 +61,7 @@ def test_copter_counts_values_and_time(copter: tuple[FlightLog, dict]) -> None:
     assert (len(t) - 1) / (t[-1] - t[0]) == pytest.approx(50 / 1.0832, rel=1e-3)
     assert log.meta.extra["parameters"]["SYSID_SW_MREV"] == 120.0
     assert "UBX1" in ex["contents"]["not_used"]
+    assert log.gnss_obs is None and not {"GRXH", "GRXS", "GRAW"} & set(ex["contents"]["found"])
     # accuracies: the UBX3 message written just before each GPS (first: 3.401 m, 2.488 m,
     # 0.77 m/s in pymavlink's own walk)
     assert ex["contents"]["used"]["receiver_pvt"] == "GPS (fix ≥ 2D) + UBX3"
