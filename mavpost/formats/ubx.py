@@ -12,9 +12,18 @@ Reads what a post-processor needs from a u-blox receiver log:
 * UBX-NAV-PVT → ``receiver_pvt``.
 * UBX-NAV-PVAT (the sensor-fusion position, velocity and attitude of F9R-class
   receivers), else UBX-NAV-ATT (attitude, heading as yaw) → the log's ``reference``.
+* UBX-ESF-MEAS (the sensor data of F9R/M8L/ADR receivers) → ``imu``: the gyro (types
+  14, 13, 5: x, y, z, 2⁻¹² °/s) and accelerometer (16, 17, 18, 2⁻¹⁰ m/s²) messages,
+  signed 24-bit; one row per gyro message, the accelerometer interpolated to its time
+  tag, gyro temperature (type 12) as ``temp_degc``.  Time is the sensor time tag
+  (``timeTag`` ms → s; ``meta.extra["time_base"] == "sensor"``): the file holds no link
+  from it to GPS time.  Axes are the receiver's sensor axes as logged (no mounting is
+  applied; a warning says so).  Runs of time tags split by a jump over 1 s (a restart)
+  keep the longest.  A file that also holds GPS-timed messages (raw data, NAV-PVT,
+  NAV-PVAT/ATT) keeps no ESF IMU (it could not be combined with them) and says so.
+  ESF-RAW is listed, not read.
 * ``meta.extra["contents"]``: every message type found with its count, which channel
-  each used type feeds, and why the others are not used (ESF-MEAS/ESF-RAW sensor data
-  are listed with their data types; they are not read as an IMU).
+  each used type feeds, and why the others are not used.
 
 pyubx2 does the framing, the checksum and the field parsing; the rest is written
 here because pyubx2 stops at the message fields: it does not map (gnssId, sigId) to
@@ -57,6 +66,7 @@ cut is noted in ``meta.extra['warnings']`` with its byte offset.
 from __future__ import annotations
 
 import io
+import math
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -81,6 +91,9 @@ from mavpost.geo.time import SECONDS_PER_WEEK, gps_seconds, leap_seconds_at_utc
 from mavpost.log import (
     EPOCHS,
     GNSS_OBS,
+    IMU,
+    IMU_ACC,
+    IMU_GYRO,
     LLI_HALF_CYCLE,
     LLI_LOSS_OF_LOCK,
     NAV_SOLUTION,
@@ -222,6 +235,7 @@ def read(path: str | Path) -> FlightLog:
     pvat: list[dict[str, Any]] = []
     att: list[tuple[float, ...] | Any] = []
     esf_types: Counter[int] = Counter()
+    esf_meas: list[tuple[float, dict[int, float]]] = []
     nav_msgs: list[tuple[str, Any, float | None]] = []  # (kind, message, t_last)
     skipped: Counter[str] = Counter()
     leap_s: int | None = None
@@ -261,6 +275,8 @@ def read(path: str | Path) -> FlightLog:
                         float(msg.accRoll), float(msg.accPitch), float(msg.accHeading), t_last))
         elif ident in ("ESF-MEAS", "ESF-RAW"):
             _count_esf(msg, esf_types)
+            if ident == "ESF-MEAS":
+                esf_meas.append(_esf_meas_values(msg))
 
     nav = NavDecoder()
     t_first = epochs[0][0] if epochs else (pvt[0]["t_gps_s"] if pvt else None)
@@ -291,9 +307,19 @@ def read(path: str | Path) -> FlightLog:
     receiver_pvt = RECEIVER_PVT.make(
         {k: [r[k] for r in pvt] for k in pvt[0]}) if pvt else None
     reference, ref_src = _reference(pvat, att, epochs, pvt)
+    imu = _esf_imu(path, esf_meas, warnings)
+    if imu is not None and (gnss_obs is not None or receiver_pvt is not None
+                            or reference is not None):
+        # GPS-timed channels beside an IMU on its own clock: combining them would be wrong
+        warnings.append(f"{path}: the ESF-MEAS IMU is left out: its sensor time tags cannot "
+                        "be matched to the GPS time of the other messages in this file")
+        imu = None
+    if imu is not None:
+        extra["time_base"] = "sensor"
     extra["contents"] = _contents(counts, gnss_obs is not None, len(eph) > 0, receiver_pvt,
-                                  ref_src, esf_types)
+                                  ref_src, esf_types, imu is not None)
     return FlightLog(
+        imu=imu,
         reference=reference,
         gnss_obs=gnss_obs,
         gnss_epochs=gnss_epochs,
@@ -514,6 +540,63 @@ def _count_esf(msg: Any, counter: Counter[int]) -> None:
         i += 1
 
 
+_ESF_SCALE = {14: math.radians(2.0 ** -12), 13: math.radians(2.0 ** -12),
+              5: math.radians(2.0 ** -12), 16: 2.0 ** -10, 17: 2.0 ** -10, 18: 2.0 ** -10,
+              12: 1e-2}
+"""ESF data type → SI factor of its signed 24-bit field (gyro 2⁻¹² °/s → rad/s,
+accelerometer 2⁻¹⁰ m/s², temperature 0.01 °C)."""
+_ESF_GYRO, _ESF_ACC = (14, 13, 5), (16, 17, 18)
+
+
+def _esf_meas_values(msg: Any) -> tuple[float, dict[int, float]]:
+    """(time tag s, {data type: SI value}) of one ESF-MEAS message (IMU types only)."""
+    out: dict[int, float] = {}
+    for i in range(1, int(msg.numMeas) + 1):
+        kind = int(getattr(msg, f"dataType_{i:02d}"))
+        if kind in _ESF_SCALE:
+            raw = int(getattr(msg, f"dataField_{i:02d}")) & 0xFFFFFF
+            out[kind] = (raw - (1 << 24) if raw & 0x800000 else raw) * _ESF_SCALE[kind]
+    return float(msg.timeTag) * 1e-3, out
+
+
+def _esf_imu(path: Path, meas: list[tuple[float, dict[int, float]]],
+             warnings: list[str]) -> pd.DataFrame | None:
+    """The IMU table of ESF-MEAS gyro and accelerometer messages (module docstring)."""
+    gyro = sorted((t, v) for t, v in meas if all(k in v for k in _ESF_GYRO))
+    acc = sorted((t, v) for t, v in meas if all(k in v for k in _ESF_ACC))
+    if len(gyro) < 2 or len(acc) < 2:
+        return None
+    tg = np.array([t for t, _ in gyro])
+    # the longest run of sensor time tags without a gap over 1 s (a restart starts anew)
+    cuts = np.flatnonzero(np.diff(tg) > 1.0) + 1
+    runs = np.split(np.arange(tg.size), cuts)
+    best = max(runs, key=len)
+    if len(runs) > 1:
+        warnings.append(f"{path}: the ESF-MEAS sensor time tags restart or jump "
+                        f"{len(runs) - 1} time(s); the longest run ({best.size} gyro "
+                        "messages) is read as the IMU")
+    dt = float(np.median(np.diff(tg[best]))) if best.size > 1 else 0.0
+    acc = [(t, v) for t, v in acc if tg[best[0]] - 1.0 <= t <= tg[best[-1]] + 1.0]
+    if len(acc) < 2:
+        return None
+    ta = np.array([t for t, _ in acc])
+    keep = best[(tg[best] >= ta[0] - dt / 2) & (tg[best] <= ta[-1] + dt / 2)]
+    if keep.size < 2:
+        return None
+    t = tg[keep]
+    cols: dict[str, Any] = {"t_gps_s": t}
+    for name, kind in zip(IMU_GYRO, _ESF_GYRO, strict=True):
+        cols[name] = np.array([gyro[i][1][kind] for i in keep])
+    for name, kind in zip(IMU_ACC, _ESF_ACC, strict=True):
+        cols[name] = np.interp(t, ta, [v[kind] for _, v in acc])
+    cols["temp_degc"] = np.array([gyro[i][1].get(12, np.nan) for i in keep])
+    warnings.append(f"{path}: the ESF-MEAS IMU is on the sensor's own time tag (seconds), "
+                    "not GPS time (the file gives no link between them), and in the "
+                    "receiver's sensor axes as logged: give the IMU mounting for a "
+                    "body frame")
+    return IMU.make(cols)
+
+
 def _pvat_row(msg: Any) -> dict[str, Any] | None:
     """A reference row of UBX-NAV-PVAT (the fused position, velocity and attitude)."""
     if not (msg.validDate and msg.validTime):
@@ -570,8 +653,8 @@ _USES = {"RXM-RAWX": "gnss_obs", "RXM-RAW": "gnss_obs", "RXM-SFRBX": "ephemeris"
 
 
 def _contents(counts: Mapping[str, int], has_obs: bool, has_eph: bool,
-              pvt: pd.DataFrame | None, ref_src: str, esf: Mapping[int, int]
-              ) -> dict[str, Any]:
+              pvt: pd.DataFrame | None, ref_src: str, esf: Mapping[int, int],
+              has_imu: bool = False) -> dict[str, Any]:
     """Message types found, what each channel comes from, and why the rest is not used."""
     used: dict[str, str] = {}
     for ident, channel in _USES.items():
@@ -582,6 +665,8 @@ def _contents(counts: Mapping[str, int], has_obs: bool, has_eph: bool,
             used[channel] = ident if channel not in used else f"{used[channel]} + {ident}"
     if ref_src:
         used["reference"] = ref_src
+    if has_imu:
+        used["imu"] = "ESF-MEAS"
     why: dict[str, str] = {}
     used_idents = {u for v in used.values() for u in v.split(" + ")}
     for ident in counts:
@@ -591,10 +676,12 @@ def _contents(counts: Mapping[str, int], has_obs: bool, has_eph: bool,
             why[ident] = f"nothing usable decoded for {_USES[ident]}"
         elif ident in ("ESF-MEAS", "ESF-RAW"):
             kinds = ", ".join(ESF_TYPES.get(k, f"type {k}") for k in sorted(esf) if k) or "none"
-            why[ident] = (f"sensor data ({kinds}) not read as an IMU yet"
-                          + (" (its sensor time tags are not mapped to GPS time)"
+            why[ident] = (f"sensor data ({kinds}): "
+                          + ("ESF-RAW is not read as an IMU (ESF-MEAS is)"
+                             if ident == "ESF-RAW" else
+                             "its sensor time tags cannot be matched to GPS time"
                              if set(esf) >= _IMU_TYPES else
-                             "; not all three gyro and accelerometer axes are there"))
+                             "not all three gyro and accelerometer axes are there"))
         elif ident == "NAV-ATT" and ref_src == "NAV-PVAT":
             why[ident] = "the attitude of NAV-PVAT is used"
         elif ident.startswith(("GP", "GN", "GL", "GA", "GB")):

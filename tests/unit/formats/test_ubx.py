@@ -263,3 +263,28 @@ def test_logs_without_data_channels_list_what_they_hold() -> None:
     text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-RXM.log")))
     assert "not used: RXM-SFRBX (nothing usable decoded for ephemeris)" in text
     assert "RXM-MEASX 1" in text
+
+
+def test_esf_meas_fixture_read_as_imu() -> None:
+    """pygpsdata-ESF.log: 19 ESF-MEAS, gyro (x, y, z, temperature) and accelerometer
+    messages 5 ms apart at 10 Hz from time tag 514157 ms, then three of another run."""
+    log = ubx.read(shared_data("ubx_fixtures/pygpsdata-ESF.log"))
+    imu = log.imu
+    assert imu is not None and len(imu) == 8
+    assert log.meta.extra["contents"]["used"]["imu"] == "ESF-MEAS"
+    assert log.meta.extra["time_base"] == "sensor"
+    t = imu["t_gps_s"].to_numpy()
+    assert t[0] == pytest.approx(514.157) and t[-1] == pytest.approx(514.853)
+    assert np.median(np.diff(t)) == pytest.approx(0.0995, abs=0.001)  # ~10 Hz
+    # first gyro message: x 1741, y 16776932 (−284), z 16775683 (−1533) · 2⁻¹² °/s
+    assert imu["gyro_x_rps"].iloc[0] == pytest.approx(np.radians(1741 / 4096))
+    assert imu["gyro_y_rps"].iloc[0] == pytest.approx(np.radians(-284 / 4096))
+    assert imu["gyro_z_rps"].iloc[0] == pytest.approx(np.radians(-1533 / 4096))
+    assert imu["temp_degc"].iloc[0] == pytest.approx(28.25)
+    # accelerometer at 514162 ms: x −693, y 576, z 10275 · 2⁻¹⁰ m/s² (clamped to t[0])
+    assert imu["acc_x_mps2"].iloc[0] == pytest.approx(-693 / 1024)
+    assert imu["acc_z_mps2"].iloc[0] == pytest.approx(10275 / 1024)
+    g = np.linalg.norm(imu[["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]].to_numpy(), axis=1)
+    assert g == pytest.approx(np.full(8, 10.07), abs=0.02)  # at rest, sensor axes z up
+    warn = " ".join(log.meta.extra["warnings"])
+    assert "restart or jump 2 time(s)" in warn and "not GPS time" in warn
