@@ -49,6 +49,15 @@ def is_crinex(head: bytes) -> bool:
     return _CRINEX_LABEL in first or b"COMPACT RINEX FORMAT" in first
 
 
+_CUT_NOTES: dict[str, str] = {}
+
+
+def take_cut_note(path: str | Path) -> str | None:
+    """The warning left by the last decompression of ``path`` when its gzip stream was cut
+    off (the text up to the cut was returned), or None; the note is removed."""
+    return _CUT_NOTES.pop(str(Path(path)), None)
+
+
 def _general_decompress(path: Path, raw: bytes) -> bytes:
     kind = compression_of(raw[:4])
     try:
@@ -61,7 +70,14 @@ def _general_decompress(path: Path, raw: bytes) -> bytes:
                 d = zlib.decompressobj(wbits=47)
                 out.append(d.decompress(data))
                 if not d.eof:
-                    raise EOFError("compressed stream ends early")
+                    got = b"".join(out)
+                    if not got:
+                        raise EOFError("compressed stream ends early")
+                    # cut off (a copy or download that stopped): keep what it held
+                    _CUT_NOTES[str(path)] = (
+                        f"{path}: the gzip stream ends early at compressed byte {len(raw)} "
+                        f"(cut off); read up to what it holds ({len(got)} bytes of text)")
+                    return got
                 data = d.unused_data
                 if data and not data.startswith(_GZIP):
                     break  # trailing garbage after the last member, as gzip tolerates
@@ -116,6 +132,25 @@ def _crx_to_rinex(path: Path, crx: bytes) -> bytes:
     return out if isinstance(out, bytes) else out.encode()
 
 
+def _cut_crx_to_rinex(path: Path, crx: bytes) -> bytes:
+    """The RINEX text of a cut Compact RINEX stream, as far as it goes: the bundled
+    ``crx2rnx`` stops at the cut with an error but has written the epochs before it (the
+    ``hatanaka`` wrapper drops them, so the program is run directly here)."""
+    import subprocess
+
+    import hatanaka
+
+    exe = Path(hatanaka.__file__).parent / "bin" / "crx2rnx"
+    try:
+        proc = subprocess.run([str(exe), "-"], input=crx[:crx.rfind(b"\n") + 1],
+                              capture_output=True, check=False, timeout=600)
+    except (OSError, subprocess.SubprocessError):
+        return _crx_to_rinex(path, crx)  # the library's own error
+    if proc.returncode and not proc.stdout:
+        return _crx_to_rinex(path, crx)
+    return proc.stdout
+
+
 def open_bytes(path: str | Path) -> bytes:
     """The file's content, decompressed (gzip/compress/bzip2/zip, then Hatanaka CRX).
 
@@ -138,7 +173,8 @@ def decompress_file(path: str | Path) -> tuple[bytes, tuple[str, ...]]:
     if kind:
         layers.append(kind)
     if is_crinex(data[:200]):
-        data = _crx_to_rinex(p, data)
+        data = (_cut_crx_to_rinex(p, data) if str(p) in _CUT_NOTES
+                else _crx_to_rinex(p, data))
         layers.append("crx")
     return data, tuple(layers)
 

@@ -9,6 +9,7 @@ the same way for every format.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import os
 import sys
@@ -16,7 +17,9 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from mavpost.formats._io import take_cut_note
 from mavpost.geo.time import datetime_from_gps, gps_from_unix
+from mavpost.log import FlightLog
 
 
 def gpst_text(t_gps_s: float) -> str:
@@ -43,6 +46,25 @@ def cut_warning(path: str | Path, byte: int | str, last_unix_ns: int | None, uni
     when = f" after {gpst_text(t)}" if t is not None else ""
     return (f"{path}: the file ends inside {unit} at byte {byte}{when} (cut off, e.g. by a "
             f"power loss); {what_was_read}")
+
+
+def with_cut_note(path: str | Path, log: FlightLog) -> FlightLog:
+    """``log`` with the warning of a cut compressed stream of ``path`` (left by
+    :func:`mavpost.formats._io.open_bytes`: the reader saw only the text up to the cut)
+    first among its warnings; ``log`` itself when the stream was whole."""
+    note = take_cut_note(path)
+    if note is None:
+        return log
+    extra = dict(log.meta.extra)
+    extra["warnings"] = [note, *extra.get("warnings", [])]
+    return log.replace(meta=dataclasses.replace(log.meta, extra=extra))
+
+
+def cut_line_warning(path: str | Path, line_no: int, unit: str) -> str:
+    """The warning for a text file whose last line (``line_no``, 1-based), a ``unit``
+    such as ``"solution line"``, is cut off and was left out."""
+    return (f"{path}: the file ends inside a {unit} at line {line_no} (cut off, e.g. by a "
+            "power loss or a stopped copy); read up to the line before")
 
 
 @contextlib.contextmanager

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from mavpost.errors import FormatError
+from mavpost.formats.notes import with_cut_note
 from mavpost.log import FlightLog, NavSolution, merge_logs
 
 HEAD_BYTES = 4096
@@ -233,6 +234,7 @@ def open_file(path: str | Path, format: str | None = None,
         log, sols = reader.read_all(p, **kw)
     else:
         log, sols = reader.read(p, **kw), {}
+    log = with_cut_note(p, log)
     header = reader.header(p) if reader.header is not None else None
     return Opened(p, name, log, sols, header)
 
@@ -254,7 +256,7 @@ def open_log(paths: Sequence[str | Path], options: ReaderOptions | None = None, 
         DataError: observations of different receivers (see :func:`merge_logs`).
     """
     exp = expand_paths(paths, options)
-    logs = [READERS[name].read(p, **dict((options or {}).get(name) or {}))
+    logs = [with_cut_note(p, READERS[name].read(p, **dict((options or {}).get(name) or {})))
             for p, name in exp.files]
     log = merge_logs(logs, mixed_receivers=mixed_receivers)
     if exp.skipped:

@@ -23,6 +23,7 @@ from typing import Any
 
 from mavpost.errors import FormatError
 from mavpost.formats._io import is_crinex, read_until
+from mavpost.formats.notes import with_cut_note
 from mavpost.formats.rinex_nav import NavHeader, read_nav, read_nav_header
 from mavpost.formats.rinex_obs import ObsHeader, read_obs, read_obs_header
 from mavpost.formats.rinex_write import write_nav, write_obs
@@ -97,9 +98,11 @@ def read(path: str | Path) -> FlightLog:
     """Read a RINEX observation or navigation file into a :class:`FlightLog`.
 
     See :func:`mavpost.formats.rinex_obs.read_obs` and
-    :func:`mavpost.formats.rinex_nav.read_nav` for what each gives.
+    :func:`mavpost.formats.rinex_nav.read_nav` for what each gives.  A compressed file
+    cut off is read up to the cut (its last complete epoch or record), with warnings.
     """
-    return read_obs(path) if kind(path) == "obs" else read_nav(path)
+    log = read_obs(path) if kind(path) == "obs" else read_nav(path)
+    return with_cut_note(path, log)  # a cut gzip stream: read up to the cut
 
 
 def header_facts(path: str | Path) -> dict[str, Any]:

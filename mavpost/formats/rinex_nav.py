@@ -194,8 +194,11 @@ class _Rec:
 
 
 def _records(path: Path, lines: list[str], first_no: int, v3: bool, system: str,
-             version: float) -> Iterator[_Rec]:
-    """The records of the body, each with its values in reading order."""
+             version: float, cut_tail: bool = False,
+             warnings: list[str] | None = None) -> Iterator[_Rec]:
+    """The records of the body, each with its values in reading order.  A last record
+    that the end of the file cuts (too few lines, or ``cut_tail``: the last line has no
+    line end) is left out with a warning in ``warnings``."""
     n = len(lines)
     while n and not lines[n - 1].strip():
         n -= 1
@@ -246,6 +249,11 @@ def _records(path: Path, lines: list[str], first_no: int, v3: bool, system: str,
         j = i + 1
         while j < n and j - i < hi and lines[j][:lead].strip() == "" and lines[j].strip():
             j += 1
+        if j >= n and (j - i < lo or cut_tail) and warnings is not None:
+            warnings.append(f"{path}: the file ends inside the record of {sys}{prn:02d} that "
+                            f"starts at line {no} (cut off, e.g. by a power loss or a "
+                            "stopped download); read up to the last complete record")
+            return
         if j - i < lo:
             if j >= n:
                 raise FormatError(path, f"line {first_no + n - 1}", f"the file ends inside "
@@ -386,7 +394,8 @@ def read_nav(path: str | Path) -> FlightLog:
         ``leap_seconds``, ``time_system_corr`` and the :class:`NavHeader`
         (``"rinex_nav_header"``).  Times as described in the module docstring.
     Raises:
-        FormatError: not a navigation file, RINEX 4, truncated or garbled (names the line).
+        FormatError: not a navigation file, RINEX 4, or garbled (names the line).  A file
+            cut inside its last record is read up to the record before, with a warning.
     """
     p = Path(path)
     data, _ = decompress_file(p)
@@ -397,7 +406,9 @@ def read_nav(path: str | Path) -> FlightLog:
     first_no = raw.first_line_no + len(raw.lines)
     kep: list[dict[str, Any]] = []
     state: list[dict[str, Any]] = []
-    for r in _records(p, lines, first_no, v3, hdr.system, hdr.version):
+    warnings: list[str] = []
+    cut_tail = not data.endswith((b"\n", b"\r"))
+    for r in _records(p, lines, first_no, v3, hdr.system, hdr.version, cut_tail, warnings):
         if r.sat[0] in KEPLER_SYSTEMS:
             kep.append(_kepler_row(p, r))
         else:
@@ -408,7 +419,7 @@ def read_nav(path: str | Path) -> FlightLog:
     extra: dict[str, Any] = {
         "rinex_nav_header": hdr, "rinex_version": hdr.version,
         "leap_seconds": hdr.leap_seconds, "time_system_corr": hdr.time_system_corr,
-        **hdr.extra,
+        **hdr.extra, "warnings": warnings,
     }
     return FlightLog(
         ephemeris=_table(EPHEMERIS, kep) if kep else None,

@@ -12,7 +12,10 @@ one line per epoch.  Read here:
 * ``Q`` (1 fix, 2 float, 3 SBAS, 4 DGPS, 5 single, 6 PPP) and ``ns``;
 * velocity when present: ``vn(m/s) ve(m/s) vu(m/s)`` or ``vx vy vz(m/s)`` (ECEF).
 
-Other layouts (degrees-minutes-seconds, east/north/up baselines) are refused with a
+A last line cut off (no line end, or fewer fields than the header names: a power loss or
+a stopped copy) is left out with a warning (``config["warnings"]``); a short line
+elsewhere is an error.  Other layouts (degrees-minutes-seconds, east/north/up baselines)
+are refused with a
 :class:`~mavpost.errors.FormatError` that says which output option to choose.
 The result is a :class:`~mavpost.log.NavSolution` of the antenna
 (``config["point"] == "antenna"``) with extra columns ``rtklib_q`` and ``n_sat``.
@@ -27,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from mavpost.errors import FormatError
+from mavpost.formats.notes import cut_line_warning
 from mavpost.geo.frames import C_en, lla_from_ecef
 from mavpost.geo.time import from_week_tow, gps_from_utc, gps_seconds
 from mavpost.log import NAV_SOLUTION, FlightLog, Metadata, NavSolution
@@ -100,16 +104,25 @@ def read_pos(path: str | Path) -> NavSolution:
     """
     p = Path(path)
     try:
-        lines = p.read_text(encoding="ascii", errors="replace").splitlines()
+        text = p.read_text(encoding="ascii", errors="replace")
     except OSError as err:
         raise FormatError(p, "", f"cannot read the file ({err.strerror})") from err
+    lines = text.splitlines()
     hdr_no, names = _column_line(p, lines)
     scale = names[0]
     first = hdr_no
     while first < len(lines) and lines[first].startswith("%"):
         first += 1
-    body = [ln.split() for ln in lines[first:] if ln.strip()]
     ncol = len(names) + 1  # the time takes two tokens
+    warnings: list[str] = []
+    last = len(lines)
+    while last > first and not lines[last - 1].strip():
+        last -= 1
+    if last > first and (not text.endswith(("\n", "\r"))
+                         or len(lines[last - 1].split()) < ncol):
+        warnings.append(cut_line_warning(p, last, "solution line"))
+        lines = lines[:last - 1]
+    body = [ln.split() for ln in lines[first:] if ln.strip()]
     for k, toks in enumerate(body):
         if len(toks) < ncol:
             raise FormatError(p, f"line {first + k + 1}",
@@ -167,16 +180,24 @@ def read_pos(path: str | Path) -> NavSolution:
                     if ln.startswith("% program")), "RTKLIB")
     config: dict[str, Any] = {"point": "antenna", "source": program, "time_scale": scale,
                               "file": p.name}
+    if warnings:
+        config["warnings"] = warnings
     return NavSolution(table, name=p.stem, config=config)
+
+
+def _meta(path: str | Path, sol: NavSolution) -> Metadata:
+    return Metadata(sources=(str(path),),
+                    extra={"warnings": list(sol.config.get("warnings", []))})
 
 
 def read(path: str | Path) -> FlightLog:
     """An RTKLIB solution opened as a log: the solution becomes the log's reference."""
-    return FlightLog(reference=read_pos(path), meta=Metadata(sources=(str(path),)))
+    sol = read_pos(path)
+    return FlightLog(reference=sol, meta=_meta(path, sol))
 
 
 def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     """The file as what it is, a solution: an empty log (sources only) and ``{name: sol}``."""
     sol = read_pos(path)
-    return FlightLog(meta=Metadata(sources=(str(path),))), {sol.name: sol}
+    return FlightLog(meta=_meta(path, sol)), {sol.name: sol}
 

@@ -48,6 +48,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError
 from mavpost.fileio import atomic_output, jsonable, sidecar_path
 from mavpost.formats._io import open_bytes
+from mavpost.formats.notes import cut_line_warning
 from mavpost.geo.time import week_tow
 from mavpost.log import NAV_SOLUTION, FlightLog, Metadata, NavSolution
 
@@ -196,7 +197,9 @@ def read_solution_csv(path: str | Path) -> NavSolution:
         (or the comment line of an older file; file stem and ``{}`` when neither).
     Raises:
         FormatError: unreadable file, missing core columns, a line with the wrong number
-            of fields, or a non-number in a numeric column (file and line named).
+            of fields, or a non-number in a numeric column (file and line named).  A
+            last line cut off (no line end or too few fields) is left out with a warning
+            in ``config["warnings"]`` instead.
     """
     p = Path(path)
     try:
@@ -223,6 +226,13 @@ def read_solution_csv(path: str | Path) -> NavSolution:
         raise FormatError(p, f"line {header_no}", f"duplicate columns {', '.join(dup)}")
     n_sep = len(columns) - 1
     data_lines = lines[n_comment + 1:]
+    while data_lines and not data_lines[-1].strip():
+        data_lines = data_lines[:-1]
+    warnings: list[str] = []
+    if data_lines and (not text.endswith(("\n", "\r")) or data_lines[-1].count(",") != n_sep):
+        # the last line cut off (a power loss or a stopped copy): read up to the line before
+        warnings.append(cut_line_warning(p, header_no + len(data_lines), "CSV line"))
+        data_lines = data_lines[:-1]
     for i, line in enumerate(data_lines):
         if line.count(",") != n_sep:
             raise FormatError(
@@ -263,17 +273,24 @@ def read_solution_csv(path: str | Path) -> NavSolution:
     order = ["t_gps_s", *[core[2] for core in _CORE],
              *[core[3] for core in _CORE if core[3] in out]]
     frame = pd.DataFrame({k: out[k] for k in order + [k for k in out if k not in order]})
+    if warnings:
+        config = {**config, "warnings": warnings}
     return NavSolution(frame, name=name, config=config)
+
+
+def _meta(path: str | Path, sol: NavSolution) -> Metadata:
+    return Metadata(sources=(str(path),),
+                    extra={"warnings": list(sol.config.get("warnings", []))})
 
 
 def read(path: str | Path) -> FlightLog:
     """A solution CSV opened as a log: the solution becomes the log's reference trajectory
     (the use: a reference navigation system exported as CSV)."""
     sol = read_solution_csv(path)
-    return FlightLog(reference=sol, meta=Metadata(sources=(str(path),)))
+    return FlightLog(reference=sol, meta=_meta(path, sol))
 
 
 def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     """The file as what it is, a solution: an empty log (sources only) and ``{name: sol}``."""
     sol = read_solution_csv(path)
-    return FlightLog(meta=Metadata(sources=(str(path),))), {sol.name: sol}
+    return FlightLog(meta=_meta(path, sol)), {sol.name: sol}

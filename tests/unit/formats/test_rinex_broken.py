@@ -190,9 +190,10 @@ def test_truncated_gzip(tmp_path):
     data = shared_data(NYA1_GN).read_bytes()
     p = tmp_path / "cut.rnx.gz"
     p.write_bytes(data[: len(data) // 2])
-    with pytest.raises(FormatError) as ei:
-        read(p)
-    assert "truncated" in ei.value.what
+    log = read(p)  # read up to the cut, with the warnings of the stream and the record
+    assert log.ephemeris is not None and len(log.ephemeris) > 50
+    assert "gzip stream ends early" in log.meta.extra["warnings"][0]
+    assert "ends inside the record of" in log.meta.extra["warnings"][1]
 
 
 # --- RINEX 2 observations -----------------------------------------------------------------
@@ -261,14 +262,20 @@ def _nav_records(lines: list[str]) -> list[int]:
 
 def test_nav_cut_mid_record(tmp_path, nav_lines):
     r = _nav_records(nav_lines)[3]
-    err = _expect(_write(tmp_path, "n.rnx", nav_lines[:r + 5]), r + 5, read_nav)
-    assert "truncated" in err.what
+    log = read_nav(_write(tmp_path, "n.rnx", nav_lines[:r + 5]))  # the first 3 records
+    assert len(log.ephemeris) == 3
+    assert f"starts at line {r + 1}" in log.meta.extra["warnings"][0]
 
 
 def test_nav_cut_mid_line(tmp_path, nav_lines):
     r = _nav_records(nav_lines)[3]
     cut = [*nav_lines[:r + 5], nav_lines[r + 5][:33]]
-    _expect(_write(tmp_path, "n2.rnx", cut), r + 6, read_nav)
+    log = read_nav(_write(tmp_path, "n2.rnx", cut))
+    assert len(log.ephemeris) == 3
+    assert f"starts at line {r + 1}" in log.meta.extra["warnings"][0]
+    # a record cut short in the middle of the file is still an error
+    mid = [*nav_lines[:r + 5], *nav_lines[r + 8:]]
+    _expect(_write(tmp_path, "n4.rnx", mid), r + 6, read_nav)
 
 
 def test_nav_garbled_value(tmp_path, nav_lines):

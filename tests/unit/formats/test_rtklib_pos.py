@@ -59,8 +59,12 @@ def test_bad_input(tmp_path: Path) -> None:
     text = shared_data(WALK_POS).read_text().splitlines()
     cut = tmp_path / "cut.pos"
     cut.write_text("\n".join([*text[:10], text[10][:40]]) + "\n")
+    sol = read_pos(cut)  # a cut last line is left out with a warning
+    assert "solution line at line 11" in sol.config["warnings"][0]
+    mid = tmp_path / "mid.pos"
+    mid.write_text("\n".join([*text[:10], text[10][:40], *text[11:14]]) + "\n")
     with pytest.raises(FormatError, match=r"line 11.*truncated"):
-        read_pos(cut)
+        read_pos(mid)
     enu = tmp_path / "enu.pos"
     enu.write_text("% program   : RTKLIB ver.2.4.2\n"
                    "%  GPST                  e-baseline(m) n-baseline(m) u-baseline(m)   Q  ns"

@@ -152,9 +152,16 @@ def test_truncated_last_line(tmp_path: Path, sol: NavSolution) -> None:
     cut = tmp_path / "cut.csv"
     cut.write_text(text[: len(text) - 40])
     n_lines = len(text[: len(text) - 40].splitlines())
-    with pytest.raises(FormatError, match=rf"cut\.csv, line {n_lines}: \d+ fields where the "
+    got = read_solution_csv(cut)  # the cut last line is left out with a warning
+    assert len(got) == len(sol) - 1
+    assert f"cut.csv: the file ends inside a CSV line at line {n_lines}" in \
+        got.config["warnings"][0]
+    lines = text.splitlines(keepends=True)
+    mid = tmp_path / "mid.csv"
+    mid.write_text("".join(lines[:8]) + lines[8][:30] + "\n" + "".join(lines[9:]))
+    with pytest.raises(FormatError, match=r"mid\.csv, line 9: \d+ fields where the "
                        r"header has 23 \(truncated"):
-        read_solution_csv(cut)
+        read_solution_csv(mid)
 
 
 def test_not_a_number(tmp_path: Path, sol: NavSolution) -> None:
