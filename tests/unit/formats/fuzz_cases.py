@@ -44,7 +44,7 @@ def build_cases(tmp: Path) -> list[Case]:
     from mavpost.formats.imu_csv import mapping_from_dict
     from mavpost.formats.mcap import write_mcap
     from mavpost.formats.solution_csv import write_solution_csv
-    from tests.unit.formats.sample_logs import full_log
+    from tests.unit.formats.sample_logs import df_raw_gnss_log, full_log
 
     cases: list[Case] = []
     log, sols = full_log(np.random.default_rng(11), n_imu=40, n_scans=3)
@@ -66,7 +66,7 @@ def build_cases(tmp: Path) -> list[Case]:
     for name, fmt, rel, n in real:
         if (SHARED_DATA / rel).exists():
             data = _head(rel, n)
-            if fmt == "rtklib_pos":  # whole lines: that reader refuses a cut line
+            if fmt == "rtklib_pos":  # whole lines: a valid seed (a cut one reads with a warning)
                 data = data[:data.rindex(b"\n") + 1]
             cases.append(Case(name, fmt, data, {}, {}))
     obs = SHARED_DATA / "rtklib_geonet_0759_3040/30400920.05o"
@@ -79,6 +79,14 @@ def build_cases(tmp: Path) -> list[Case]:
         cases.append(Case("rinex_nav2", "rinex", _whole_records(nav.read_bytes(), 6000, None),
                           {}, {}))
     cases.append(Case("novatel", "novatel", _novatel_seed(), {}, {}))
+    cases.append(Case("dataflash_raw", "dataflash", df_raw_gnss_log(), {}, {}))
+    esf = SHARED_DATA / "ubx_fixtures/pygpsdata-ESF.log"
+    if esf.exists():
+        cases.append(Case("ubx_esf", "ubx", esf.read_bytes(), {}, {}))
+    if nav.exists():
+        cases.append(Case("rinex_nav2_gz", "rinex", gzip.compress(
+            _whole_records(nav.read_bytes(), 6000, None), mtime=0), {}, {}))
+
     walk = SHARED_DATA / "gnss_imu_walk_0827/imu_1730.csv"
     if walk.exists():
         m = mapping_from_dict({"mount_rpy_deg": [180, 0, -90]})

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import pandas as pd
 
@@ -123,3 +125,50 @@ def full_log(rng: np.random.Generator, n_imu: int = 2000, n_scans: int = 200
                     meta=meta)
     sols = {"eskf20": solution(t5, rng, "eskf20"), "spp": solution(t5[::5], rng, "spp")}
     return log, sols
+
+
+# --- DataFlash logs built byte by byte ------------------------------------------------------
+
+DF_FORMATS = {  # type id: (name, struct format, columns), ArduPilot's documented layouts
+    128: ("FMT", "BBnNZ", "Type,Length,Name,Format,Columns"),
+    130: ("GPS", "QBIHBCLLefff", "TimeUS,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ"),
+    200: ("GRXH", "QdHbBB", "TimeUS,rcvTime,week,leapS,numMeas,recStat"),
+    201: ("GRXS", "QddfBBBHBBBBB",
+          "TimeUS,prMes,cpMes,doMes,gnss,sv,freq,lock,cno,prD,cpD,doD,trk"),
+    202: ("GRAW", "QIHBBddfBbB", "TimeUS,WkMS,Week,numSV,sv,cpMes,prMes,doMes,mesQI,cno,lli"),
+}
+_DF_PY = {"n": "4s", "N": "16s", "Z": "64s", "L": "i", "e": "i", "C": "H"}
+
+
+def df_struct(fmt: str) -> struct.Struct:
+    """The little-endian struct of a DataFlash format string."""
+    return struct.Struct("<" + "".join(_DF_PY.get(c, c) for c in fmt))
+
+
+def df_msg(mid: int, *values: object) -> bytes:
+    """One DataFlash message of type ``mid`` (:data:`DF_FORMATS`)."""
+    return b"\xa3\x95" + bytes([mid]) + df_struct(DF_FORMATS[mid][1]).pack(*values)
+
+
+def df_header() -> bytes:
+    """The FMT records of every type in :data:`DF_FORMATS`."""
+    out = b""
+    for mid, (name, fmt, cols) in DF_FORMATS.items():
+        out += df_msg(128, mid, 3 + df_struct(fmt).size, name.encode(), fmt.encode(),
+                      cols.encode())
+    return out
+
+
+def df_raw_gnss_log(n_epochs: int = 4) -> bytes:
+    """A small DataFlash log with GPS fixes and GRXH/GRXS raw epochs (made-up values)."""
+    data = df_header()
+    for k in range(n_epochs):
+        t_us, tow = 10_000_000 + 200_000 * k, 300000.0 + 0.2 * k
+        data += df_msg(130, t_us + 20_000, 3, round(tow * 1000), 2381, 9, 90, 400964000,
+                       -1051474000, 158000, 1.0, 90.0, 0.0)
+        sats = ((0, 5, 0), (0, 12, 0), (2, 11, 0), (6, 3, 8))
+        data += df_msg(200, t_us, tow, 2381, 18, len(sats), 1)
+        for j, (gnss, sv, freq) in enumerate(sats):
+            data += df_msg(201, t_us, 2.1e7 + 1e5 * j + 150.0 * k, 1.1e8 + 800.0 * k,
+                           -800.0 + j, gnss, sv, freq, 2000 + 200 * k, 40 + j, 4, 3, 5, 15)
+    return data

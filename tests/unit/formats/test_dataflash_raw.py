@@ -9,7 +9,6 @@ measurements of the walk's u-blox file, and must read back as the UBX reader rea
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -20,35 +19,11 @@ from mavpost.formats.dataflash import read
 from mavpost.formats.ubx import read as read_ubx
 from mavpost.geo.time import SECONDS_PER_WEEK
 from tests.datapaths import shared_data
+from tests.unit.formats.sample_logs import df_header as _header
+from tests.unit.formats.sample_logs import df_msg as _msg
 
 WALK = "gnss_imu_walk_0827/gnss_1730.ubx"
 N_EPOCHS = 6
-_FORMATS = {  # type id: (name, struct format, columns)
-    128: ("FMT", "BBnNZ", "Type,Length,Name,Format,Columns"),
-    130: ("GPS", "QBIHBCLLefff", "TimeUS,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ"),
-    200: ("GRXH", "QdHbBB", "TimeUS,rcvTime,week,leapS,numMeas,recStat"),
-    201: ("GRXS", "QddfBBBHBBBBB",
-          "TimeUS,prMes,cpMes,doMes,gnss,sv,freq,lock,cno,prD,cpD,doD,trk"),
-    202: ("GRAW", "QIHBBddfBbB", "TimeUS,WkMS,Week,numSV,sv,cpMes,prMes,doMes,mesQI,cno,lli"),
-}
-_PY = {"n": "4s", "N": "16s", "Z": "64s", "L": "i", "e": "i", "C": "H"}
-
-
-def _struct(fmt: str) -> struct.Struct:
-    return struct.Struct("<" + "".join(_PY.get(c, c) for c in fmt))
-
-
-def _msg(mid: int, *values: object) -> bytes:
-    return b"\xa3\x95" + bytes([mid]) + _struct(_FORMATS[mid][1]).pack(*values)
-
-
-def _header() -> bytes:
-    out = b""
-    for mid, (name, fmt, cols) in _FORMATS.items():
-        out += _msg(128, mid, 3 + _struct(fmt).size, name.encode(), fmt.encode(), cols.encode())
-    return out
-
-
 def _rawx_epochs(n: int) -> tuple[list, bytes]:
     """The first ``n`` RXM-RAWX messages of the walk and their UBX frames."""
     from pyubx2 import UBXReader

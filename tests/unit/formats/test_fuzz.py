@@ -24,7 +24,7 @@ def cases(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Case]:
 
 NAMES = ["mcap", "solution_csv", "ubx_rawx", "ubx_pvat", "rtklib_pos", "ulog", "dataflash",
          "rosbag12", "rosbag20", "rinex_obs2", "rinex_obs2_gz", "rinex_nav2", "imu_csv",
-         "novatel"]
+         "novatel", "dataflash_raw", "ubx_esf", "rinex_nav2_gz"]
 
 
 def _case(cases: dict[str, Case], name: str) -> Case:
