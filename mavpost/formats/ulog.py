@@ -4,7 +4,12 @@ What is read (PX4 uses the body frame FRD and NED like mavpost, so vectors are c
 without a rotation):
 
 * ``sensor_combined`` → ``imu`` (``gyro_rad``, ``accelerometer_m_s2``; accelerometer
-  clipping bits → ``sat_flags``), at the rate it was logged.
+  clipping bits → ``sat_flags``), at the rate it was logged; without it ``vehicle_imu``
+  (instance 0: delta angle / delta velocity over their intervals, at
+  ``timestamp_sample``).  The logged rate of every instance of ``sensor_combined``,
+  ``vehicle_imu``, ``sensor_accel`` and ``sensor_gyro`` is in
+  ``meta.extra["imu_topic_rates_hz"]`` (the shared logs keep the per-sensor topics at
+  about 1–2 Hz only, the logger's profile, so they are listed, not used).
 * ``vehicle_gps_position`` (else ``sensor_gps``) → ``receiver_pvt``: latitude/longitude
   (1e-7° integers, or ``latitude_deg`` in newer PX4), ellipsoidal height
   (``alt_ellipsoid``, mm; AMSL ``alt`` only when the log has no ellipsoidal height, said
@@ -172,6 +177,42 @@ def _imu(d: Mapping[str, np.ndarray], t: np.ndarray) -> pd.DataFrame:
                      "acc_z_mps2": f[:, 2], "sat_flags": flags})
 
 
+_IMU_TOPICS = ("sensor_combined", "vehicle_imu", "sensor_accel", "sensor_gyro")
+
+
+def imu_topic_rates(topics: _Topics) -> dict[str, float]:
+    """The logged rate (Hz, from the median spacing of ``timestamp``) of every instance of
+    the IMU topics in the log, e.g. ``{"sensor_combined": 250.0, "vehicle_imu[1]": 1.8}``.
+    PX4's logger thins topics to its profile's rates, so these are the rates in the file,
+    not the sensors' own."""
+    out: dict[str, float] = {}
+    for (name, inst), d in sorted(topics.sets.items()):
+        ts = np.asarray(d.get("timestamp", ()), dtype=np.float64)
+        if name in _IMU_TOPICS and ts.size > 1:
+            dt = float(np.median(np.diff(ts))) * 1e-6
+            out[name if inst == 0 else f"{name}[{inst}]"] = 1.0 / dt if dt > 0 else math.nan
+    return out
+
+
+def imu_from_vehicle_imu(d: Mapping[str, np.ndarray], to_gps: Any) -> pd.DataFrame:
+    """The IMU table of ``vehicle_imu`` (instance 0): mean rates = delta angle / delta
+    velocity over their integration intervals (µs), at ``timestamp_sample``."""
+    ts = d["timestamp_sample"] if "timestamp_sample" in d else d["timestamp"]
+    da, dv = _vec(d, "delta_angle"), _vec(d, "delta_velocity")
+    n = len(ts)
+    dta = _f(d, "delta_angle_dt", n)[:, None] * 1e-6
+    dtv = _f(d, "delta_velocity_dt", n)[:, None] * 1e-6
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w, f = np.where(dta > 0, da / dta, np.nan), np.where(dtv > 0, dv / dtv, np.nan)
+    flags = np.zeros(n, dtype=np.uint8)
+    if "delta_velocity_clipping" in d:
+        flags = ((np.asarray(d["delta_velocity_clipping"], dtype=np.uint8) & 0x07) << 3
+                 ).astype(np.uint8)
+    return IMU.make({"t_gps_s": to_gps(ts), "gyro_x_rps": w[:, 0], "gyro_y_rps": w[:, 1],
+                     "gyro_z_rps": w[:, 2], "acc_x_mps2": f[:, 0], "acc_y_mps2": f[:, 1],
+                     "acc_z_mps2": f[:, 2], "sat_flags": flags})
+
+
 def _latlon_deg(d: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
     if "latitude_deg" in d:
         return _f(d, "latitude_deg", n), _f(d, "longitude_deg", n)
@@ -333,8 +374,11 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     fields: dict[str, Any] = {}
     used: dict[str, str] = {}
     sc = topics.get("sensor_combined")
+    rates = imu_topic_rates(topics)
     if sc is not None:
         fields["imu"], used["imu"] = _imu(sc, to_gps(sc["timestamp"])), "sensor_combined"
+    elif (vi := topics.get("vehicle_imu")) is not None and len(vi["timestamp"]) > 1:
+        fields["imu"], used["imu"] = imu_from_vehicle_imu(vi, to_gps), "vehicle_imu"
     for name in _GPS_TOPICS:
         d = topics.get(name)
         if d is not None:
@@ -375,6 +419,7 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         "format": "ulog", **tinfo,
         "contents": {"found": found, "used": used,
                      "not_used": sorted(k for k in found if k.split("[")[0] not in used_topics)},
+        "imu_topic_rates_hz": rates,
         "parameters": params, "info": info,
         "parameters_changed": len(ulog.changed_parameters),
         "warnings": warnings,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mavpost.formats.registry import open_file, sniff
-from mavpost.formats.ulog import read, read_all
+from mavpost.formats.ulog import imu_from_vehicle_imu, read, read_all
 from mavpost.geo.rotations import euler_from_quat
 from mavpost.geo.time import gps_from_unix
 from tests.datapaths import shared_data
@@ -114,3 +114,26 @@ def test_cut_log_reads_to_the_last_complete_message(tmp_path: Path) -> None:
     np.testing.assert_allclose(log.imu["t_gps_s"], full.imu["t_gps_s"][:n], rtol=0, atol=5e-3)
     w = log.meta.extra["warnings"]
     assert len(w) == 1 and "ends inside a ULog message at byte" in w[0] and "GPST" in w[0]
+
+
+def test_imu_topic_rates_and_vehicle_imu_deltas() -> None:
+    log = read(shared_data(D + "sample_log_small.ulg"))
+    rates = log.meta.extra["imu_topic_rates_hz"]
+    # the logger's profile keeps the per-sensor topics at 1-2 Hz; sensor_combined ~205 Hz
+    assert rates["sensor_combined"] == pytest.approx(204.58, abs=0.01)
+    assert rates["vehicle_imu"] == pytest.approx(2.0, abs=0.01)
+    assert rates["sensor_accel[2]"] == pytest.approx(1.0, abs=0.001)
+    assert set(rates) == {"sensor_combined", "vehicle_imu", "vehicle_imu[1]", "vehicle_imu[2]",
+                          "sensor_accel", "sensor_accel[1]", "sensor_accel[2]", "sensor_gyro",
+                          "sensor_gyro[1]", "sensor_gyro[2]"}
+    assert log.meta.extra["contents"]["used"]["imu"] == "sensor_combined"
+    vi = _pyulog("sample_log_small.ulg", "vehicle_imu")
+    imu = imu_from_vehicle_imu(vi, lambda us: np.asarray(us, dtype=np.float64) * 1e-6)
+    assert len(imu) == 12
+    # first sample: delta_velocity z −0.0471799 m/s over 4930 µs
+    assert imu["acc_z_mps2"].iloc[0] == pytest.approx(-0.047179945 / 4930e-6, rel=1e-6)
+    assert imu["t_gps_s"].iloc[0] == pytest.approx(20.830221)
+    # the same specific force as sensor_combined, to the vibration level
+    assert imu["acc_z_mps2"].median() == pytest.approx(
+        np.median(_pyulog("sample_log_small.ulg", "sensor_combined")["accelerometer_m_s2[2]"]),
+        abs=0.1)
