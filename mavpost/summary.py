@@ -239,6 +239,8 @@ def _meta(log: FlightLog) -> dict[str, Any]:
         out["warnings"] = [str(w) for w in m.extra["warnings"]]
     if isinstance(m.extra.get("contents"), Mapping):
         out["contents"] = jsonable(m.extra["contents"], "contents", default=str)
+    if m.extra.get("time_base") in ("boot", "sensor"):
+        out["time_base"] = str(m.extra["time_base"])
     return out
 
 
@@ -425,6 +427,9 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         out.append("meta: " + "; ".join(facts))
     if meta.get("skipped_files"):
         out.append(f"skipped (not a known format): {', '.join(meta['skipped_files'])}")
+    if meta.get("time_base"):
+        out.append(f"times: seconds of the {meta['time_base']} clock, shown as if GPS time "
+                   "from 1980-01-06 (the file holds no GPS time)")
     out += _contents_lines(meta.get("contents"))
     out += [f"warning: {w}" for w in meta.get("warnings", ())]
     if "header" in summary:

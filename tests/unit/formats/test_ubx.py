@@ -288,3 +288,11 @@ def test_esf_meas_fixture_read_as_imu() -> None:
     assert g == pytest.approx(np.full(8, 10.07), abs=0.02)  # at rest, sensor axes z up
     warn = " ".join(log.meta.extra["warnings"])
     assert "restart or jump 2 time(s)" in warn and "not GPS time" in warn
+
+
+def test_esf_inspect_says_what_it_found_and_uses() -> None:
+    from mavpost.summary import format_summary, summarise
+
+    text = format_summary(summarise(ubx.read(shared_data("ubx_fixtures/pygpsdata-ESF.log"))))
+    assert "found: ESF-MEAS 19" in text and "uses: imu ← ESF-MEAS" in text
+    assert "times: seconds of the sensor clock" in text
