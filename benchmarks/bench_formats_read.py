@@ -10,6 +10,9 @@ doing only its own read (all messages parsed into its objects or arrays, no mapp
 * ROS 1 bag ``test1.bag`` — rosbags ``AnyReader`` + ``deserialize`` of every message
 * u-blox UBX ``gnss_1730.ubx`` — pyubx2 ``UBXReader`` over every frame
 * IMU CSV ``imu_1730.csv`` — ``pandas.read_csv`` of the same lines
+* RTKLIB ``gnss_1730_sf.pos`` — ``pandas.read_csv`` (whitespace) of the same lines
+* MCAP ``sample_data/flight.mcap`` (no real MCAP is shared; this is mavpost's own sample
+  flight) — the ``mcap`` library's reader over every message, undecoded
 * ROS 1 laser bag ``laser_scan_matcher_demo.bag`` — (rosbags refuses this bag: mavpost only)
 
 Timing: ``time.perf_counter``, best of ``--repeat`` runs in this process after one
@@ -84,6 +87,20 @@ def _pandas_csv(path: Path) -> None:
     pd.read_csv(path, header=None, skiprows=1, skipfooter=1, engine="python")
 
 
+def _pandas_pos(path: Path) -> None:
+    import pandas as pd
+
+    pd.read_csv(path, comment="%", sep=r"\s+", header=None)
+
+
+def _mcap(path: Path) -> None:
+    from mcap.reader import make_reader
+
+    with path.open("rb") as f:
+        for _ in make_reader(f).iter_messages():
+            pass
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -92,7 +109,9 @@ def main() -> None:
     warnings.simplefilter("ignore")
     from mavpost.formats.dataflash import read as read_df
     from mavpost.formats.imu_csv import load_mapping, read_imu_csv
+    from mavpost.formats.mcap import read as read_mcap
     from mavpost.formats.rosbag import read_bag
+    from mavpost.formats.rtklib_pos import read_pos
     from mavpost.formats.ubx import read as read_ubx
     from mavpost.formats.ulog import read as read_ulog
 
@@ -109,6 +128,10 @@ def main() -> None:
          _pyubx2),
         ("IMU CSV + .tag", "gnss_imu_walk_0827/imu_1730.csv",
          lambda p: read_imu_csv(p, walk_map), "pandas.read_csv", _pandas_csv),
+        ("RTKLIB .pos", "gnss_imu_walk_0827/gnss_1730_sf.pos", read_pos,
+         "pandas.read_csv", _pandas_pos),
+        ("MCAP (sample flight)", str(ROOT / "sample_data" / "flight.mcap"), read_mcap,
+         "mcap make_reader", _mcap),
     ]
     lines = []
     for label, rel, ours, lib_name, lib in rows:
@@ -138,7 +161,11 @@ def main() -> None:
         "|---|---|---|---|---|",
         *lines,
         "",
-        "Command: `python benchmarks/bench_formats_read.py --repeat 3 --write`",
+        "The UBX row includes the decoding of the navigation messages (SFRBX) into "
+        "ephemerides, which pyubx2's bare parse does not do.  rosbags cannot open the laser "
+        "bag (bad index record lengths); mavpost's own record walk reads it.",
+        "",
+        f"Command: `python benchmarks/bench_formats_read.py --repeat {args.repeat} --write`",
         END,
     ])
     if args.write:

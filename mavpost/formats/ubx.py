@@ -226,6 +226,14 @@ def read(path: str | Path) -> FlightLog:
     data = open_bytes(path)  # decompressed, as the registry's sniffer saw it
     if not sniff(path, data[:65536]):
         raise FormatError(path, "byte 0", "no UBX frame found; is this a u-blox binary log?")
+    return read_stream(path, data)
+
+
+def read_stream(path: str | Path, data: bytes) -> FlightLog:
+    """:func:`read` of UBX bytes that came from ``path`` in another container (e.g. the
+    raw receiver stream an autopilot logged); byte offsets in errors are offsets in
+    ``data``."""
+    path = Path(path)
 
     warnings: list[str] = []
     counts: Counter[str] = Counter()

@@ -24,6 +24,10 @@ without a rotation):
   ``vehicle_global_position`` (else the local position about its reference point)
   interpolated to the attitude times.  A SITL log's ``*_groundtruth`` topics become
   the extra solution ``"groundtruth"`` (see :func:`read_all`).
+* ``gps_dump`` (the raw receiver stream, ``GPS_DUMP_COMM``), where present: the bytes
+  from receiver 0 joined and read as u-blox UBX (:func:`mavpost.formats.ubx.read_stream`)
+  → ``gnss_obs``, ``gnss_epochs``, ``ephemeris``, ``iono`` (GPS time from the receiver).
+  No shared log has it; the tests build the messages from the documented layout.
 * parameters: all initial parameters in ``meta.extra["parameters"]``; the IMU-to-GNSS
   lever arm ``EKF2_GPS_POS_* − EKF2_IMU_POS_*`` (body FRD) → ``meta.lever_arm_ba_b_m``.
 
@@ -213,6 +217,46 @@ def imu_from_vehicle_imu(d: Mapping[str, np.ndarray], to_gps: Any) -> pd.DataFra
                      "acc_z_mps2": f[:, 2], "sat_flags": flags})
 
 
+def ubx_from_gps_dump(d: Mapping[str, np.ndarray], instance: int = 0) -> bytes:
+    """The bytes the receiver ``instance`` sent, from ``gps_dump`` messages (``len`` with
+    its top bit clear: from the receiver; set: to it, left out; ``data[0..78]``)."""
+    n = np.asarray(d["len"]).astype(np.int64)
+    keep = ((n & 0x80) == 0) & (n > 0)
+    if "instance" in d:
+        keep &= np.asarray(d["instance"]).astype(np.int64) == instance
+    cols = sorted((k for k in d if k.startswith("data[")), key=lambda k: int(k[5:-1]))
+    block = np.column_stack([np.asarray(d[k], dtype=np.uint8) for k in cols])[keep]
+    ln = np.minimum(n[keep], block.shape[1])
+    return b"".join(row[:k].tobytes() for row, k in zip(block, ln, strict=True))
+
+
+def _gps_dump(p: Path, topics: _Topics, warnings: list[str]) -> tuple[dict[str, Any], str]:
+    """The raw u-blox fields (observations, ephemerides) of a log's ``gps_dump``."""
+    from mavpost.formats.ubx import read_stream
+
+    d = topics.get("gps_dump")
+    if d is None or "len" not in d:
+        return {}, ""
+    raw = ubx_from_gps_dump(d)
+    if raw.find(b"\xb5\x62") < 0:
+        warnings.append(f"{p}: gps_dump holds no u-blox UBX frames (another receiver "
+                        "protocol); its raw data are not read")
+        return {}, ""
+    try:
+        sub = read_stream(p, raw[raw.find(b"\xb5\x62"):])
+    except FormatError as err:
+        warnings.append(f"{p}: the u-blox stream in gps_dump is damaged ({err.what} at "
+                        f"{err.where} of the stream); its raw data are not read")
+        return {}, ""
+    out = {k: getattr(sub, k) for k in ("gnss_obs", "gnss_epochs", "ephemeris")
+           if getattr(sub, k) is not None}
+    if sub.iono:
+        out["iono"] = dict(sub.iono)
+    warnings.extend(f"{p}: gps_dump: {w}" for w in sub.meta.extra.get("warnings", []))
+    return out, "gps_dump (u-blox " + ", ".join(
+        sorted(sub.meta.extra.get("message_counts", {}))) + ")"
+
+
 def _latlon_deg(d: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
     if "latitude_deg" in d:
         return _f(d, "latitude_deg", n), _f(d, "longitude_deg", n)
@@ -384,6 +428,10 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         if d is not None:
             fields["receiver_pvt"], used["receiver_pvt"] = _gps(p, d, to_gps, warnings), name
             break
+    raw, raw_src = _gps_dump(p, topics, warnings)
+    if raw_src:
+        fields.update(raw)
+        used["gnss_obs"] = raw_src
     fields["baro"], b = _baro(topics, to_gps)
     if b:
         used["baro"] = b
@@ -413,7 +461,7 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                       for ax in "XYZ")
         lever = (dx, dy, dz)
     found = topics.found()
-    used_topics = {t.strip() for v in used.values() for t in v.split("+")}
+    used_topics = {t.strip().split(" (")[0] for v in used.values() for t in v.split("+")}
     info = {str(k): str(v) for k, v in ulog.msg_info_dict.items()}
     extra: dict[str, Any] = {
         "format": "ulog", **tinfo,

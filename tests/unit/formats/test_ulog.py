@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mavpost.formats.registry import open_file, sniff
-from mavpost.formats.ulog import imu_from_vehicle_imu, read, read_all
+from mavpost.formats.ulog import imu_from_vehicle_imu, read, read_all, ubx_from_gps_dump
 from mavpost.geo.rotations import euler_from_quat
 from mavpost.geo.time import gps_from_unix
 from tests.datapaths import shared_data
@@ -137,3 +138,32 @@ def test_imu_topic_rates_and_vehicle_imu_deltas() -> None:
     assert imu["acc_z_mps2"].median() == pytest.approx(
         np.median(_pyulog("sample_log_small.ulg", "sensor_combined")["accelerometer_m_s2[2]"]),
         abs=0.1)
+
+
+def test_gps_dump_bytes_read_as_ubx(tmp_path: Path) -> None:
+    """gps_dump as PX4 logs it (uint8 len, top bit = to the receiver; uint8[79] data),
+    built from the first 40 kB of the walk's u-blox file with commands interleaved."""
+    from mavpost.formats.ubx import read as read_ubx
+    from mavpost.formats.ubx import read_stream
+
+    ubx = shared_data("gnss_imu_walk_0827/gnss_1730.ubx").read_bytes()[:40000]
+    chunks = [ubx[k:k + 79] for k in range(0, len(ubx), 79)]
+    rows = []
+    for k, c in enumerate(chunks):
+        rows.append((0, len(c), c))
+        if k % 50 == 7:  # a command to the receiver: not part of its stream
+            rows.append((0, 0x80 | 8, b"\xb5\x62\x06\x01\x03\x00\xf1\x00"))
+        if k % 60 == 3:  # a second receiver
+            rows.append((1, 10, b"\x00" * 10))
+    d: dict[str, np.ndarray] = {"timestamp": np.arange(len(rows), dtype=np.uint64),
+                                "instance": np.array([r[0] for r in rows], np.uint8),
+                                "len": np.array([r[1] for r in rows], np.uint8)}
+    for i in range(79):
+        d[f"data[{i}]"] = np.array([r[2][i] if i < len(r[2]) else 0 for r in rows], np.uint8)
+    raw = ubx_from_gps_dump(d)
+    assert raw == ubx
+    cut = tmp_path / "walk40k.ubx"
+    cut.write_bytes(ubx)
+    a, b = read_stream(tmp_path / "x.ulg", raw).gnss_obs, read_ubx(cut).gnss_obs
+    assert len(a) == len(b) > 500
+    pd.testing.assert_frame_equal(a, b)
