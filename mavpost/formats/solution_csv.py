@@ -239,8 +239,12 @@ def read_solution_csv(path: str | Path) -> NavSolution:
                 p, f"line {header_no + 1 + i}",
                 f"{line.count(',') + 1} fields where the header has {len(columns)} "
                 "(truncated or garbled line)")
-    df = pd.read_csv(StringIO("\n".join(data_lines)), header=None, names=columns,
-                     dtype=str, keep_default_na=False, skip_blank_lines=False)
+    try:
+        df = pd.read_csv(StringIO("\n".join(data_lines)), header=None, names=columns,
+                         dtype=str, keep_default_na=False, skip_blank_lines=False)
+    except (pd.errors.ParserError, ValueError) as err:  # e.g. an unclosed quote
+        raise FormatError(p, f"line {header_no + 1}..", f"the CSV does not parse ({err}); "
+                          "the file is garbled — re-export it") from err
     table: dict[str, Any] = {}
     for c in columns:
         raw = df[c].str.strip()

@@ -196,3 +196,14 @@ def test_header_only_and_registry_views(tmp_path: Path, sol: NavSolution) -> Non
     empty_log, sols = sc.read_all(path)
     assert empty_log.channels() == [] and list(sols) == ["eskf20"]
     pd.testing.assert_frame_equal(sols["eskf20"].table, log.reference.table)
+
+
+def test_unclosed_quote_is_a_format_error(tmp_path: Path, sol: NavSolution) -> None:
+    # found by the fuzz run: a flipped byte that opens a quoted field never closed
+    lines = write_solution_csv(tmp_path / "s.csv", sol).read_text().splitlines()
+    k = lines[9].index(",") + 1
+    lines[9] = lines[9][:k] + '"' + lines[9][k + 1:]
+    bad = tmp_path / "quote.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FormatError, match=r"quote\.csv, line \d+\.\.: the CSV does not parse"):
+        read_solution_csv(bad)
