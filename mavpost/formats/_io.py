@@ -192,8 +192,7 @@ def read_head(path: str | Path, size: int = 4096) -> bytes:
             kind = compression_of(start)
             f.seek(0)
             if kind == "gzip":
-                with gzip.GzipFile(fileobj=f) as g:
-                    return _read_upto(g, size)
+                return _gzip_head(f, size)
             if kind == "bzip2":
                 with bz2.BZ2File(f) as b:
                     return _read_upto(b, size)
@@ -202,6 +201,30 @@ def read_head(path: str | Path, size: int = 4096) -> bytes:
             return f.read(size)
     except OSError as err:
         raise FormatError(p, "", f"cannot read the file ({err})") from err
+
+
+def _gzip_head(f: io.BufferedIOBase | io.BufferedReader, size: int) -> bytes:
+    """Up to ``size`` decompressed bytes of a gzip file, also when its stream is cut or
+    damaged further on (what could be decompressed before; GzipFile drops it)."""
+    out = bytearray()
+    d = zlib.decompressobj(wbits=47)
+    while len(out) < size:
+        chunk = f.read(1 << 16)
+        if not chunk:
+            break
+        while chunk and len(out) < size:
+            try:
+                out += d.decompress(chunk)
+            except zlib.error:
+                return bytes(out[:size])
+            chunk = b""
+            if d.eof:  # the next member, if any
+                rest = d.unused_data
+                if not rest.startswith(_GZIP):
+                    return bytes(out[:size])
+                d = zlib.decompressobj(wbits=47)
+                chunk = rest
+    return bytes(out[:size])
 
 
 def _read_upto(stream: io.BufferedIOBase | gzip.GzipFile | bz2.BZ2File, size: int) -> bytes:

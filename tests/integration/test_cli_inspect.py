@@ -271,7 +271,11 @@ def test_rinex_broken_files(tmp_path: Path) -> None:
 def test_rinex_truncated_gzip(tmp_path: Path) -> None:
     src = shared_data("igs_nya1_2024124/NYA100NOR_S_20241240000_01D_GN.rnx.gz").read_bytes()
     p = _broken(tmp_path, "cut.rnx.gz", src[: len(src) // 2])
-    assert_one_line_error(*run(str(p)), name="cut.rnx.gz", where="")
+    code, out, err = run(str(p))  # read up to the cut, with the warnings naming it
+    assert code == 0, err
+    assert "ephemeris:" in out
+    assert "warning: " + str(p) + ": the gzip stream ends early at compressed byte" in out
+    assert "ends inside the record of G23 that starts at line 824" in out
 
 
 # --- many paths: what can be read is summarised, what cannot is listed with the reason -----

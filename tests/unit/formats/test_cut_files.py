@@ -101,3 +101,17 @@ def test_cut_solution_csv(tmp_path: Path) -> None:
     short = tmp_path / "short.csv"  # the last line lacks fields but has its line end
     short.write_bytes(b"".join(lines[:1500]) + lines[1500][:8] + b"\n")
     assert len(next(iter(open_file(short).solutions.values()))) == len(full)
+
+
+def test_small_cut_gzip_still_sniffed_and_read(tmp_path: Path) -> None:
+    # the header is read through the same cut stream: it must give what it holds
+    import gzip
+
+    text = shared_data("rtklib_geonet_0759_3040/07590920.05n").read_bytes()[:6000]
+    packed = gzip.compress(text, mtime=0)
+    cut = tmp_path / "small.05n.gz"
+    cut.write_bytes(packed[: len(packed) // 2])
+    op = open_file(cut)
+    assert op.format == "rinex" and op.log.ephemeris is not None
+    assert len(op.log.ephemeris) >= 1
+    assert "gzip stream ends early" in op.log.meta.extra["warnings"][0]
