@@ -254,12 +254,9 @@ def test_sensor_fusion_log_gives_the_receivers_attitude_as_reference() -> None:
     assert c["not_used"]["NAV-ATT"] == "the attitude of NAV-PVAT is used"
 
 
-def test_logs_without_data_channels_list_what_they_hold() -> None:
+def test_logs_without_data_channels_list_what_they_hold() -> None:  # ESF: below
     from mavpost.summary import format_summary, summarise_file
 
-    text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-ESF.log")))
-    assert "found: ESF-MEAS 19" in text
-    assert "not used: ESF-MEAS (sensor data (gyro z" in text and "accelerometer z" in text
     text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-RXM.log")))
     assert "not used: RXM-SFRBX (nothing usable decoded for ephemeris)" in text
     assert "RXM-MEASX 1" in text
