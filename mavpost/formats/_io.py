@@ -49,6 +49,15 @@ def is_crinex(head: bytes) -> bool:
     return _CRINEX_LABEL in first or b"COMPACT RINEX FORMAT" in first
 
 
+_CUT_NOTES: dict[str, str] = {}
+
+
+def take_cut_note(path: str | Path) -> str | None:
+    """The warning left by the last decompression of ``path`` when its gzip stream was cut
+    off (the text up to the cut was returned), or None; the note is removed."""
+    return _CUT_NOTES.pop(str(Path(path)), None)
+
+
 def _general_decompress(path: Path, raw: bytes) -> bytes:
     kind = compression_of(raw[:4])
     try:
@@ -61,7 +70,14 @@ def _general_decompress(path: Path, raw: bytes) -> bytes:
                 d = zlib.decompressobj(wbits=47)
                 out.append(d.decompress(data))
                 if not d.eof:
-                    raise EOFError("compressed stream ends early")
+                    got = b"".join(out)
+                    if not got:
+                        raise EOFError("compressed stream ends early")
+                    # cut off (a copy or download that stopped): keep what it held
+                    _CUT_NOTES[str(path)] = (
+                        f"{path}: the gzip stream ends early at compressed byte {len(raw)} "
+                        f"(cut off); read up to what it holds ({len(got)} bytes of text)")
+                    return got
                 data = d.unused_data
                 if data and not data.startswith(_GZIP):
                     break  # trailing garbage after the last member, as gzip tolerates
@@ -116,6 +132,25 @@ def _crx_to_rinex(path: Path, crx: bytes) -> bytes:
     return out if isinstance(out, bytes) else out.encode()
 
 
+def _cut_crx_to_rinex(path: Path, crx: bytes) -> bytes:
+    """The RINEX text of a cut Compact RINEX stream, as far as it goes: the bundled
+    ``crx2rnx`` stops at the cut with an error but has written the epochs before it (the
+    ``hatanaka`` wrapper drops them, so the program is run directly here)."""
+    import subprocess
+
+    import hatanaka
+
+    exe = Path(hatanaka.__file__).parent / "bin" / "crx2rnx"
+    try:
+        proc = subprocess.run([str(exe), "-"], input=crx[:crx.rfind(b"\n") + 1],
+                              capture_output=True, check=False, timeout=600)
+    except (OSError, subprocess.SubprocessError):
+        return _crx_to_rinex(path, crx)  # the library's own error
+    if proc.returncode and not proc.stdout:
+        return _crx_to_rinex(path, crx)
+    return proc.stdout
+
+
 def open_bytes(path: str | Path) -> bytes:
     """The file's content, decompressed (gzip/compress/bzip2/zip, then Hatanaka CRX).
 
@@ -138,7 +173,8 @@ def decompress_file(path: str | Path) -> tuple[bytes, tuple[str, ...]]:
     if kind:
         layers.append(kind)
     if is_crinex(data[:200]):
-        data = _crx_to_rinex(p, data)
+        data = (_cut_crx_to_rinex(p, data) if str(p) in _CUT_NOTES
+                else _crx_to_rinex(p, data))
         layers.append("crx")
     return data, tuple(layers)
 
@@ -156,8 +192,7 @@ def read_head(path: str | Path, size: int = 4096) -> bytes:
             kind = compression_of(start)
             f.seek(0)
             if kind == "gzip":
-                with gzip.GzipFile(fileobj=f) as g:
-                    return _read_upto(g, size)
+                return _gzip_head(f, size)
             if kind == "bzip2":
                 with bz2.BZ2File(f) as b:
                     return _read_upto(b, size)
@@ -166,6 +201,30 @@ def read_head(path: str | Path, size: int = 4096) -> bytes:
             return f.read(size)
     except OSError as err:
         raise FormatError(p, "", f"cannot read the file ({err})") from err
+
+
+def _gzip_head(f: io.BufferedIOBase | io.BufferedReader, size: int) -> bytes:
+    """Up to ``size`` decompressed bytes of a gzip file, also when its stream is cut or
+    damaged further on (what could be decompressed before; GzipFile drops it)."""
+    out = bytearray()
+    d = zlib.decompressobj(wbits=47)
+    while len(out) < size:
+        chunk = f.read(1 << 16)
+        if not chunk:
+            break
+        while chunk and len(out) < size:
+            try:
+                out += d.decompress(chunk)
+            except zlib.error:
+                return bytes(out[:size])
+            chunk = b""
+            if d.eof:  # the next member, if any
+                rest = d.unused_data
+                if not rest.startswith(_GZIP):
+                    return bytes(out[:size])
+                d = zlib.decompressobj(wbits=47)
+                chunk = rest
+    return bytes(out[:size])
 
 
 def _read_upto(stream: io.BufferedIOBase | gzip.GzipFile | bz2.BZ2File, size: int) -> bytes:

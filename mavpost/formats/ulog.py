@@ -4,11 +4,19 @@ What is read (PX4 uses the body frame FRD and NED like mavpost, so vectors are c
 without a rotation):
 
 * ``sensor_combined`` → ``imu`` (``gyro_rad``, ``accelerometer_m_s2``; accelerometer
-  clipping bits → ``sat_flags``), at the rate it was logged.
+  clipping bits → ``sat_flags``), at the rate it was logged; without it ``vehicle_imu``
+  (instance 0: delta angle / delta velocity over their intervals, at
+  ``timestamp_sample``).  The logged rate of every instance of ``sensor_combined``,
+  ``vehicle_imu``, ``sensor_accel`` and ``sensor_gyro`` is in
+  ``meta.extra["imu_topic_rates_hz"]`` (the shared logs keep the per-sensor topics at
+  about 1–2 Hz only, the logger's profile, so they are listed, not used).
 * ``vehicle_gps_position`` (else ``sensor_gps``) → ``receiver_pvt``: latitude/longitude
   (1e-7° integers, or ``latitude_deg`` in newer PX4), ellipsoidal height
   (``alt_ellipsoid``, mm; AMSL ``alt`` only when the log has no ellipsoidal height, said
-  in a warning), NED velocity, ``fix_type``, satellites, ``eph``/``epv`` as 1σ.
+  in a warning), NED velocity, ``fix_type``, satellites, ``eph``/``epv`` as 1σ and
+  ``s_variance_m_s`` (PX4's name; it is the receiver's speed accuracy, 1σ m/s) as
+  ``vel_acc_mps``.  ``t_gps_s`` is the receiver's own time of the solution
+  (``time_utc_usec`` + leap seconds), else the mapped boot stamp.
 * ``vehicle_air_data`` (else ``sensor_baro``) → ``baro``; ``airspeed`` (else
   ``airspeed_validated``) → ``airspeed``.
 * the onboard estimator as the log's ``reference``: ``vehicle_attitude`` (``q`` is
@@ -16,6 +24,10 @@ without a rotation):
   ``vehicle_global_position`` (else the local position about its reference point)
   interpolated to the attitude times.  A SITL log's ``*_groundtruth`` topics become
   the extra solution ``"groundtruth"`` (see :func:`read_all`).
+* ``gps_dump`` (the raw receiver stream, ``GPS_DUMP_COMM``), where present: the bytes
+  from receiver 0 joined and read as u-blox UBX (:func:`mavpost.formats.ubx.read_stream`)
+  → ``gnss_obs``, ``gnss_epochs``, ``ephemeris``, ``iono`` (GPS time from the receiver).
+  No shared log has it; the tests build the messages from the documented layout.
 * parameters: all initial parameters in ``meta.extra["parameters"]``; the IMU-to-GNSS
   lever arm ``EKF2_GPS_POS_* − EKF2_IMU_POS_*`` (body FRD) → ``meta.lever_arm_ba_b_m``.
 
@@ -169,6 +181,82 @@ def _imu(d: Mapping[str, np.ndarray], t: np.ndarray) -> pd.DataFrame:
                      "acc_z_mps2": f[:, 2], "sat_flags": flags})
 
 
+_IMU_TOPICS = ("sensor_combined", "vehicle_imu", "sensor_accel", "sensor_gyro")
+
+
+def imu_topic_rates(topics: _Topics) -> dict[str, float]:
+    """The logged rate (Hz, from the median spacing of ``timestamp``) of every instance of
+    the IMU topics in the log, e.g. ``{"sensor_combined": 250.0, "vehicle_imu[1]": 1.8}``.
+    PX4's logger thins topics to its profile's rates, so these are the rates in the file,
+    not the sensors' own."""
+    out: dict[str, float] = {}
+    for (name, inst), d in sorted(topics.sets.items()):
+        ts = np.asarray(d.get("timestamp", ()), dtype=np.float64)
+        if name in _IMU_TOPICS and ts.size > 1:
+            dt = float(np.median(np.diff(ts))) * 1e-6
+            out[name if inst == 0 else f"{name}[{inst}]"] = 1.0 / dt if dt > 0 else math.nan
+    return out
+
+
+def imu_from_vehicle_imu(d: Mapping[str, np.ndarray], to_gps: Any) -> pd.DataFrame:
+    """The IMU table of ``vehicle_imu`` (instance 0): mean rates = delta angle / delta
+    velocity over their integration intervals (µs), at ``timestamp_sample``."""
+    ts = d["timestamp_sample"] if "timestamp_sample" in d else d["timestamp"]
+    da, dv = _vec(d, "delta_angle"), _vec(d, "delta_velocity")
+    n = len(ts)
+    dta = _f(d, "delta_angle_dt", n)[:, None] * 1e-6
+    dtv = _f(d, "delta_velocity_dt", n)[:, None] * 1e-6
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w, f = np.where(dta > 0, da / dta, np.nan), np.where(dtv > 0, dv / dtv, np.nan)
+    flags = np.zeros(n, dtype=np.uint8)
+    if "delta_velocity_clipping" in d:
+        flags = ((np.asarray(d["delta_velocity_clipping"], dtype=np.uint8) & 0x07) << 3
+                 ).astype(np.uint8)
+    return IMU.make({"t_gps_s": to_gps(ts), "gyro_x_rps": w[:, 0], "gyro_y_rps": w[:, 1],
+                     "gyro_z_rps": w[:, 2], "acc_x_mps2": f[:, 0], "acc_y_mps2": f[:, 1],
+                     "acc_z_mps2": f[:, 2], "sat_flags": flags})
+
+
+def ubx_from_gps_dump(d: Mapping[str, np.ndarray], instance: int = 0) -> bytes:
+    """The bytes the receiver ``instance`` sent, from ``gps_dump`` messages (``len`` with
+    its top bit clear: from the receiver; set: to it, left out; ``data[0..78]``)."""
+    n = np.asarray(d["len"]).astype(np.int64)
+    keep = ((n & 0x80) == 0) & (n > 0)
+    if "instance" in d:
+        keep &= np.asarray(d["instance"]).astype(np.int64) == instance
+    cols = sorted((k for k in d if k.startswith("data[")), key=lambda k: int(k[5:-1]))
+    block = np.column_stack([np.asarray(d[k], dtype=np.uint8) for k in cols])[keep]
+    ln = np.minimum(n[keep], block.shape[1])
+    return b"".join(row[:k].tobytes() for row, k in zip(block, ln, strict=True))
+
+
+def _gps_dump(p: Path, topics: _Topics, warnings: list[str]) -> tuple[dict[str, Any], str]:
+    """The raw u-blox fields (observations, ephemerides) of a log's ``gps_dump``."""
+    from mavpost.formats.ubx import read_stream
+
+    d = topics.get("gps_dump")
+    if d is None or "len" not in d:
+        return {}, ""
+    raw = ubx_from_gps_dump(d)
+    if raw.find(b"\xb5\x62") < 0:
+        warnings.append(f"{p}: gps_dump holds no u-blox UBX frames (another receiver "
+                        "protocol); its raw data are not read")
+        return {}, ""
+    try:
+        sub = read_stream(p, raw[raw.find(b"\xb5\x62"):])
+    except FormatError as err:
+        warnings.append(f"{p}: the u-blox stream in gps_dump is damaged ({err.what} at "
+                        f"{err.where} of the stream); its raw data are not read")
+        return {}, ""
+    out = {k: getattr(sub, k) for k in ("gnss_obs", "gnss_epochs", "ephemeris")
+           if getattr(sub, k) is not None}
+    if sub.iono:
+        out["iono"] = dict(sub.iono)
+    warnings.extend(f"{p}: gps_dump: {w}" for w in sub.meta.extra.get("warnings", []))
+    return out, "gps_dump (u-blox " + ", ".join(
+        sorted(sub.meta.extra.get("message_counts", {}))) + ")"
+
+
 def _latlon_deg(d: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
     if "latitude_deg" in d:
         return _f(d, "latitude_deg", n), _f(d, "longitude_deg", n)
@@ -195,7 +283,8 @@ def _gps(path: Path, d: Mapping[str, np.ndarray], to_gps: Any, warnings: list[st
         "vn_mps": _f(d, "vel_n_m_s", n), "ve_mps": _f(d, "vel_e_m_s", n),
         "vd_mps": _f(d, "vel_d_m_s", n), "fix": _f(d, "fix_type", n).astype(np.int32),
         "n_sat": _f(d, "satellites_used", n).astype(np.int32),
-        "h_acc_m": _f(d, "eph", n), "v_acc_m": _f(d, "epv", n)})
+        "h_acc_m": _f(d, "eph", n), "v_acc_m": _f(d, "epv", n),
+        "vel_acc_mps": _f(d, "s_variance_m_s", n)})
 
 
 def _baro(topics: _Topics, to_gps: Any) -> tuple[pd.DataFrame | None, str | None]:
@@ -329,13 +418,20 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     fields: dict[str, Any] = {}
     used: dict[str, str] = {}
     sc = topics.get("sensor_combined")
+    rates = imu_topic_rates(topics)
     if sc is not None:
         fields["imu"], used["imu"] = _imu(sc, to_gps(sc["timestamp"])), "sensor_combined"
+    elif (vi := topics.get("vehicle_imu")) is not None and len(vi["timestamp"]) > 1:
+        fields["imu"], used["imu"] = imu_from_vehicle_imu(vi, to_gps), "vehicle_imu"
     for name in _GPS_TOPICS:
         d = topics.get(name)
         if d is not None:
             fields["receiver_pvt"], used["receiver_pvt"] = _gps(p, d, to_gps, warnings), name
             break
+    raw, raw_src = _gps_dump(p, topics, warnings)
+    if raw_src:
+        fields.update(raw)
+        used["gnss_obs"] = raw_src
     fields["baro"], b = _baro(topics, to_gps)
     if b:
         used["baro"] = b
@@ -365,12 +461,13 @@ def read_all(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                       for ax in "XYZ")
         lever = (dx, dy, dz)
     found = topics.found()
-    used_topics = {t.strip() for v in used.values() for t in v.split("+")}
+    used_topics = {t.strip().split(" (")[0] for v in used.values() for t in v.split("+")}
     info = {str(k): str(v) for k, v in ulog.msg_info_dict.items()}
     extra: dict[str, Any] = {
         "format": "ulog", **tinfo,
         "contents": {"found": found, "used": used,
                      "not_used": sorted(k for k in found if k.split("[")[0] not in used_topics)},
+        "imu_topic_rates_hz": rates,
         "parameters": params, "info": info,
         "parameters_changed": len(ulog.changed_parameters),
         "warnings": warnings,

@@ -160,6 +160,8 @@ def test_walk_nav_pvt(walk: FlightLog) -> None:
     t_obs = np.unique(walk.gnss_obs["t_gps_s"])
     assert np.abs(pvt["t_gps_s"].to_numpy() - t_obs).max() < 0.005
     assert set(pvt["carr_soln"]) <= {0, 1, 2}
+    assert pvt["vel_acc_mps"].between(0.053, 0.093).all()  # sAcc, mm/s → m/s
+    assert pvt["vel_acc_mps"].median() == pytest.approx(0.071, abs=1e-9)
 
 
 def test_pyubx2_rawx_fixture_glonass_frequencies() -> None:
@@ -252,12 +254,42 @@ def test_sensor_fusion_log_gives_the_receivers_attitude_as_reference() -> None:
     assert c["not_used"]["NAV-ATT"] == "the attitude of NAV-PVAT is used"
 
 
-def test_logs_without_data_channels_list_what_they_hold() -> None:
+def test_logs_without_data_channels_list_what_they_hold() -> None:  # ESF: below
     from mavpost.summary import format_summary, summarise_file
 
-    text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-ESF.log")))
-    assert "found: ESF-MEAS 19" in text
-    assert "not used: ESF-MEAS (sensor data (gyro z" in text and "accelerometer z" in text
     text = format_summary(summarise_file(shared_data("ubx_fixtures/pygpsdata-RXM.log")))
     assert "not used: RXM-SFRBX (nothing usable decoded for ephemeris)" in text
     assert "RXM-MEASX 1" in text
+
+
+def test_esf_meas_fixture_read_as_imu() -> None:
+    """pygpsdata-ESF.log: 19 ESF-MEAS, gyro (x, y, z, temperature) and accelerometer
+    messages 5 ms apart at 10 Hz from time tag 514157 ms, then three of another run."""
+    log = ubx.read(shared_data("ubx_fixtures/pygpsdata-ESF.log"))
+    imu = log.imu
+    assert imu is not None and len(imu) == 8
+    assert log.meta.extra["contents"]["used"]["imu"] == "ESF-MEAS"
+    assert log.meta.extra["time_base"] == "sensor"
+    t = imu["t_gps_s"].to_numpy()
+    assert t[0] == pytest.approx(514.157) and t[-1] == pytest.approx(514.853)
+    assert np.median(np.diff(t)) == pytest.approx(0.0995, abs=0.001)  # ~10 Hz
+    # first gyro message: x 1741, y 16776932 (−284), z 16775683 (−1533) · 2⁻¹² °/s
+    assert imu["gyro_x_rps"].iloc[0] == pytest.approx(np.radians(1741 / 4096))
+    assert imu["gyro_y_rps"].iloc[0] == pytest.approx(np.radians(-284 / 4096))
+    assert imu["gyro_z_rps"].iloc[0] == pytest.approx(np.radians(-1533 / 4096))
+    assert imu["temp_degc"].iloc[0] == pytest.approx(28.25)
+    # accelerometer at 514162 ms: x −693, y 576, z 10275 · 2⁻¹⁰ m/s² (clamped to t[0])
+    assert imu["acc_x_mps2"].iloc[0] == pytest.approx(-693 / 1024)
+    assert imu["acc_z_mps2"].iloc[0] == pytest.approx(10275 / 1024)
+    g = np.linalg.norm(imu[["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]].to_numpy(), axis=1)
+    assert g == pytest.approx(np.full(8, 10.07), abs=0.02)  # at rest, sensor axes z up
+    warn = " ".join(log.meta.extra["warnings"])
+    assert "restart or jump 2 time(s)" in warn and "not GPS time" in warn
+
+
+def test_esf_inspect_says_what_it_found_and_uses() -> None:
+    from mavpost.summary import format_summary, summarise
+
+    text = format_summary(summarise(ubx.read(shared_data("ubx_fixtures/pygpsdata-ESF.log"))))
+    assert "found: ESF-MEAS 19" in text and "uses: imu ← ESF-MEAS" in text
+    assert "times: seconds of the sensor clock" in text
