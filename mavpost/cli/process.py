@@ -55,7 +55,8 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
     default="tdcp20",
     show_default=True,
     help="Estimator: the GNSS/INS filter with 20 or 17 states aided by time-differenced "
-         "carrier phase (tdcp*) or Doppler (doppler*), or GNSS alone (spp).",
+         "carrier phase (tdcp*) or Doppler (doppler*), the GNSS/INS filter aided by a "
+         "receiver's position and velocity (loose), or GNSS alone (spp).",
 )
 @click.option("-o", "--output", type=click.Path(), required=True,
               help="Solution file (.csv or .mcap; the folder must exist).  A CSV solution's "
@@ -86,12 +87,18 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
 @click.option("--mixed-receivers", is_flag=True,
               help="Accept observation files of different receivers (marker, receiver, "
                    "antenna or approximate position differ), refused otherwise.")
+@click.option("--aiding", type=click.Choice(["auto", "pos", "receiver", "spp"]),
+              default="auto", show_default=True,
+              help="What --filter loose is aided with: an RTKLIB .pos among the inputs (pos), "
+                   "the receiver's own solution in the log (receiver), or mavpost's GNSS "
+                   "solution from raw measurements (spp); auto takes the first that exists.")
 @reader_options
 @progress_option
 def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
                 config_path: str | None, outages: tuple[str, ...], rate_hz: float | None,
                 systems: str, elev_mask_deg: float, iono: str, velocity: str,
-                mixed_receivers: bool, imu_mapping: str | None, imu_axes: str | None,
+                mixed_receivers: bool, aiding: str, imu_mapping: str | None,
+                imu_axes: str | None,
                 imu_mount_rpy: str | None, topics: tuple[str, ...],
                 progress: bool | None) -> None:
     """Process the log files PATHS (RINEX obs/nav, MCAP, UBX, ULog, ...) into a solution.
@@ -111,7 +118,7 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother:
     options = reader_options_from(imu_mapping, imu_axes, imu_mount_rpy, topics)
     if filter_name != "spp":
         _process_filter(paths, filter_name, output, smoother, config_path, outages, rate_hz,
-                        options, mixed_receivers, progress)
+                        options, mixed_receivers, progress, aiding)
         return
     from mavpost.formats.registry import open_log
     from mavpost.formats.solution_csv import write_solution_csv
@@ -147,10 +154,15 @@ def process_log(paths: tuple[str, ...], filter_name: str, output: str, smoother:
 def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoother: str,
                     config_path: str | None, outages: tuple[str, ...],
                     rate_hz: float | None, options: dict[str, Any], mixed_receivers: bool,
-                    progress: bool | None) -> None:
+                    progress: bool | None, aiding: str = "auto") -> None:
     """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
-    if filter_name in ("loose", "gnss"):
+    if filter_name == "gnss":
         raise not_built(f"process log --filter {filter_name}")
+    if filter_name == "loose" and smoother != "none":
+        from mavpost.errors import ConfigError
+
+        raise ConfigError(f"--smoother {smoother} runs over the tightly-coupled filters; "
+                          "use --smoother none with --filter loose")
     if smoother == "rts":
         raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
@@ -166,7 +178,12 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
         echo_warnings(log)
         cfg = load_config(filter_name, log.meta.sensor_specs, config_path)
         with bar.step(f"{filter_name} filter"):
-            result = run_filter(log, cfg, windows)
+            if filter_name == "loose":
+                from mavpost.fusion.loose import run_loose
+
+                result = run_loose(log, cfg, windows, aiding=aiding)
+            else:
+                result = run_filter(log, cfg, windows)
         if smoother == "gtsam":
             from mavpost.fusion.smoother import run_smoother
 
@@ -189,8 +206,11 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
     tab = result.solution.table
     m = result.measurements
     th = result.config["t_heading_valid_gps_s"]
+    heading = (f"heading valid from {th - float(tab['t_gps_s'].iloc[0]):.2f} s"
+               if th == th else "no heading found (no manoeuvre to observe it)")
+    aided = (f", aided by {result.config['aiding_source']}"
+             if "aiding_source" in result.config else "")
     click.echo(f"{sol_path}: {len(tab)} rows ({result.solution.name}, "
-               f"{result.config['states']} states, "
-               f"{result.config['alignment']} alignment, heading valid from "
-               f"{th - float(tab['t_gps_s'].iloc[0]):.2f} s); {meas_path}: "
+               f"{result.config['states']} states{aided}, "
+               f"{result.config['alignment']} alignment, {heading}); {meas_path}: "
                f"{int(m['used'].sum())} of {len(m)} measurements used")

@@ -1,0 +1,155 @@
+"""Pieces of the closed-loop error-state filter shared by its variants.
+
+The tightly-coupled filter (:mod:`mavpost.fusion.filter`), the loosely-coupled one
+(:mod:`mavpost.fusion.loose`) and any later variant on the same 17/20-state core need
+the same three steps around the compiled propagation
+(:func:`mavpost.fusion.errormodel.propagate`):
+
+* :func:`gated_updates` — rows of one epoch processed one scalar at a time, each after
+  a χ²(1) innovation test (:mod:`mavpost.fusion.kalman`, Joseph form);
+* :func:`apply_correction` — the estimated errors fed back into the strapdown state
+  and the sensor states (closed loop; sign convention of :mod:`mavpost.fusion.states`);
+* :func:`solution_table` — the stored per-sample states as a
+  :data:`~mavpost.log.NAV_SOLUTION` table with 1σ and the sensor states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from mavpost.fusion.kalman import innovation_variance, joseph_update
+from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, VEL, StateLayout
+from mavpost.geo.rotations import euler_from_quat, quat_correct
+from mavpost.geo.wgs84 import meridian_radius, transverse_radius
+from mavpost.log import NAV_SOLUTION
+
+FloatArray = npt.NDArray[np.float64]
+
+RECORD_COLUMNS = ("t_gps_s", "sat", "kind", "used", "reason", "slip", "innovation",
+                  "innovation_var", "sigma")
+"""Columns of the per-measurement records every filter variant writes."""
+
+
+@dataclass
+class GatedOutcome:
+    """What :func:`gated_updates` did with each row (lists of equal length)."""
+
+    n_used: int = 0
+    used: list[bool] = field(default_factory=list)
+    reason: list[str] = field(default_factory=list)
+    innovation: list[float] = field(default_factory=list)
+    innovation_var: list[float] = field(default_factory=list)
+
+
+def gated_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
+                  r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray
+                  ) -> GatedOutcome:
+    """Sequential scalar updates of rows H (S, m) with innovations y (S,) at the nominal.
+
+    Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
+    (``r_gate`` the single-epoch variance, ``r`` the one the update uses, both (S,));
+    a non-finite y is skipped as ``missing``.  P and dx are updated in place; u is an
+    (m,) scratch array.
+    """
+    out = GatedOutcome()
+    for j in range(H.shape[0]):
+        if not math.isfinite(y[j]):
+            out.used.append(False)
+            out.reason.append("missing")
+            out.innovation.append(math.nan)
+            out.innovation_var.append(math.nan)
+            continue
+        s = innovation_variance(P, H[j], float(r[j]), u)
+        nu = float(y[j] - H[j] @ dx)
+        out.innovation.append(nu)
+        out.innovation_var.append(s)
+        if nu * nu / (s - r[j] + r_gate[j]) > gate:
+            out.used.append(False)
+            out.reason.append("gate")
+            continue
+        joseph_update(P, dx, H[j], float(y[j]), float(r[j]), s, u)
+        out.used.append(True)
+        out.reason.append("")
+        out.n_used += 1
+    return out
+
+
+def apply_correction(x_nav: FloatArray, sens: FloatArray, dx: FloatArray,
+                     layout: StateLayout) -> None:
+    """Feed the error estimate dx (truth minus estimate) back into the nominal strapdown
+    state x_nav and the sensor states sens, in place (closed loop)."""
+    lat, h = x_nav[0], x_nav[2]
+    rn = float(meridian_radius(lat)) + h
+    re = float(transverse_radius(lat)) + h
+    x_nav[0] += dx[0] / rn
+    x_nav[1] += dx[1] / (re * math.cos(lat))
+    x_nav[2] -= dx[2]
+    x_nav[3:6] += dx[VEL]
+    x_nav[6:10] = quat_correct(x_nav[6:10], dx[ATT])
+    sens[0:3] += dx[BG]
+    sens[3:6] += dx[BA]
+    sens[6] += dx[CLK]
+    sens[7] += dx[DRIFT]
+    if layout.gyro_drift:
+        sens[8:11] += dx[GDRIFT]
+
+
+def solution_table(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatArray,
+                   aiding: npt.NDArray[np.int8], layout: StateLayout, i_start: int,
+                   t_heading_gps_s: float, clock: bool = True) -> pd.DataFrame:
+    """The per-sample states from ``i_start`` on as a NAV_SOLUTION table.
+
+    Args:
+        t: (N,) sample times; nav: (N, NX) strapdown states; sig: (N, n) 1σ of the
+            error states; sens: (N, 11) sensor states; aiding: (N,) 1 where GNSS aided.
+        t_heading_gps_s: from when the heading is valid (NaN: never); yaw and its σ are
+            NaN before.
+        clock: False for a variant without receiver clock states (no clk columns).
+    Rows never reached by the filter (NaN state) are left out.
+    """
+    nav, sig, sens, t = nav[i_start:], sig[i_start:], sens[i_start:], t[i_start:]
+    ok = np.isfinite(nav[:, 0])
+    nav, sig, sens, t = nav[ok], sig[ok], sens[ok], t[ok]
+    r, p, y = euler_from_quat(nav[:, 6:10])
+    heading_valid = ((t >= t_heading_gps_s) if math.isfinite(t_heading_gps_s)
+                     else np.zeros(t.size, dtype=bool)).astype(np.int8)
+    # σ of the Euler angles from δψ (NED): roll/pitch ≈ the tilt errors rotated by yaw
+    cy, sy = np.cos(y), np.sin(y)
+    s_n, s_e, s_d = sig[:, 6], sig[:, 7], sig[:, 8]
+    cols: dict[str, Any] = {
+        "t_gps_s": t, "lat_rad": nav[:, 0], "lon_rad": nav[:, 1], "h_m": nav[:, 2],
+        "vn_mps": nav[:, 3], "ve_mps": nav[:, 4], "vd_mps": nav[:, 5],
+        "roll_rad": r, "pitch_rad": p, "yaw_rad": np.where(heading_valid == 1, y, np.nan),
+        "pn_sigma_m": sig[:, 0], "pe_sigma_m": sig[:, 1], "pd_sigma_m": sig[:, 2],
+        "vn_sigma_mps": sig[:, 3], "ve_sigma_mps": sig[:, 4], "vd_sigma_mps": sig[:, 5],
+        "roll_sigma_rad": np.sqrt((cy * s_n) ** 2 + (sy * s_e) ** 2),
+        "pitch_sigma_rad": np.sqrt((sy * s_n) ** 2 + (cy * s_e) ** 2),
+        "yaw_sigma_rad": np.where(heading_valid == 1, s_d, np.nan),
+    }
+    for i, a in enumerate("xyz"):
+        cols[f"bg_{a}_rps"] = sens[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"ba_{a}_mps2"] = sens[:, 3 + i]
+    if clock:
+        cols["clk_m"] = sens[:, 6]
+        cols["clk_drift_mps"] = sens[:, 7]
+    if layout.gyro_drift:
+        for i, a in enumerate("xyz"):
+            cols[f"gdrift_{a}_rps2"] = sens[:, 8 + i]
+    for i, a in enumerate("xyz"):
+        cols[f"bg_{a}_sigma_rps"] = sig[:, 9 + i]
+    for i, a in enumerate("xyz"):
+        cols[f"ba_{a}_sigma_mps2"] = sig[:, 12 + i]
+    cols["heading_valid"] = heading_valid
+    cols["aiding"] = aiding[i_start:][ok]
+    return NAV_SOLUTION.make(cols)
+
+
+__all__ = ["RECORD_COLUMNS", "GatedOutcome", "apply_correction", "gated_updates",
+           "solution_table"]

@@ -1,0 +1,593 @@
+"""The loosely-coupled GNSS/INS filter (``--filter loose``): :func:`run_loose`.
+
+The same error-state INS core as the tightly-coupled filter (compiled propagation of
+:mod:`mavpost.fusion.errormodel`, scalar Joseph updates with χ² gating of
+:mod:`mavpost.fusion.closedloop`, closed-loop feedback), aided by a receiver's
+position/velocity solution instead of the raw ranges.
+
+**States.**  The 20-state layout of :mod:`mavpost.fusion.states` *without its clock
+states*: a receiver solution has its clock solved already, so CLK and DRIFT carry no
+variance and no process noise and stay zero — 18 estimated states (position, velocity,
+attitude, gyro and accelerometer biases, gyro drift).  The solution has no clock
+columns.
+
+**Aiding**, in this order (:func:`receiver_fixes`): an RTKLIB ``.pos`` given among the
+inputs (the reader puts it in ``log.reference``; its ``sdn/sde/sdu`` and velocity σ
+columns), the receiver solution the readers put in ``log.receiver_pvt`` (PX4
+``vehicle_gps_position``/``sensor_gps``, ArduPilot GPS, ROS NavSatFix, u-blox NAV-PVT;
+σ from its ``h_acc_m``/``v_acc_m`` fields), or, when only raw measurements exist,
+mavpost's own SPP with TDCP (or Doppler) velocity (:func:`mavpost.gnss.pipeline.
+gnss_solution`, with its σ).  Where a source gives no accuracy the documented defaults
+below are used: a standalone single-frequency receiver's 2.5 m horizontal and 5 m
+vertical position 1σ and 0.2 m/s horizontal, 0.3 m/s vertical velocity 1σ (typical
+receiver datasheet figures, CEP 2.5 m).
+
+**Measurements**: the antenna position (three NED components, lever arm through the
+attitude: δr_a = δr + δψ × l_n + δv Δt_x, :func:`mavpost.fusion.measurements.
+antenna_rows`) and, where given, the antenna velocity v + Ĉ(ω × l) (δv + δψ × v_l,
+:func:`mavpost.fusion.measurements.velocity_rows`).  A receiver's position error is
+correlated over tens of seconds (multipath, atmosphere), so the position updates
+inflate the variance by 2τ/Δt (τ = ``code_multipath_tau_s``, Δt the interval of the
+solutions) like the tightly-coupled filter's code; the gate uses the single-epoch
+variance, so a jump of a few σ is still rejected.  Velocities are treated as white.
+
+**Alignment** (:func:`align_loose`).  A rest period at the start (median aided speed of 5
+solutions below 0.5 m/s for at least 2 s): levelling and gyro biases from it; the heading is unknown
+and kept out of the covariance (horizontal aiding weighted as if off by the speed)
+until it is found by matching the INS's horizontal velocity changes, integrated over
+windows of 1 s, with the receiver's: the heading error δ is the angle that turns
+Σ Δv_ins onto Σ Δv_gnss (atan2 of the summed cross and dot products), taken once
+|Σ Δv_ins·Δv_gnss| exceeds 5 m²/s², with 1σ σ_Δv / √(Σ |Δv_ins|²) (at least 2°);
+velocity and position then restart from that solution, and the tilt σ widens by
+the accelerometer's turn-on bias / g (the tilt took up part of the misfit meanwhile).  This needs
+horizontal accelerations, not a forward-looking body axis, so it holds for copters
+flying sideways and IMUs mounted any way about the vertical.  A log without such
+manoeuvres keeps no heading (yaw NaN): roll, pitch, velocity and position are still
+estimated.  Without a rest period the filter
+starts at the first solution above that speed: the IMU's mean specific force is
+matched to the one the receiver's acceleration implies (f_n = a_n − g_n; a bank in a
+coordinated turn and any mounting of the IMU come out of it), and the body x axis is
+turned as near to the course as that allows.  Positions without velocity
+(ROS NavSatFix) give the speed and course by a straight-line fit over ±2 s.
+
+**Outages** (``outages``, s from the log start) withhold the aiding as in the
+tightly-coupled filter (``aiding`` column 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+from scipy.special import chdtri
+
+from mavpost.errors import DataError
+from mavpost.fusion import errormodel as em
+from mavpost.fusion.closedloop import (
+    RECORD_COLUMNS,
+    apply_correction,
+    gated_updates,
+    solution_table,
+)
+from mavpost.fusion.config import FilterConfig
+from mavpost.fusion.filter import FilterResult
+from mavpost.fusion.measurements import antenna_rows, velocity_rows
+from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
+from mavpost.geo.frames import C_ne as C_ne_of
+from mavpost.geo.frames import ecef_from_lla, lla_from_ecef
+from mavpost.geo.rotations import C_from_euler, C_from_quat, euler_from_quat, quat_from_C
+from mavpost.ins import strapdown as sd
+from mavpost.ins.alignment import level
+from mavpost.log import IMU_ACC, IMU_GYRO, FlightLog, NavSolution
+
+FloatArray = npt.NDArray[np.float64]
+
+DEFAULT_POS_SIGMA_M = (2.5, 2.5, 5.0)
+"""N, E, D position 1σ of a receiver solution that gives no accuracy, m."""
+DEFAULT_VEL_SIGMA_MPS = (0.2, 0.2, 0.3)
+"""N, E, D velocity 1σ of a receiver solution that gives none, m/s."""
+REST_SPEED_MPS = 0.5
+MIN_REST_S = 2.0
+AIDING_SOURCES = ("auto", "pos", "receiver", "spp")
+HEADING_WINDOW_S = 1.0
+"""Velocity changes are matched over windows of at least this length."""
+HEADING_MATCH_M2PS2 = 5.0
+"""|Σ Δv_ins · Δv_gnss| (m²/s²) of matched velocity changes before the heading is
+taken: its 1σ is then about σ_Δv / √5, 7° with 0.2 m/s receiver velocities."""
+MIN_HEADING_SIGMA_DEG = 2.0
+PRE_HEADING_S = 2.0
+"""Before the heading is known, positions are weighted as if off by speed × 2 s."""
+
+
+@dataclass(frozen=True, eq=False)
+class ReceiverFixes:
+    """Receiver position/velocity solutions of the antenna, one row per epoch.
+
+    Attributes:
+        t_gps_s: (K,) solution times, GPS time.
+        r_e_m: (K, 3) antenna position, ECEF, m.
+        v_n_mps: (K, 3) antenna velocity, NED, m/s; NaN where the source gives none.
+        pos_sigma_m: (K, 3) position 1σ north, east, down, m.
+        vel_sigma_mps: (K, 3) velocity 1σ, m/s.
+        source: what the solutions are (for the echo and messages).
+        sigma_from: where the σ came from.
+    """
+
+    t_gps_s: FloatArray
+    r_e_m: FloatArray
+    v_n_mps: FloatArray
+    pos_sigma_m: FloatArray
+    vel_sigma_mps: FloatArray
+    source: str
+    sigma_from: str
+
+    def speed_course(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(K,) horizontal speed m/s, course rad and (K, 3) velocity NED: the logged
+        velocity, else a straight-line fit of the positions over ±2 s."""
+        v = self.v_n_mps.copy()
+        miss = ~np.all(np.isfinite(v), axis=1)
+        if miss.any() and self.t_gps_s.size >= 3:
+            r0 = self.r_e_m[0]
+            C = C_ne_of(*[float(a) for a in lla_from_ecef(r0)[:2]])
+            p_n = (self.r_e_m - r0) @ C.T
+            t = self.t_gps_s
+            for k in np.flatnonzero(miss):
+                near = np.abs(t - t[k]) <= 2.0
+                if near.sum() >= 3:
+                    tt = t[near] - t[k]
+                    A = np.stack([tt, np.ones_like(tt)], axis=1)
+                    v[k] = np.linalg.lstsq(A, p_n[near], rcond=None)[0][0]
+        return np.hypot(v[:, 0], v[:, 1]), np.arctan2(v[:, 1], v[:, 0]), v
+
+
+def _fixes_from_table(t: FloatArray, lat: FloatArray, lon: FloatArray, h: FloatArray,
+                      v: FloatArray, s_pos: FloatArray, s_vel: FloatArray, source: str,
+                      sigma_from: str) -> ReceiverFixes:
+    ok = np.isfinite(t) & np.isfinite(lat) & np.isfinite(lon) & np.isfinite(h)
+    order = np.argsort(t[ok], kind="stable")
+    r = np.asarray(ecef_from_lla(lat[ok], lon[ok], h[ok])).reshape(-1, 3)
+    s_pos = np.where(np.isfinite(s_pos) & (s_pos > 0), s_pos, np.asarray(DEFAULT_POS_SIGMA_M))
+    s_vel = np.where(np.isfinite(s_vel) & (s_vel > 0), s_vel,
+                     np.asarray(DEFAULT_VEL_SIGMA_MPS))
+    t_ok = t[ok][order]
+    keep = np.concatenate([[True], np.diff(t_ok) > 1e-4]) if t_ok.size else np.ones(0, bool)
+    pick = order[keep]
+    return ReceiverFixes(t_ok[keep], r[pick], v[ok][pick], s_pos[ok][pick], s_vel[ok][pick],
+                         source, sigma_from)
+
+
+def _cols(tab: pd.DataFrame, names: Sequence[str]) -> FloatArray:
+    return np.stack([tab[c].to_numpy(np.float64) if c in tab else np.full(len(tab), np.nan)
+                     for c in names], axis=1)
+
+
+def _from_solution(sol: NavSolution, source: str) -> ReceiverFixes:
+    tab = sol.table
+    return _fixes_from_table(
+        tab["t_gps_s"].to_numpy(np.float64), tab["lat_rad"].to_numpy(np.float64),
+        tab["lon_rad"].to_numpy(np.float64), tab["h_m"].to_numpy(np.float64),
+        _cols(tab, ["vn_mps", "ve_mps", "vd_mps"]),
+        _cols(tab, ["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]),
+        _cols(tab, ["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]), source,
+        "the solution's own σ columns (defaults where absent)")
+
+
+def receiver_fixes(log: FlightLog, config: FilterConfig, source: str = "auto"
+                   ) -> ReceiverFixes:
+    """The receiver solutions the loose filter is aided with (module docstring).
+
+    Args:
+        source: ``auto`` (a ``.pos`` among the inputs, else the log's receiver
+            solution, else mavpost's SPP), ``pos``, ``receiver`` or ``spp``.
+    Raises:
+        DataError: the chosen source is absent, or no source at all.
+    """
+    ref = log.reference
+    has_pos = ref is not None and "rtklib_q" in ref.table.columns
+    has_rx = log.receiver_pvt is not None and len(log.receiver_pvt) > 0
+    has_raw = (log.gnss_obs is not None and len(log.gnss_obs) > 0
+               and log.ephemeris is not None)
+    if source == "auto":
+        source = "pos" if has_pos else "receiver" if has_rx else "spp" if has_raw else ""
+    if source == "pos":
+        if not has_pos:
+            raise DataError("no RTKLIB .pos solution among the inputs; give the .pos file "
+                            "or choose another aiding source")
+        assert ref is not None
+        fx = _from_solution(ref, f"RTKLIB solution {ref.name}")
+    elif source == "receiver":
+        if not has_rx:
+            raise DataError("the log holds no receiver position solution; choose "
+                            "another aiding source")
+        p = log.receiver_pvt
+        assert p is not None
+        h_acc = p["h_acc_m"].to_numpy(np.float64) if "h_acc_m" in p else np.full(len(p), np.nan)
+        v_acc = p["v_acc_m"].to_numpy(np.float64) if "v_acc_m" in p else np.full(len(p), np.nan)
+        s_pos = np.stack([h_acc, h_acc, v_acc], axis=1)
+        fx = _fixes_from_table(
+            p["t_gps_s"].to_numpy(np.float64), p["lat_rad"].to_numpy(np.float64),
+            p["lon_rad"].to_numpy(np.float64), p["h_m"].to_numpy(np.float64),
+            _cols(p, ["vn_mps", "ve_mps", "vd_mps"]), s_pos, np.full((len(p), 3), np.nan),
+            "the receiver's own solution in the log",
+            "the receiver's accuracy fields" if np.isfinite(h_acc).any() else
+            "defaults (the log gives no accuracy)")
+    elif source == "spp":
+        if not has_raw:
+            raise DataError("the log has no raw GNSS observations with navigation data for "
+                            "mavpost's own solution; give them or a receiver solution")
+        from mavpost.fusion.gnss_input import model_config
+        from mavpost.gnss.pipeline import GnssConfig, gnss_solution
+        from mavpost.gnss.spp import SppConfig
+
+        sol = gnss_solution(log, GnssConfig(spp=SppConfig(model=model_config(config))))
+        fx = _from_solution(sol, "mavpost SPP with carrier-phase (or Doppler) velocity")
+    elif source == "":
+        raise DataError("the log has no receiver position solution, no RTKLIB .pos and no "
+                        "raw GNSS observations: the loose filter has nothing to be aided "
+                        "with")
+    else:
+        raise DataError(f"aiding source {source!r}: use one of {', '.join(AIDING_SOURCES)}")
+    if fx.t_gps_s.size < 2:
+        raise DataError(f"{fx.source}: fewer than two usable positions; the loose filter "
+                        "needs a track")
+    return fx
+
+
+@dataclass
+class Alignment:
+    """Initial state of the loose filter (:func:`align_loose`).
+
+    Attributes:
+        x_nav: (NX,) strapdown state at ``t_nav``; sens: (11,) sensor states.
+        sig0: (n,) initial 1σ of the error states (yaw 0 while the heading is unknown).
+        i_start: first IMU sample propagated; t_nav: time of x_nav.
+        kind: ``static`` or ``in-motion``; heading_known: yaw valid from the start.
+        t_heading_gps_s: when the heading became valid (NaN: not yet).
+    """
+
+    x_nav: FloatArray
+    sens: FloatArray
+    sig0: FloatArray
+    i_start: int
+    t_nav: float
+    kind: str
+    heading_known: bool
+    t_heading_gps_s: float
+
+
+def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
+                lever: FloatArray, layout: StateLayout) -> Alignment:
+    """Initial attitude, position and sensor states (module docstring).
+
+    Raises:
+        DataError: no rest period and the speed never exceeds ``heading_speed_mps``.
+    """
+    t_imu = imu["t_gps_s"].to_numpy(np.float64)
+    from scipy.ndimage import median_filter
+
+    speed, _, v = fx.speed_course()
+    # moving: the median speed over 5 solutions above the rest speed (one noisy
+    # velocity does not end the rest period)
+    moving = np.flatnonzero(median_filter(np.nan_to_num(speed), size=5, mode="mirror")
+                            > REST_SPEED_MPS)
+    t_move = float(fx.t_gps_s[moving[0]]) if moving.size else float(t_imu[-1]) + 1.0
+    n = layout.n
+    x_nav = np.zeros(sd.NX)
+    sens = np.zeros(11)
+    sig0 = np.zeros(n)
+    sig0[POS] = fx.pos_sigma_m[0]
+    sig0[BA] = config.acc_bias_mps2
+    t_end = min(t_move - 1.0, float(t_imu[-1]))
+    if t_end - t_imu[0] >= MIN_REST_S:
+        rest = fx.t_gps_s <= t_end
+        r0 = np.median(fx.r_e_m[rest], axis=0) if rest.any() else fx.r_e_m[0]
+        lat0, lon0, _ = (float(a) for a in lla_from_ecef(r0))
+        lv = level(imu, float(t_imu[0]), t_end, lat0)
+        C0 = C_from_euler(lv.roll_rad, lv.pitch_rad, 0.0)
+        r_b = r0 - C_ne_of(lat0, lon0).T @ (C0 @ lever)
+        x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b)]
+        x_nav[6:10] = quat_from_C(C0)
+        sens[0:3] = lv.gyro_bias_rps
+        sig0[VEL] = 0.1
+        tilt = config.acc_bias_mps2 / 9.81
+        sig0[ATT] = (tilt, tilt, 0.0)
+        sig0[BG] = math.hypot(lv.earth_rate_residual_rps, config.gyro_noise_rps_rthz
+                              / math.sqrt(max(t_end - t_imu[0], 1.0)))
+        dt0 = float(np.median(np.diff(t_imu[:100])))
+        return Alignment(x_nav, sens, sig0, 0, float(t_imu[0]) - dt0, "static", False,
+                         math.nan)
+    fast = np.flatnonzero(speed > config.heading_speed_mps)
+    if fast.size == 0:
+        raise DataError(f"{fx.source}: the log starts in motion (no rest period of "
+                        f"{MIN_REST_S:g} s to level on) and the ground speed never exceeds "
+                        f"{config.heading_speed_mps:g} m/s, so there is no heading to start "
+                        "from; lower heading_speed_mps in the [filter] section of --config")
+    k = int(fast[0])
+    C0 = _attitude_in_motion(imu, fx, v, k)
+    lat0, lon0, _ = (float(a) for a in lla_from_ecef(fx.r_e_m[k]))
+    r_b = fx.r_e_m[k] - C_ne_of(lat0, lon0).T @ (C0 @ lever)
+    x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b)]
+    x_nav[3:6] = np.nan_to_num(v[k])
+    x_nav[6:10] = quat_from_C(C0)
+    i_start = int(np.searchsorted(t_imu, fx.t_gps_s[k], side="right"))
+    t_nav = float(t_imu[i_start - 1]) if i_start > 0 else float(fx.t_gps_s[k])
+    sig0[VEL] = fx.vel_sigma_mps[k] * 2.0
+    sig0[ATT] = (math.radians(5.0), math.radians(5.0), math.radians(config.heading_sigma_deg))
+    sig0[BG] = config.gyro_bias_rps
+    return Alignment(x_nav, sens, sig0, i_start, t_nav, "in-motion", True,
+                     float(fx.t_gps_s[k]))
+
+
+def _attitude_in_motion(imu: pd.DataFrame, fx: ReceiverFixes, v: FloatArray, k: int
+                        ) -> FloatArray:
+    """(3, 3) C_nb at fix k of a vehicle in motion: the mean specific force over ±0.5 s
+    matched exactly to the one the receiver's acceleration implies (f_n = a_n − g_n,
+    a_n the slope of the velocity over ±1 s), and the body x axis as near as that allows
+    to the course over ground (:meth:`scipy.spatial.transform.Rotation.align_vectors`
+    with the first pair weighted infinitely)."""
+    from scipy.spatial.transform import Rotation
+
+    t = fx.t_gps_s
+    near = np.flatnonzero((np.abs(t - t[k]) <= 1.0) & np.all(np.isfinite(v), axis=1))
+    a_n = (np.polyfit(t[near] - t[k], v[near], 1)[0] if near.size >= 3 else np.zeros(3))
+    f_n = np.asarray(a_n, dtype=np.float64) - np.array([0.0, 0.0, 9.81])
+    ti = imu["t_gps_s"].to_numpy(np.float64)
+    sel = np.abs(ti - t[k]) <= 0.5
+    f_b = imu[IMU_ACC].to_numpy(np.float64)[sel].mean(axis=0) if sel.any() else -f_n
+    fwd_n = np.array([v[k, 0], v[k, 1], 0.0])
+    rot, _ = Rotation.align_vectors(np.stack([f_n, fwd_n]),
+                                    np.stack([f_b, np.array([1.0, 0.0, 0.0])]),
+                                    weights=[np.inf, 1.0])
+    return np.asarray(rot.as_matrix(), dtype=np.float64)
+
+
+def _process_noise(config: FilterConfig, layout: StateLayout, log: FlightLog
+                   ) -> tuple[FloatArray, FloatArray]:
+    """(n,) PSDs of the error states, (n,) initial σ of the gyro drift, from the
+    datasheet figures (as :mod:`mavpost.fusion.config` describes); clock states 0."""
+    imu = log.imu
+    assert imu is not None
+    rate = config.temp_rate_degc_per_s
+    if "temp_degc" in imu.columns:
+        T = imu["temp_degc"].to_numpy(np.float64)
+        t = imu["t_gps_s"].to_numpy(np.float64)
+        ok = np.isfinite(T)
+        if ok.sum() >= 100 and t[ok][-1] - t[ok][0] >= 120.0:
+            edges = np.arange(t[ok][0], t[ok][-1] - 60.0, 60.0)
+            means = np.array([T[ok][(t[ok] >= a) & (t[ok] < a + 60.0)].mean() for a in edges])
+            if means.size > 1:
+                rate = float(np.max(np.abs(np.diff(means)))) / 60.0
+    n = layout.n
+    qd = np.zeros(n)
+    qd[VEL] = config.acc_noise_mps2_rthz ** 2
+    qd[ATT] = config.gyro_noise_rps_rthz ** 2
+    rg = config.gyro_temp_coeff_rps_per_degc * rate
+    ra = config.acc_temp_coeff_mps2_per_degc * rate
+    qg = 2 * config.gyro_gm_sigma_rps ** 2 / config.gyro_gm_tau_s
+    qd[BG] = qg if layout.gyro_drift else qg + rg ** 2 * config.gyro_gm_tau_s
+    qd[BA] = 2 * config.acc_gm_sigma_mps2 ** 2 / config.acc_gm_tau_s + ra ** 2 * config.acc_gm_tau_s
+    sig_d = np.zeros(n)
+    if layout.gyro_drift:
+        t_log = float(imu["t_gps_s"].iloc[-1] - imu["t_gps_s"].iloc[0])
+        qd[GDRIFT] = rg ** 2 / max(t_log, 60.0)
+        sig_d[GDRIFT] = rg
+    qd[CLK] = 0.0
+    qd[DRIFT] = 0.0
+    return qd, sig_d
+
+
+def run_loose(log: FlightLog, config: FilterConfig,
+              outages: Sequence[tuple[float, float]] = (), aiding: str = "auto",
+              progress: Callable[[float], None] | None = None) -> FilterResult:
+    """Run the loosely-coupled filter over a log (module docstring).
+
+    Args:
+        log: with ``imu`` and a receiver solution (or raw GNSS, see
+            :func:`receiver_fixes`); ``meta.lever_arm_ba_b_m`` (zero when absent).
+        config: :class:`~mavpost.fusion.config.FilterConfig` (variant ``loose``).
+        outages: (start, duration) pairs, s from the log start, without aiding.
+        aiding: the aiding source (:data:`AIDING_SOURCES`).
+        progress: called with the fraction done after every 200 epochs.
+    Returns:
+        :class:`~mavpost.fusion.filter.FilterResult`; the measurement records have
+        kinds ``pos`` and ``vel`` with ``sat`` the NED axis (n, e, d).
+    Raises:
+        DataError: no IMU, no aiding source, nothing to align on.
+    """
+    if log.imu is None or len(log.imu) < 100:
+        raise DataError("the log has no IMU samples (fewer than 100); the loose filter "
+                        "needs them")
+    fx = receiver_fixes(log, config, aiding)
+    layout = StateLayout(20)
+    n, m = layout.n, layout.n_aug
+    imu = log.imu
+    t_imu = imu["t_gps_s"].to_numpy(np.float64)
+    w_imu = np.ascontiguousarray(imu[IMU_GYRO].to_numpy(np.float64))
+    f_imu = np.ascontiguousarray(imu[IMU_ACC].to_numpy(np.float64))
+    lever = np.asarray(log.meta.lever_arm_ba_b_m if log.meta.lever_arm_ba_b_m is not None
+                       else (0.0, 0.0, 0.0), dtype=np.float64)
+    inside = (fx.t_gps_s >= t_imu[0]) & (fx.t_gps_s <= t_imu[-1])
+    if inside.sum() < 2:
+        raise DataError(f"{fx.source}: no two solutions fall within the IMU's time span "
+                        f"({t_imu[0]:.1f}–{t_imu[-1]:.1f} s GPS); are both on GPS time?")
+    al = align_loose(imu, fx, config, lever, layout)
+    qd, sig_d = _process_noise(config, layout, log)
+    al.sig0[GDRIFT] = sig_d[GDRIFT]
+    rows_f, cols_f = em.sparsity(layout)
+    k_sf = np.array([config.gyro_scale_factor ** 2 + config.gyro_misalignment_rad ** 2,
+                     config.acc_scale_factor ** 2 + config.gyro_misalignment_rad ** 2])
+    gate = float(chdtri(1.0, config.gate_probability))
+    dt_fix = float(np.median(np.diff(fx.t_gps_s)))
+    infl = max(1.0, 2.0 * config.code_multipath_tau_s / dt_fix)
+    t0_log = min(float(t_imu[0]), float(fx.t_gps_s[0]))
+    windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
+    speed_h, _, v_fix = fx.speed_course()
+    s_cross = s_dot = s_ins = 0.0
+    e_prev = e_anchor = -1
+    v_prev = np.zeros(3)
+    dv_ins = np.zeros(3)
+    heading_sigma = math.nan
+
+    x_nav, sens = al.x_nav, al.sens
+    P = np.zeros((m, m))
+    P[:n, :n] = np.diag(al.sig0 ** 2)
+    yaw_free = al.heading_known
+    t_heading = al.t_heading_gps_s
+    N = t_imu.size
+    out_nav = np.full((N, sd.NX), np.nan)
+    out_sig = np.full((N, n), np.nan)
+    out_sens = np.full((N, 11), np.nan)
+    aiding_flag = np.ones(N, dtype=np.int8)
+    recs: dict[str, list[Any]] = {k: [] for k in RECORD_COLUMNS}
+    ep_t: list[float] = []
+    ep_i: list[int] = []
+    ep_n: list[int] = []
+    u = np.zeros(m)
+    t_nav, i_cur = al.t_nav, al.i_start
+    axes = np.array(["n", "e", "d"])
+
+    def record(t: float, kind: str, k_: int, used: Any, reason: Any, nu: Any, s: Any,
+               sig: Any) -> None:
+        recs["t_gps_s"].extend([t] * k_)
+        recs["sat"].extend(list(axes[:k_]))
+        recs["kind"].extend([kind] * k_)
+        recs["used"].extend(list(used))
+        recs["reason"].extend(list(reason))
+        recs["slip"].extend([False] * k_)
+        recs["innovation"].extend(list(nu))
+        recs["innovation_var"].extend(list(s))
+        recs["sigma"].extend(list(sig))
+
+    K = fx.t_gps_s.size
+    for e in range(K):
+        t_e = float(fx.t_gps_s[e])
+        if t_e <= t_nav or t_e > t_imu[-1]:
+            continue
+        i1 = int(np.searchsorted(t_imu, t_e + 1e-6, side="right"))
+        i_last = i_cur
+        if i1 > i_cur:
+            t_nav = em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, i1, t_nav,
+                                 rows_f, cols_f, n, qd, yaw_free, k_sf, out_nav, out_sig,
+                                 out_sens)
+            i_cur = i1
+        if progress is not None and e % 200 == 0:
+            progress(e / K)
+        has_v = bool(np.all(np.isfinite(fx.v_n_mps[e])))
+        if any(a <= t_e < b for a, b in windows):
+            aiding_flag[i_last:i_cur] = 0
+            nan3 = [math.nan] * 3
+            record(t_e, "pos", 3, [False] * 3, ["outage"] * 3, nan3, nan3, nan3)
+            if has_v:
+                record(t_e, "vel", 3, [False] * 3, ["outage"] * 3, nan3, nan3, nan3)
+            continue
+        if not yaw_free:
+            # heading by matching the INS's horizontal velocity change since the last
+            # update with the receiver's (module docstring)
+            if e_prev >= 0:
+                dv_ins += x_nav[3:6] - v_prev
+            if e_anchor < 0:
+                e_anchor = e
+            elif fx.t_gps_s[e] - fx.t_gps_s[e_anchor] >= HEADING_WINDOW_S:
+                dv_g = v_fix[e] - v_fix[e_anchor]
+                if np.all(np.isfinite(dv_g)):
+                    s_cross += dv_ins[0] * dv_g[1] - dv_ins[1] * dv_g[0]
+                    s_dot += dv_ins[0] * dv_g[0] + dv_ins[1] * dv_g[1]
+                    s_ins += dv_ins[0] ** 2 + dv_ins[1] ** 2
+                e_anchor = e
+                dv_ins = np.zeros(3)
+            sig_dv = math.sqrt(2.0) * float(fx.vel_sigma_mps[e, 0])
+            if s_ins > 0 and math.hypot(s_cross, s_dot) > HEADING_MATCH_M2PS2:
+                d_yaw = math.atan2(s_cross, s_dot)
+                r_, p_, y_ = (float(a) for a in euler_from_quat(x_nav[6:10]))
+                x_nav[6:10] = quat_from_C(C_from_euler(r_, p_, y_ + d_yaw))
+                sig_h = max(sig_dv / math.sqrt(s_ins), math.radians(MIN_HEADING_SIGMA_DEG))
+                # velocity and position were aided weakly so far: restart them
+                # from this solution (antenna minus the lever arm)
+                C1 = C_from_quat(x_nav[6:10])
+                Ce1 = C_ne_of(x_nav[0], x_nav[1])
+                x_nav[3:6] = np.nan_to_num(v_fix[e]) - C1 @ np.cross(
+                    w_imu[max(i_cur - 1, 0)] - sens[0:3], lever)
+                r_b1 = fx.r_e_m[e] - Ce1.T @ (C1 @ lever + x_nav[3:6] * (t_e - t_nav))
+                x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b1)]
+                for blk, sg in ((POS, fx.pos_sigma_m[e]), (VEL, fx.vel_sigma_mps[e])):
+                    P[blk, :] = 0.0
+                    P[:, blk] = 0.0
+                    P[blk, blk] = np.diag(np.asarray(sg) ** 2)
+                # the tilt took up part of the yaw's misfit meanwhile: widen it again
+                tilt2 = np.diag(P)[6:8] + (config.acc_bias_mps2 / 9.81) ** 2
+                P[6:9, :] = 0.0
+                P[:, 6:9] = 0.0
+                P[6, 6], P[7, 7] = tilt2
+                P[8, 8] = sig_h ** 2
+                yaw_free = True
+                t_heading = t_e
+                heading_sigma = sig_h
+        Cnb = C_from_quat(x_nav[6:10])
+        Cne = C_ne_of(x_nav[0], x_nav[1])
+        l_n = Cnb @ lever
+        dt_x = t_e - t_nav
+        r_b = np.asarray(ecef_from_lla(x_nav[0], x_nav[1], x_nav[2]), dtype=np.float64)
+        r_a = r_b + Cne.T @ (x_nav[3:6] * dt_x + l_n)
+        dx = np.zeros(m)
+        H = antenna_rows(Cne, Cne, l_n, dt_x, layout)
+        H[:, CLK] = 0.0
+        y = Cne @ (fx.r_e_m[e] - r_a)
+        r1 = fx.pos_sigma_m[e] ** 2
+        if not yaw_free:  # the unknown yaw bends the track: position weakly
+            r1 = r1 + (PRE_HEADING_S * speed_h[e]) ** 2
+        out = gated_updates(P, dx, H, y, r1 * infl, r1, gate, u)
+        n_used = out.n_used
+        record(t_e, "pos", 3, out.used, out.reason, out.innovation, out.innovation_var,
+               np.sqrt(r1 * infl))
+        if has_v:
+            w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
+            v_lev_n = Cnb @ np.cross(w_b, lever)
+            Hv = velocity_rows(-Cne, Cne, v_lev_n, layout)
+            Hv[:, DRIFT] = 0.0
+            yv = fx.v_n_mps[e] - (x_nav[3:6] + v_lev_n)
+            rv = fx.vel_sigma_mps[e] ** 2
+            if not yaw_free:  # horizontal velocity weakly until the yaw is known
+                rv = rv + np.array([1.0, 1.0, 0.0]) * speed_h[e] ** 2
+            out = gated_updates(P, dx, Hv, yv, rv, rv, gate, u)
+            n_used += out.n_used
+            record(t_e, "vel", 3, out.used, out.reason, out.innovation, out.innovation_var,
+                   np.sqrt(rv))
+        apply_correction(x_nav, sens, dx, layout)
+        if not yaw_free:
+            P[8, :] = 0.0
+            P[:, 8] = 0.0
+        if i_cur > 0:
+            out_nav[i_cur - 1] = x_nav
+            out_sens[i_cur - 1] = sens
+            out_sig[i_cur - 1] = np.sqrt(np.maximum(np.diag(P)[:n], 0.0))
+        e_prev = e
+        v_prev = x_nav[3:6].copy()
+        ep_t.append(t_e)
+        ep_i.append(i_cur - 1)
+        ep_n.append(n_used)
+    if i_cur < N:
+        em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, N, t_nav, rows_f, cols_f,
+                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens)
+    if progress is not None:
+        progress(1.0)
+    sol = solution_table(t_imu, out_nav, out_sig, out_sens, aiding_flag, layout,
+                         al.i_start, t_heading, clock=False)
+    echo = {"filter": "loose", "point": "imu", "states": n - 2,
+            "state_note": "the 20-state layout without the receiver clock states",
+            "aiding_source": fx.source, "aiding_sigma": fx.sigma_from,
+            "position_inflation": infl, "t_heading_valid_gps_s": t_heading,
+            "alignment": al.kind, "heading_sigma_at_valid_deg": math.degrees(heading_sigma),
+            "outages_s": [list(o) for o in outages],
+            "config": config.echo(), "sources": list(log.meta.sources)}
+    meas = pd.DataFrame(recs)
+    epochs = pd.DataFrame({"t_gps_s": ep_t, "imu_index": ep_i, "n_used": ep_n})
+    return FilterResult(NavSolution(sol, name="loose", config=echo), meas, epochs, echo)
+
+
+__all__ = ["AIDING_SOURCES", "DEFAULT_POS_SIGMA_M", "DEFAULT_VEL_SIGMA_MPS", "Alignment",
+           "ReceiverFixes", "align_loose", "receiver_fixes", "run_loose"]
