@@ -56,7 +56,8 @@ def no_solution_reason(table: Any, elev_mask_deg: float, systems: str) -> str:
     show_default=True,
     help="Estimator: the GNSS/INS filter with 20 or 17 states aided by time-differenced "
          "carrier phase (tdcp*) or Doppler (doppler*), the GNSS/INS filter aided by a "
-         "receiver's position and velocity (loose), or GNSS alone (spp).",
+         "receiver's position and velocity (loose), or GNSS alone: a filter with a "
+         "motion model (gnss) or epoch by epoch (spp).",
 )
 @click.option("-o", "--output", type=click.Path(), required=True,
               help="Solution file (.csv or .mcap; the folder must exist).  A CSV solution's "
@@ -156,13 +157,11 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
                     rate_hz: float | None, options: dict[str, Any], mixed_receivers: bool,
                     progress: bool | None, aiding: str = "auto") -> None:
     """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
-    if filter_name == "gnss":
-        raise not_built(f"process log --filter {filter_name}")
-    if filter_name == "loose" and smoother != "none":
+    if filter_name in ("loose", "gnss") and smoother != "none":
         from mavpost.errors import ConfigError
 
         raise ConfigError(f"--smoother {smoother} runs over the tightly-coupled filters; "
-                          "use --smoother none with --filter loose")
+                          f"use --smoother none with --filter {filter_name}")
     if smoother == "rts":
         raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
@@ -182,6 +181,10 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
                 from mavpost.fusion.loose import run_loose
 
                 result = run_loose(log, cfg, windows, aiding=aiding)
+            elif filter_name == "gnss":
+                from mavpost.fusion.gnss_only import run_gnss_filter
+
+                result = run_gnss_filter(log, cfg, windows)
             else:
                 result = run_filter(log, cfg, windows)
         if smoother == "gtsam":
@@ -205,6 +208,13 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
             sol_path, meas_path = write_result(output, result)
     tab = result.solution.table
     m = result.measurements
+    if filter_name == "gnss":
+        down = int((m["reason"] == "down-weighted").sum())
+        click.echo(f"{sol_path}: {len(tab)} epochs (gnss filter, no IMU, "
+                   f"{result.config['states']} states); {meas_path}: "
+                   f"{int(m['used'].sum())} of {len(m)} measurements used, {down} of them "
+                   "down-weighted")
+        return
     th = result.config["t_heading_valid_gps_s"]
     heading = (f"heading valid from {th - float(tab['t_gps_s'].iloc[0]):.2f} s"
                if th == th else "no heading found (no manoeuvre to observe it)")
