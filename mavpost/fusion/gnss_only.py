@@ -13,9 +13,13 @@ position and clock of the previous epoch are cloned (stochastic cloning, as in
 :mod:`mavpost.fusion.measurements`).
 
 **Process model**: white jerk per axis (the acceleration a random walk) with PSD
-S_j = ``JERK_PSD_M2PS5`` = 2 m²/s⁵: a walker's or a car's acceleration changes by
-about 1.5 m/s² within a second (steps, braking, turns: (1.5 m/s²)²/1 s), isotropic in
-ECEF (the vertical is over-allowed, which only costs some height precision).
+S_j = ``JERK_PSD_M2PS5`` = 135 m²/s⁵, from the dynamics of the small UAVs mavpost is
+made for (the sample flight's platform, design/sample-flight-spec.md): in a 60°
+coordinated turn at 25 m/s the centripetal acceleration g tan 60° = 17 m/s² turns at
+ω = 0.68 rad/s, a jerk of a·ω = 11.6 m/s³ held for the whole turn, and S_j = j² · 1 s
+lets the acceleration follow it within a second.  Isotropic in ECEF; slower vehicles
+(walkers, cars) are over-allowed, which costs some precision, not robustness (the
+TDCP rows constrain the velocity to centimetres per second anyway).
 Discretised exactly over the epoch interval Δt: Φ = [[1, Δt, Δt²/2], [0, 1, Δt],
 [0, 0, 1]], Q = S_j [[Δt⁵/20, Δt⁴/8, Δt³/6], [Δt⁴/8, Δt³/3, Δt²/2], [Δt³/6, Δt²/2,
 Δt]].  The clock follows the oscillator's Allan coefficients of the profile
@@ -61,7 +65,7 @@ from mavpost.log import NAV_SOLUTION, FlightLog, NavSolution
 
 FloatArray = npt.NDArray[np.float64]
 
-JERK_PSD_M2PS5 = 2.0
+JERK_PSD_M2PS5 = 135.0
 HUBER_K = 2.0
 DEFAULT_CODE_SIGMA_M = 0.5
 DEFAULT_PHASE_SIGMA_M = 0.003

@@ -59,8 +59,7 @@ def test_gnss_filter_with_outliers_on_a_third_of_the_satellites(tmp_path: Path) 
     spp = spp_log(cut, SppConfig(model=model_config(load_config("gnss", log.meta.sensor_specs))))
     e_spp = horizontal_error(spp.t_gps_s, spp.r_e_m, truth)
     n_ep = spp.t_gps_s.size
-    assert np.isfinite(e_spp).mean() < 0.8 or np.nanmean(e_spp > 10.0) > 0.2
-    assert np.nanmax(e_spp) > 50.0
+    assert np.nanmean(e_spp[np.isfinite(e_spp)] > 10.0) > 0.2 and np.nanmax(e_spp) > 50.0
     src = write_mcap(tmp_path / "cut.mcap", cut)
     out = tmp_path / "gnss.csv"
     res = CliRunner().invoke(cli, ["process", "log", str(src), "--filter", "gnss", "-o",
