@@ -175,6 +175,9 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
         with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
             log = open_log(paths, options, mixed_receivers=mixed_receivers)
         echo_warnings(log)
+        if filter_name == "loose" and (log.imu is None or len(log.imu) == 0):
+            raise DataError("the log has no IMU samples; the loose filter needs them "
+                            "(--filter gnss or spp work without an IMU)")
         cfg = load_config(filter_name, log.meta.sensor_specs, config_path)
         with bar.step(f"{filter_name} filter"):
             if filter_name == "loose":

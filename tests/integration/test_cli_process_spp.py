@@ -70,9 +70,12 @@ def test_observations_without_navigation(geonet: Path, tmp_path: Path) -> None:
 
 
 def test_other_filters_are_not_built_yet(geonet: Path, tmp_path: Path) -> None:
-    code, _, stderr = run(str(geonet / "30400920.05o"), "--filter", "loose",
+    code, _, stderr = run(str(geonet / "30400920.05o"), "--smoother", "rts",
                           "-o", str(tmp_path / "x.csv"))
     assert code == 4 and "not available in this version" in stderr
+    code, _, stderr = run(str(geonet / "30400920.05o"), "--filter", "loose",
+                          "-o", str(tmp_path / "x.csv"))
+    assert code != 0 and "no IMU samples" in stderr and not (tmp_path / "x.csv").exists()
 
 
 def test_a_ubx_file_alone_is_processed(tmp_path: Path) -> None:

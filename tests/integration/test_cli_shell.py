@@ -23,7 +23,7 @@ def test_version_and_help() -> None:
 
 
 @pytest.mark.parametrize("args", [
-    ["process", "log", "{f}", "--filter", "loose", "-o", "{out}"],
+    ["process", "log", "{f}", "--smoother", "rts", "-o", "{out}"],
 ])
 def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_path: Path) -> None:
     f = tmp_path / "in.txt"
