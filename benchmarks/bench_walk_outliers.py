@@ -29,24 +29,11 @@ from mavpost.formats.registry import open_log  # noqa: E402
 from mavpost.fusion.config import load_config  # noqa: E402
 from mavpost.fusion.gnss_input import model_config  # noqa: E402
 from mavpost.fusion.gnss_only import run_gnss_filter  # noqa: E402
-from mavpost.geo.frames import C_ne, ecef_from_lla  # noqa: E402
+from mavpost.geo.frames import ecef_from_lla  # noqa: E402
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution  # noqa: E402
 from mavpost.gnss.spp import SppConfig  # noqa: E402
 from mavpost.sample_data import sample_data_dir  # noqa: E402
-
-
-def errors(t: np.ndarray, r_e: np.ndarray, v_n: np.ndarray, truth: dict[str, np.ndarray]
-           ) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal position and velocity errors at the truth's samples (NaN elsewhere)."""
-    tt = truth["traj_t_gps_s"]
-    j = np.clip(np.searchsorted(tt, t - 1e-4), 0, tt.size - 1)
-    ok = np.abs(tt[j] - t) < 1e-3
-    r_t = np.asarray(ecef_from_lla(truth["traj_lat_rad"][j], truth["traj_lon_rad"][j],
-                                   truth["traj_h_m"][j])).reshape(-1, 3)
-    d = (r_e - r_t) @ C_ne(float(truth["traj_lat_rad"][0]), float(truth["traj_lon_rad"][0])).T
-    dv = v_n[:, :2] - truth["traj_v_eb_n"][j, :2]
-    return (np.where(ok, np.hypot(d[:, 0], d[:, 1]), np.nan),
-            np.where(ok, np.hypot(dv[:, 0], dv[:, 1]), np.nan))
+from tests.flights import horizontal_errors  # noqa: E402
 
 
 def main() -> None:
@@ -80,8 +67,8 @@ def main() -> None:
             tab = run_gnss_filter(cut, cfg).solution.table
         sec = time.perf_counter() - tic
         r = np.asarray(ecef_from_lla(tab["lat_rad"], tab["lon_rad"], tab["h_m"])).reshape(-1, 3)
-        ep, ev = errors(tab["t_gps_s"].to_numpy(), r,
-                        tab[["vn_mps", "ve_mps", "vd_mps"]].to_numpy(), truth)
+        ep, ev = horizontal_errors(tab["t_gps_s"].to_numpy(), r,
+                                   tab[["vn_mps", "ve_mps", "vd_mps"]].to_numpy(), truth)
         grid = np.isin(np.round(tab["t_gps_s"].to_numpy(), 3), np.round(truth["traj_t_gps_s"], 3))
         n_grid = int(grid.sum())
         ok = np.isfinite(ep)

@@ -230,3 +230,42 @@ def truth_errors(tab: pd.DataFrame, truth: Any, t_from: float) -> dict[str, np.n
         "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d_e),
         "pos_sigma": s[["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]].to_numpy(),
     }
+
+
+def sample_flight_cut(t_end_s: float, imu: bool = True) -> tuple[Any, dict[str, np.ndarray]]:
+    """The bundled sample flight's first ``t_end_s`` seconds as a FlightLog (IMU and GNSS
+    observations cut; no epochs table, laser or reference; ``imu=False`` withholds the
+    IMU), and its truth arrays ``traj_*`` (read by tests only)."""
+    from mavpost.formats.registry import open_log
+    from mavpost.sample_data import sample_data_dir
+
+    d = sample_data_dir()
+    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    cut = log.replace(
+        imu=log.imu[log.imu["t_gps_s"] < t0 + t_end_s].reset_index(drop=True) if imu else None,
+        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + t_end_s].reset_index(drop=True),
+        gnss_epochs=None, laser=None, reference=None)
+    with np.load(d / "truth.npz") as z:
+        truth = {k: z[k] for k in z.files if k.startswith("traj_")}
+    return cut, truth
+
+
+def horizontal_errors(t: np.ndarray, r_e: np.ndarray, v_n: np.ndarray | None,
+                      truth: Any) -> tuple[np.ndarray, np.ndarray]:
+    """|horizontal| position (and velocity, NaN without ``v_n``) of a solution minus the
+    truth at the truth's sample times: (N,) each, NaN at times off the truth's grid
+    (e.g. 4 Hz epochs against 10 Hz truth) and where the solution is NaN.  The truth is
+    the IMU point; a GNSS solution describes the antenna (the sample flight's lever arm
+    is under 1 m)."""
+    tt = truth["traj_t_gps_s"]
+    j = np.clip(np.searchsorted(tt, t - 1e-4), 0, tt.size - 1)
+    ok = np.abs(tt[j] - t) < 1e-3
+    r_t = np.asarray(ecef_from_lla(truth["traj_lat_rad"][j], truth["traj_lon_rad"][j],
+                                   truth["traj_h_m"][j])).reshape(-1, 3)
+    d = (r_e - r_t) @ C_ne(float(truth["traj_lat_rad"][0]), float(truth["traj_lon_rad"][0])).T
+    ep = np.where(ok, np.hypot(d[:, 0], d[:, 1]), np.nan)
+    if v_n is None:
+        return ep, np.full(t.size, np.nan)
+    dv = v_n[:, :2] - truth["traj_v_eb_n"][j, :2]
+    return ep, np.where(ok, np.hypot(dv[:, 0], dv[:, 1]), np.nan)

@@ -9,6 +9,8 @@ the same three steps around the compiled propagation
   a χ²(1) innovation test (:mod:`mavpost.fusion.kalman`, Joseph form);
 * :func:`apply_correction` — the estimated errors fed back into the strapdown state
   and the sensor states (closed loop; sign convention of :mod:`mavpost.fusion.states`);
+* :class:`Records` — the per-measurement records (used or rejected and why, innovation
+  and its variance);
 * :func:`solution_table` — the stored per-sample states as a
   :data:`~mavpost.log.NAV_SOLUTION` table with 1σ and the sensor states.
 """
@@ -34,6 +36,34 @@ FloatArray = npt.NDArray[np.float64]
 RECORD_COLUMNS = ("t_gps_s", "sat", "kind", "used", "reason", "slip", "innovation",
                   "innovation_var", "sigma")
 """Columns of the per-measurement records every filter variant writes."""
+
+
+class Records:
+    """The per-measurement records of a run (:data:`RECORD_COLUMNS`), added epoch by
+    epoch with :meth:`add` and returned as one table by :meth:`frame`."""
+
+    def __init__(self) -> None:
+        self._cols: dict[str, list[Any]] = {k: [] for k in RECORD_COLUMNS}
+
+    def add(self, t: float, sats: Any, kind: str, used: Any, reason: Any, slip: Any,
+            nu: Any, s: Any, sig: Any) -> None:
+        """Rows of one epoch and kind: one per entry of ``sats`` (the other arguments are
+        sequences of the same length, ``t`` and ``kind`` shared)."""
+        k = len(sats)
+        c = self._cols
+        c["t_gps_s"].extend([t] * k)
+        c["sat"].extend(list(sats))
+        c["kind"].extend([kind] * k)
+        c["used"].extend(list(used))
+        c["reason"].extend(list(reason))
+        c["slip"].extend(list(slip))
+        c["innovation"].extend(list(nu))
+        c["innovation_var"].extend(list(s))
+        c["sigma"].extend(list(sig))
+
+    def frame(self) -> pd.DataFrame:
+        """The records as a table."""
+        return pd.DataFrame(self._cols)
 
 
 @dataclass
@@ -151,5 +181,5 @@ def solution_table(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatA
     return NAV_SOLUTION.make(cols)
 
 
-__all__ = ["RECORD_COLUMNS", "GatedOutcome", "apply_correction", "gated_updates",
+__all__ = ["RECORD_COLUMNS", "GatedOutcome", "Records", "apply_correction", "gated_updates",
            "solution_table"]

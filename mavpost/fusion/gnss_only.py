@@ -43,7 +43,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -51,7 +50,7 @@ import pandas as pd
 from scipy.special import chdtri
 
 from mavpost.errors import DataError
-from mavpost.fusion.closedloop import RECORD_COLUMNS
+from mavpost.fusion.closedloop import Records
 from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.filter import FilterResult
 from mavpost.fusion.gnss_input import model_config, prepare_gnss
@@ -167,7 +166,7 @@ def run_gnss_filter(log: FlightLog, config: FilterConfig,
     infl_b = max(1.0, 2.0 * config.code_bias_tau_s / dt_ep)
     t0_log = float(t_ep[0])
     windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
-    recs: dict[str, list[Any]] = {k: [] for k in RECORD_COLUMNS}
+    recs = Records()
     out: dict[str, list[float]] = {k: [] for k in ("t", "n_used", "aid")}
     states: list[FloatArray] = []
     covs: list[FloatArray] = []
@@ -176,18 +175,7 @@ def run_gnss_filter(log: FlightLog, config: FilterConfig,
     t_prev = float(t_ep[e0])
     n_ep = t_ep.size
 
-    def record(t: float, sats: Any, kind: str, used: Any, reason: Any, slip: Any,
-               nu: Any, s: Any, sig: Any) -> None:
-        k_ = len(sats)
-        recs["t_gps_s"].extend([t] * k_)
-        recs["sat"].extend(list(sats))
-        recs["kind"].extend([kind] * k_)
-        recs["used"].extend(list(used))
-        recs["reason"].extend(list(reason))
-        recs["slip"].extend(list(slip))
-        recs["innovation"].extend(list(nu))
-        recs["innovation_var"].extend(list(s))
-        recs["sigma"].extend(list(sig))
+    record = recs.add
 
     for e in range(e0, n_ep):
         t_e = float(t_ep[e])
@@ -278,7 +266,7 @@ def run_gnss_filter(log: FlightLog, config: FilterConfig,
             "alignment": "none (no IMU)", "outages_s": [list(o) for o in outages],
             "clock_jumps_gps_s": gn.clock_jump_epochs.tolist(),
             "config": config.echo(), "sources": list(log.meta.sources)}
-    meas = pd.DataFrame(recs)
+    meas = recs.frame()
     epochs = pd.DataFrame({"t_gps_s": out["t"], "imu_index": -1, "n_used": out["n_used"]})
     return FilterResult(NavSolution(sol, name="gnss", config=echo), meas, epochs, echo)
 

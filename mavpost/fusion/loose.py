@@ -69,7 +69,7 @@ from scipy.special import chdtri
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
 from mavpost.fusion.closedloop import (
-    RECORD_COLUMNS,
+    Records,
     apply_correction,
     gated_updates,
     solution_table,
@@ -443,7 +443,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
     out_sig = np.full((N, n), np.nan)
     out_sens = np.full((N, 11), np.nan)
     aiding_flag = np.ones(N, dtype=np.int8)
-    recs: dict[str, list[Any]] = {k: [] for k in RECORD_COLUMNS}
+    recs = Records()
     ep_t: list[float] = []
     ep_i: list[int] = []
     ep_n: list[int] = []
@@ -453,15 +453,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
 
     def record(t: float, kind: str, k_: int, used: Any, reason: Any, nu: Any, s: Any,
                sig: Any) -> None:
-        recs["t_gps_s"].extend([t] * k_)
-        recs["sat"].extend(list(axes[:k_]))
-        recs["kind"].extend([kind] * k_)
-        recs["used"].extend(list(used))
-        recs["reason"].extend(list(reason))
-        recs["slip"].extend([False] * k_)
-        recs["innovation"].extend(list(nu))
-        recs["innovation_var"].extend(list(s))
-        recs["sigma"].extend(list(sig))
+        recs.add(t, axes[:k_], kind, used, reason, [False] * k_, nu, s, sig)
 
     K = fx.t_gps_s.size
     for e in range(K):
@@ -584,7 +576,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
             "alignment": al.kind, "heading_sigma_at_valid_deg": math.degrees(heading_sigma),
             "outages_s": [list(o) for o in outages],
             "config": config.echo(), "sources": list(log.meta.sources)}
-    meas = pd.DataFrame(recs)
+    meas = recs.frame()
     epochs = pd.DataFrame({"t_gps_s": ep_t, "imu_index": ep_i, "n_used": ep_n})
     return FilterResult(NavSolution(sol, name="loose", config=echo), meas, epochs, echo)
 

@@ -13,38 +13,20 @@ from click.testing import CliRunner
 
 from mavpost.cli.main import cli
 from mavpost.formats.mcap import write_mcap
-from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.fusion.config import load_config
 from mavpost.fusion.gnss_input import model_config
-from mavpost.geo.frames import C_ne, ecef_from_lla
+from mavpost.geo.frames import ecef_from_lla
 from mavpost.gnss.spp import SppConfig, spp_log
-from mavpost.sample_data import sample_data_dir
+from tests.flights import horizontal_errors, sample_flight_cut
 
 T_END_S = 180.0
 OUTLIER_M = 50.0
 
 
-def horizontal_error(t: np.ndarray, r_e: np.ndarray, truth: dict[str, np.ndarray]
-                     ) -> np.ndarray:
-    """|horizontal| of r_e minus the truth at the truth's sample times (NaN elsewhere,
-    e.g. at the 4 Hz epochs off the truth's 10 Hz grid, and where r_e is NaN).
-    The truth is the IMU point, the GNSS solutions the antenna: the sample flight's
-    lever arm (under 1 m) stays inside the bounds used."""
-    tt = truth["traj_t_gps_s"]
-    j = np.clip(np.searchsorted(tt, t - 1e-4), 0, tt.size - 1)
-    ok = np.abs(tt[j] - t) < 1e-3
-    r_t = np.asarray(ecef_from_lla(truth["traj_lat_rad"][j], truth["traj_lon_rad"][j],
-                                   truth["traj_h_m"][j])).reshape(-1, 3)
-    d = (r_e - r_t) @ C_ne(float(truth["traj_lat_rad"][0]), float(truth["traj_lon_rad"][0])).T
-    return np.where(ok, np.hypot(d[:, 0], d[:, 1]), np.nan)
-
-
 def test_gnss_filter_with_outliers_on_a_third_of_the_satellites(tmp_path: Path) -> None:
-    d = sample_data_dir()
-    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    obs = log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + T_END_S].reset_index(drop=True).copy()
+    cut, truth = sample_flight_cut(T_END_S, imu=False)
+    obs = cut.gnss_obs.copy()
     rng = np.random.default_rng(7)
     bad = np.zeros(len(obs), dtype=bool)
     for _, rows in obs.groupby("t_gps_s").indices.items():
@@ -52,12 +34,10 @@ def test_gnss_filter_with_outliers_on_a_third_of_the_satellites(tmp_path: Path) 
         u = np.unique(sats)
         bad[rows[np.isin(sats, rng.choice(u, size=u.size // 3, replace=False))]] = True
     obs.loc[bad, "pr_m"] += OUTLIER_M
-    cut = log.replace(imu=None, gnss_obs=obs, gnss_epochs=None, laser=None, reference=None)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m")}
+    cut = cut.replace(gnss_obs=obs)
     # the premise: epoch-wise SPP (with its fault exclusion) is wild or absent
-    spp = spp_log(cut, SppConfig(model=model_config(load_config("gnss", log.meta.sensor_specs))))
-    e_spp = horizontal_error(spp.t_gps_s, spp.r_e_m, truth)
+    spp = spp_log(cut, SppConfig(model=model_config(load_config("gnss", cut.meta.sensor_specs))))
+    e_spp = horizontal_errors(spp.t_gps_s, spp.r_e_m, None, truth)[0]
     n_ep = spp.t_gps_s.size
     assert np.nanmean(e_spp[np.isfinite(e_spp)] > 10.0) > 0.2 and np.nanmax(e_spp) > 50.0
     src = write_mcap(tmp_path / "cut.mcap", cut)
@@ -69,7 +49,7 @@ def test_gnss_filter_with_outliers_on_a_third_of_the_satellites(tmp_path: Path) 
     tab = read_solution_csv(out).table
     assert len(tab) >= n_ep - 1  # a solution at every epoch from the first fix on
     r = np.asarray(ecef_from_lla(tab["lat_rad"], tab["lon_rad"], tab["h_m"])).reshape(-1, 3)
-    e = horizontal_error(tab["t_gps_s"].to_numpy(), r, truth)
+    e = horizontal_errors(tab["t_gps_s"].to_numpy(), r, None, truth)[0]
     assert tab["lat_rad"].notna().all()
     assert np.isfinite(e).sum() > 300  # the epochs on the truth's 10 Hz grid
     assert np.nanmax(e) < 10.0 and np.sqrt(np.nanmean(e ** 2)) < 4.0

@@ -19,9 +19,8 @@ from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.fusion.config import load_config
 from mavpost.fusion.loose import DEFAULT_POS_SIGMA_M, receiver_fixes, run_loose
 from mavpost.geo.rotations import angle_wrap
-from mavpost.sample_data import sample_data_dir
 from tests.datapaths import shared_data
-from tests.flights import truth_errors
+from tests.flights import sample_flight_cut, truth_errors
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = str(ROOT / "examples" / "mems_icm20948.toml")
@@ -45,17 +44,9 @@ def test_loose_on_the_sample_flight_against_its_truth() -> None:
     heading is found by matching velocity changes on the take-off roll, and the
     attitude is then within the GNSS/INS bounds of the tightly-coupled filter's test
     (the loose filter sees the same flight through a noisier, correlated position)."""
-    d = sample_data_dir()
-    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    cut = log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
-                                   "traj_v_eb_n", "traj_q_nb")}
-    res = run_loose(cut, load_config("loose", log.meta.sensor_specs))
+    cut, truth = sample_flight_cut(T_END_S)
+    t0 = float(cut.imu["t_gps_s"].iloc[0])
+    res = run_loose(cut, load_config("loose", cut.meta.sensor_specs))
     cfg = res.config
     assert cfg["states"] == 18 and cfg["alignment"] == "static"
     assert cfg["aiding_source"].startswith("mavpost SPP")
