@@ -73,7 +73,7 @@ from mavpost.gnss.config import GnssModelConfig, parse_systems
 
 G0_MPS2 = 9.80665
 VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17", "loose", "gnss")
-ONE_CLOCK_VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17")
+ONE_CLOCK_VARIANTS = ("tdcp20", "tdcp17", "doppler20", "doppler17", "gnss")
 """Variants with one receiver clock state and no inter-system bias: one GNSS system."""
 DEFAULT_DOPPLER_SIGMA_MPS = 0.05
 """Doppler white noise at zenith when the datasheet gives none, m/s (a typical
