@@ -51,7 +51,7 @@ def main() -> None:
         x, sens = x0.copy(), np.zeros(11)
         t0 = time.perf_counter()
         em.propagate(x, sens, P, t, w, f, 0, n, 1.4e9, rows, cols, lay.n, qd, True,
-                     np.array([1e-5, 1e-5]), out_nav, out_sig, out_sens)
+                     np.array([1e-5, 1e-5]), out_nav, out_sig, out_sens, np.eye(lay.n), False, 0.25)
         return time.perf_counter() - t0
 
     def run_strapdown() -> float:
@@ -60,7 +60,8 @@ def main() -> None:
         return time.perf_counter() - t0
 
     em.propagate(x0.copy(), np.zeros(11), np.eye(lay.n_aug), t[:10], w[:10], f[:10], 0, 10,
-                 1.4e9, rows, cols, lay.n, qd, True, np.zeros(2), out_nav, out_sig, out_sens)
+                 1.4e9, rows, cols, lay.n, qd, True, np.zeros(2), out_nav, out_sig, out_sens,
+                 np.eye(lay.n), False, 0.25)
     sd._mechanise_kernel(t[:10], w[:10], f[:10], 1.4e9, x0)  # compile
     tf = min(run_filter_loop() for _ in range(2))
     ts = min(run_strapdown() for _ in range(2))

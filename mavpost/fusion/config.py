@@ -36,8 +36,10 @@ TOML keys (every key; an unknown key is an error):
 How the figures become the filter's noise (see also README):
   * white noise: PSD = density² on velocity (accelerometer) and attitude (gyro);
   * bias states, 17 states: random walk with PSD 2σ_gm²/τ_gm (the Gauss–Markov
-    process seen over times shorter than τ) plus (k_T Ṫ)² τ_gm for the
-    temperature-driven change at the largest logged heating rate Ṫ;
+    process seen over times shorter than τ); the accelerometer's (in both variants)
+    plus (k_T Ṫ)² τ_gm for the temperature-driven change at the largest logged
+    heating rate Ṫ; the 17-state gyro bias has no temperature term (it does not know
+    the drift: that is what the 20 states add);
   * 20 states: the gyro bias random walk keeps 2σ_gm²/τ_gm, and the gyro drift
     (bias rate) starts at σ = k_T Ṫ and walks with PSD (k_T Ṫ)² / T_log (it may change
     by its own size over the log);

@@ -19,14 +19,24 @@ estimated rates ω̂ = ω̃ − b̂_g, f̂ = f̃ − b̂_a and f_n = Ĉ f̂:
 Every block is checked against finite differences of the full nonlinear model
 (tests/unit/fusion/test_errormodel.py).
 
-**Discretisation** over each IMU step (10 ms at 100 Hz): Φ = I + F Δt with F evaluated
-at the start of the step, P ← Φ P Φᵀ + Q Δt.  Over the 0.25 s between GNSS epochs F
-is not constant: in a 60° turn Ĉ turns by 10° and f_n by as much, so freezing F over
-the GNSS interval would be a first-order error; over one IMU step the neglected
-second-order term (½ F² Δt²) is below 1e-4 of the first.  F is sparse (about 100 of
-400 entries); Φ P Φᵀ is computed with its fixed sparsity pattern, so one covariance
-step costs a few thousand multiply-adds.  White noises are isotropic per sensor
-(a datasheet gives one density per sensor type), so Ĉ Q Ĉᵀ = Q and Q is diagonal.
+**Discretisation.**  The strapdown solution runs at every IMU sample; the covariance
+over the **GNSS interval** (blocks of at most 0.25 s, ending at each epoch, so P is
+current at every update), with Φ = I + F ΔT + ½ (F ΔT)² and
+Q_d = Q ΔT + ½ (F Q + Q Fᵀ) ΔT².  Why this is enough: the entries of F that change
+within an interval are those carrying Ĉ_nb and f_n = Ĉ f̂ (in a 60° turn Ĉ turns by
+10° in 0.25 s).  The covariance feels them through their integrals over the interval
+(δv gains −[∫f_n dt ×] δψ − ∫Ĉ dt δb_a, δψ gains −∫Ĉ dt δb_g), so F is built from the
+*means* of Ĉ and f_n over the block (accumulated per sample), with the
+position/velocity terms (Earth and transport rate, gravity gradient: they change over
+minutes) at the block's start.  What is left out is the order of the rotating terms
+inside the block, a relative part of about ω ΔT / 6 (3 % in a 60° turn, nil in straight
+flight) of the *second-order* growth, which is itself below the white-noise growth over
+one interval: tests/unit/fusion/test_errormodel.py bounds the block against 25
+per-sample steps in a 60° bank turn (the whole increment within ω ΔT / 6, the
+correlations within 0.03).  This is what makes the covariance cheap: one sparse Φ P Φᵀ
+per interval instead of per sample (the 1σ written per sample interpolates the
+variances inside a block).  White noises are isotropic per sensor (a datasheet gives
+one density per sensor type), so Ĉ Q Ĉᵀ = Q and Q is diagonal.
 
 Written by hand (numba) because the per-sample loop is the hot path and no maintained
 package offers a compiled error-state INS model with these states.
@@ -55,6 +65,11 @@ from mavpost.ins import strapdown as sd
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+
+WS_MATS = 12
+"""3×3 scratch matrices :func:`fill_F_ws` needs."""
+WS_VECS = 5
+"""3-vector scratch rows :func:`fill_F_ws` needs."""
 
 
 def sparsity(layout: StateLayout) -> tuple[IntArray, IntArray]:
@@ -94,12 +109,53 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
         n: 17 or 20.
         F: (n, n) output; every entry is written.
     """
+    fill_F_ws(x_nav, f_hat_b, n, F, np.zeros((WS_MATS, 3, 3)), np.zeros((WS_VECS, 3)))
+
+
+@njit(cache=True)
+def fill_F_ws(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray,
+              ws: np.ndarray, wv: np.ndarray) -> None:
+    """:func:`fill_F` with caller-owned scratch (``ws`` (WS_MATS, 3, 3), ``wv``
+    (WS_VECS, 3)), so a per-sample loop allocates nothing."""
+    dcm_into(x_nav, ws[7])
+    C = ws[7]
+    fn = wv[4]
+    for i in range(3):
+        fn[i] = C[i, 0] * f_hat_b[0] + C[i, 1] * f_hat_b[1] + C[i, 2] * f_hat_b[2]
+    fill_F_cfn(x_nav, n, F, ws, wv)
+
+
+@njit(cache=True)
+def dcm_into(x_nav: np.ndarray, C: np.ndarray) -> None:
+    """Ĉ_nb (3, 3) of the packed state's quaternion (scalar first)."""
+    qw, qx, qy, qz = x_nav[6], x_nav[7], x_nav[8], x_nav[9]
+    C[0, 0] = 1 - 2 * (qy * qy + qz * qz)
+    C[0, 1] = 2 * (qx * qy - qw * qz)
+    C[0, 2] = 2 * (qx * qz + qw * qy)
+    C[1, 0] = 2 * (qx * qy + qw * qz)
+    C[1, 1] = 1 - 2 * (qx * qx + qz * qz)
+    C[1, 2] = 2 * (qy * qz - qw * qx)
+    C[2, 0] = 2 * (qx * qz - qw * qy)
+    C[2, 1] = 2 * (qy * qz + qw * qx)
+    C[2, 2] = 1 - 2 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def fill_F_cfn(x_nav: np.ndarray, n: int, F: np.ndarray, ws: np.ndarray, wv: np.ndarray
+               ) -> None:
+    """:func:`fill_F` with Ĉ_nb given in ``ws[7]`` and f_n = Ĉ f̂ in ``wv[4]`` (the
+    rest of ``ws`` (WS_MATS, 3, 3) and ``wv`` (WS_VECS, 3) is scratch): the covariance
+    step over several IMU samples passes their means here."""
+    for k in range(WS_MATS):
+        if k != 7:
+            ws[k] = 0.0
+    for k in range(4):
+        wv[k] = 0.0
     for i in range(n):
         for j in range(n):
             F[i, j] = 0.0
     lat, h = x_nav[0], x_nav[2]
     vn, ve, vd = x_nav[3], x_nav[4], x_nav[5]
-    q = x_nav[6:10]
     s, c = math.sin(lat), math.cos(lat)
     w2 = 1.0 - E2 * s * s
     w = math.sqrt(w2)
@@ -116,7 +172,7 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
     Ti = (1.0 / Rn, 1.0 / (Re * c), -1.0)
     Td = (dRN * latd + hd, (dRE * latd + hd) * c - Re * s * latd, 0.0)
     # J_p = d(lat', lon', h')/d(lat, lon, h)
-    Jp = np.zeros((3, 3))
+    Jp = ws[0]
     Jp[0, 0] = -vn * dRN / (Rn * Rn)
     Jp[0, 2] = -vn / (Rn * Rn)
     Jp[1, 0] = ve * (s / (Re * c * c) - dRE / (Re * Re * c))
@@ -127,24 +183,26 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
         F[i, i] += Td[i] * Ti[i]
         F[i, 3 + i] = 1.0
     # rates and their gradients w.r.t. p = (lat, lon, h) and v
-    wie = np.array([OMEGA_IE_RPS * c, 0.0, -OMEGA_IE_RPS * s])
-    wen = np.array([ve / Re, -vn / Rn, -ve * t / Re])
-    dwie = np.zeros((3, 3))
+    wie = wv[0]
+    wie[0], wie[1], wie[2] = OMEGA_IE_RPS * c, 0.0, -OMEGA_IE_RPS * s
+    wen = wv[1]
+    wen[0], wen[1], wen[2] = ve / Re, -vn / Rn, -ve * t / Re
+    dwie = ws[1]
     dwie[0, 0] = -OMEGA_IE_RPS * s
     dwie[2, 0] = -OMEGA_IE_RPS * c
-    dwen = np.zeros((3, 3))
+    dwen = ws[2]
     dwen[0, 0] = -ve * dRE / (Re * Re)
     dwen[1, 0] = vn * dRN / (Rn * Rn)
     dwen[2, 0] = -ve * (1.0 / (c * c * Re) - t * dRE / (Re * Re))
     dwen[0, 2] = -ve / (Re * Re)
     dwen[1, 2] = vn / (Rn * Rn)
     dwen[2, 2] = ve * t / (Re * Re)
-    Wv = np.zeros((3, 3))
+    Wv = ws[3]
     Wv[0, 1] = 1.0 / Re
     Wv[1, 0] = -1.0 / Rn
     Wv[2, 1] = -t / Re
     # gravity gradient d g_n / d p
-    dg = np.zeros((3, 3))
+    dg = ws[4]
     dg[0, 0] = -2.0 * GRAVITY_NORTH_COEF_PS2 * h * math.cos(2.0 * lat)
     dg[0, 2] = -GRAVITY_NORTH_COEF_PS2 * math.sin(2.0 * lat)
     g0 = GAMMA_E_MPS2 * (1.0 + SOMIGLIANA_K * s * s) / w
@@ -157,30 +215,21 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
     dg[2, 0] = dg0 * corr + g0 * dcorr_lat
     dg[2, 2] = g0 * dcorr_h
     v = x_nav[3:6]
-    Sv = np.zeros((3, 3))
+    Sv = ws[5]
     _skew_into(v, Sv)
-    w2v = 2.0 * wie + wen
-    win = wie + wen
-    S = np.zeros((3, 3))
-    # C_nb and f_n
-    C = np.zeros((3, 3))
-    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
-    C[0, 0] = 1 - 2 * (qy * qy + qz * qz)
-    C[0, 1] = 2 * (qx * qy - qw * qz)
-    C[0, 2] = 2 * (qx * qz + qw * qy)
-    C[1, 0] = 2 * (qx * qy + qw * qz)
-    C[1, 1] = 1 - 2 * (qx * qx + qz * qz)
-    C[1, 2] = 2 * (qy * qz - qw * qx)
-    C[2, 0] = 2 * (qx * qz - qw * qy)
-    C[2, 1] = 2 * (qy * qz + qw * qx)
-    C[2, 2] = 1 - 2 * (qx * qx + qy * qy)
-    fn = np.zeros(3)
-    A = np.zeros((3, 3))
-    B = np.zeros((3, 3))
+    w2v = wv[2]
+    win = wv[3]
+    for i in range(3):
+        w2v[i] = 2.0 * wie[i] + wen[i]
+        win[i] = wie[i] + wen[i]
+    S = ws[6]
+    C = ws[7]
+    fn = wv[4]
+    A = ws[8]
+    B = ws[9]
     _skew_into(w2v, S)
     for i in range(3):
         for j in range(3):
-            fn[i] += C[i, j] * f_hat_b[j]
             a = dg[i, j]
             b = -S[i, j]
             for k in range(3):
@@ -188,10 +237,13 @@ def fill_F(x_nav: np.ndarray, f_hat_b: np.ndarray, n: int, F: np.ndarray) -> Non
                 b += Sv[i, k] * Wv[k, j]
             A[i, j] = a
             B[i, j] = b
-    Sf = np.zeros((3, 3))
+    Sf = ws[10]
     _skew_into(fn, Sf)
     _skew_into(win, S)
-    Ar = -(dwie + dwen)
+    Ar = ws[11]
+    for i in range(3):
+        for j in range(3):
+            Ar[i, j] = -(dwie[i, j] + dwen[i, j])
     for i in range(3):
         for j in range(3):
             F[3 + i, j] = A[i, j] * Ti[j]
@@ -248,12 +300,88 @@ def cov_step(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n
 
 
 @njit(cache=True)
+def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n: int,
+              dT: float, q: np.ndarray, Phi: np.ndarray, B: np.ndarray, pr: np.ndarray,
+              pc: np.ndarray) -> None:
+    """P ← Φ P Φᵀ + Q_d in place over a step of dT seconds, second order:
+
+    Φ = I + F dT + ½ (F dT)²,  Q_d = diag(q) dT + ½ (F diag(q) + diag(q) Fᵀ) dT²,
+
+    on the first n states (the clone after them has Φ = I, no noise).  F (n, n) has its
+    structural non-zeros at (rows, cols); Φ (n, n) is written (the caller may chain it
+    for a smoother); B (n, m), pr, pc (n·n,) int are scratch.
+    """
+    m = P.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = 0.0
+        Phi[i, i] = 1.0
+    h = 0.5 * dT * dT
+    for k in range(rows.size):
+        i, j = rows[k], cols[k]
+        fij = F[i, j]
+        Phi[i, j] += fij * dT
+        for c in range(n):
+            fjc = F[j, c]
+            if fjc != 0.0:
+                Phi[i, c] += h * fij * fjc
+    nz = 0
+    for i in range(n):
+        for j in range(n):
+            if Phi[i, j] != 0.0:
+                pr[nz] = i
+                pc[nz] = j
+                nz += 1
+    # B = Φ P[:n, :]
+    for i in range(n):
+        for c in range(m):
+            B[i, c] = 0.0
+    for k in range(nz):
+        i, j = pr[k], pc[k]
+        a = Phi[i, j]
+        for c in range(m):
+            B[i, c] += a * P[j, c]
+    # P[:n, :n] = B[:, :n] Φᵀ; P[:n, n:] = B[:, n:] (and its transpose)
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = 0.0
+    for k in range(nz):
+        jj, kk = pr[k], pc[k]
+        a = Phi[jj, kk]
+        for i in range(n):
+            P[i, jj] += a * B[i, kk]
+    for i in range(n):
+        for j in range(n, m):
+            P[i, j] = B[i, j]
+            P[j, i] = B[i, j]
+    for i in range(n):
+        P[i, i] += q[i] * dT
+    for k in range(rows.size):
+        i, j = rows[k], cols[k]
+        c = h * F[i, j] * q[j]
+        P[i, j] += c
+        P[j, i] += c
+    for i in range(n):
+        for j in range(i + 1, n):
+            a = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = a
+            P[j, i] = a
+
+
+@njit(cache=True)
 def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
               w: np.ndarray, f: np.ndarray, i0: int, i1: int, t_prev: float,
               rows: np.ndarray, cols: np.ndarray, n: int, qd: np.ndarray, yaw_free: bool,
-              k_sf: np.ndarray, out_nav: np.ndarray, out_sig: np.ndarray,
-              out_sens: np.ndarray) -> float:
+              k_sf: np.ndarray, out_nav: np.ndarray, out_var: np.ndarray,
+              out_sens: np.ndarray, phi: np.ndarray, acc_phi: bool, cov_dt: float
+              ) -> float:
     """Run the strapdown solution and the covariance over IMU samples i0 … i1−1.
+
+    The strapdown runs at every sample; the covariance in blocks of consecutive
+    samples up to ``cov_dt`` seconds long (the last block ends at sample i1−1, so P is
+    current there), with F from the means of Ĉ_nb and f_n = Ĉ f̂ over the block and the
+    position/velocity terms at its start (module docstring, *Discretisation*).
+    ``cov_dt`` ≤ 0 gives one block per sample.
 
     Args:
         x_nav: (NX,) packed strapdown state at ``t_prev`` (updated in place).
@@ -265,51 +393,110 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
         rows, cols: the sparsity of F (:func:`sparsity`).
         n: 17 or 20; qd: (n,) noise densities (variance per second).
         k_sf: (2,) rate-dependent noise of scale factor and misalignment: the attitude
-            PSD grows by k_sf[0] |ω̂|², the velocity PSD by k_sf[1] (|f̂| − g)².
+            PSD grows by k_sf[0] |ω̂|², the velocity PSD by k_sf[1] (|f̂| − g)² (means
+            over the block).
         yaw_free: False while the heading is not yet known (the yaw error is then
             kept out of the covariance).
-        out_nav: (N, NX) receives the state after each sample; out_sig: (N, n) the
-            1σ of each filter state after each sample; out_sens: (N, 11) the nominal
-            sensor states.
+        out_nav: (N, NX) receives the state after each sample; out_var: (N, n) the
+            variance of each filter state after each sample (interpolated in time
+            inside a block); out_sens: (N, 11) the nominal sensor states.
+        phi: (n, n) transition of the filter states; with ``acc_phi`` each block's Φ
+            is multiplied onto it from the left (Φ ← Φ_block Φ), so a caller that sets
+            it to I at an epoch gets the transition over the interval (the RTS smoother
+            needs it); untouched otherwise.
+        cov_dt: longest covariance block, s.
     Returns:
         the time of the state after the last sample.
+
+    Allocates only its scratch, once per call (not per sample).
     """
     m = P.shape[0]
     F = np.zeros((n, n))
     B = np.zeros((n, m))
+    Phi = np.zeros((n, n))
+    Bp = np.zeros((n, n))
+    pr = np.zeros(n * n, dtype=np.int64)
+    pc = np.zeros(n * n, dtype=np.int64)
+    ws = np.zeros((WS_MATS, 3, 3))
+    wv = np.zeros((WS_VECS, 3))
+    Ck = np.zeros((3, 3))
+    x0 = x_nav.copy()
+    d0 = np.zeros(n)
     wh = np.zeros(3)
     fh = np.zeros(3)
     q = qd.copy()
+    t_blk = 0.0
+    t_b0 = t_prev
+    k_b0 = i0
+    w2s = 0.0
+    fa2s = 0.0
     for k in range(i0, i1):
         dt = t[k] - t_prev
-        if dt <= 0.0:
-            continue
-        for i in range(3):
-            wh[i] = w[k, i] - sens[i]
-            fh[i] = f[k, i] - sens[3 + i]
-        fill_F(x_nav, fh, n, F)
-        sd.step_kernel(x_nav, wh, fh, dt, x_nav)
-        w2 = wh[0] * wh[0] + wh[1] * wh[1] + wh[2] * wh[2]
-        fa = math.sqrt(fh[0] * fh[0] + fh[1] * fh[1] + fh[2] * fh[2]) - 9.81
-        for i in range(3):
-            q[6 + i] = qd[6 + i] + k_sf[0] * w2
-            q[3 + i] = qd[3 + i] + k_sf[1] * fa * fa
-        cov_step(P, F, rows, cols, n, dt, q, B)
-        if not yaw_free:
-            for j in range(m):
-                P[8, j] = 0.0
-                P[j, 8] = 0.0
-        sens[6] += sens[7] * dt
-        if n == 20:
+        if dt > 0.0:
+            if t_blk == 0.0:  # a new block
+                for i in range(x_nav.size):
+                    x0[i] = x_nav[i]
+                for i in range(n):
+                    d0[i] = P[i, i]
+                ws[7] = 0.0
+                wv[4] = 0.0
+                w2s = 0.0
+                fa2s = 0.0
+                t_b0 = t_prev
+                k_b0 = k
             for i in range(3):
-                sens[i] += sens[8 + i] * dt
-        t_prev = t[k]
-        for i in range(x_nav.size):
-            out_nav[k, i] = x_nav[i]
-        for i in range(n):
-            out_sig[k, i] = math.sqrt(max(P[i, i], 0.0))
-        for i in range(sens.size):
-            out_sens[k, i] = sens[i]
+                wh[i] = w[k, i] - sens[i]
+                fh[i] = f[k, i] - sens[3 + i]
+            dcm_into(x_nav, Ck)
+            for i in range(3):
+                for j in range(3):
+                    ws[7, i, j] += Ck[i, j] * dt
+                    wv[4, i] += Ck[i, j] * fh[j] * dt
+            w2s += (wh[0] * wh[0] + wh[1] * wh[1] + wh[2] * wh[2]) * dt
+            fa = math.sqrt(fh[0] * fh[0] + fh[1] * fh[1] + fh[2] * fh[2]) - 9.81
+            fa2s += fa * fa * dt
+            sd.step_kernel(x_nav, wh, fh, dt, x_nav)
+            sens[6] += sens[7] * dt
+            if n == 20:
+                for i in range(3):
+                    sens[i] += sens[8 + i] * dt
+            t_prev = t[k]
+            t_blk += dt
+            for i in range(x_nav.size):
+                out_nav[k, i] = x_nav[i]
+            for i in range(sens.size):
+                out_sens[k, i] = sens[i]
+        if t_blk > 0.0 and (t_blk >= cov_dt or k == i1 - 1):
+            # covariance over the block [t_b0, t_prev]
+            for i in range(3):
+                for j in range(3):
+                    ws[7, i, j] /= t_blk
+                wv[4, i] /= t_blk
+            fill_F_cfn(x0, n, F, ws, wv)
+            for i in range(3):
+                q[6 + i] = qd[6 + i] + k_sf[0] * w2s / t_blk
+                q[3 + i] = qd[3 + i] + k_sf[1] * fa2s / t_blk
+            cov_block(P, F, rows, cols, n, t_blk, q, Phi, B, pr, pc)
+            if acc_phi:
+                for i in range(n):
+                    for j in range(n):
+                        Bp[i, j] = phi[i, j]
+                for i in range(n):
+                    for j in range(n):
+                        a = 0.0
+                        for kk in range(n):
+                            a += Phi[i, kk] * Bp[kk, j]
+                        phi[i, j] = a
+            if not yaw_free:
+                for j in range(m):
+                    P[8, j] = 0.0
+                    P[j, 8] = 0.0
+            for kk in range(k_b0, k + 1):
+                if t[kk] > t_b0 and t[kk] <= t_prev:
+                    fr = (t[kk] - t_b0) / t_blk
+                    for i in range(n):
+                        out_var[kk, i] = (1.0 - fr) * d0[i] + fr * P[i, i]
+            t_blk = 0.0
     return t_prev
 
 
@@ -339,4 +526,5 @@ def nav_derivative(lat: float, h: float, v_n: FloatArray, C_nb: FloatArray,
     return pd_, vd, Cd
 
 
-__all__ = ["cov_step", "fill_F", "nav_derivative", "propagate", "sparsity"]
+__all__ = ["WS_MATS", "WS_VECS", "cov_block", "cov_step", "dcm_into", "fill_F", "fill_F_cfn",
+           "fill_F_ws", "nav_derivative", "propagate", "sparsity"]

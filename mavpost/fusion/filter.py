@@ -34,6 +34,15 @@ speed: yaw = course over ground, pitch = flight-path angle, roll from the coordi
 turn (tan φ = V χ̇ / g).  ``heading_valid`` in the solution and
 ``t_heading_valid_gps_s`` in its config say when the heading became valid.
 
+**17 and 20 states.**  The 20-state filter adds gyro drift states (bias rate, rad/s²)
+that follow the temperature-driven change of an uncalibrated MEMS gyro bias (k_T Ṫ:
+the datasheet's temperature coefficient times the heating rate taken from the logged
+IMU temperature).  The 17-state filter, as the paper's, has no such states and does
+not know the temperature drift: its gyro bias is the datasheet's in-run bias
+instability as a random walk only.  So where the IMU warms up the 17-state bias
+estimate lags the true bias and its attitude is worse; that difference is the point
+of the comparison, not something to tune away.
+
 **Outages** (``outages``, seconds from the log start) withhold all GNSS aiding inside
 the intervals; the solution's ``aiding`` column is 0 there.
 """
@@ -48,26 +57,26 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
+from numba import njit
 from scipy.special import chdtri
 
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
 from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.gnss_input import model_config, prepare_gnss
-from mavpost.fusion.kalman import innovation_variance, joseph_update
-from mavpost.fusion.measurements import add_clone_rows, antenna_rows, velocity_rows
+from mavpost.fusion.kalman import USED, sequential_updates
+from mavpost.fusion.measurements import antenna_rows_into, clone_rows_into, velocity_rows_into
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
 from mavpost.geo.frames import C_ne as C_ne_of
-from mavpost.geo.frames import ecef_from_lla, lla_from_ecef
+from mavpost.geo.frames import lla_from_ecef
 from mavpost.geo.rotations import (
     C_from_euler,
     C_from_quat,
     euler_from_quat,
-    quat_correct,
     quat_from_C,
 )
-from mavpost.geo.wgs84 import C_MPS, meridian_radius, transverse_radius
-from mavpost.gnss.models import doppler_model, pseudorange_model, tdcp_model
+from mavpost.geo.wgs84 import A_M, C_MPS, E2
+from mavpost.gnss.models import doppler_kernel, pseudorange_kernel, tdcp_kernel
 from mavpost.gnss.pipeline import GnssConfig, velocity_at_epochs
 from mavpost.gnss.spp import SppConfig, spp_log
 from mavpost.gnss.tdcp import velocity_tdcp
@@ -76,6 +85,11 @@ from mavpost.ins.alignment import level
 from mavpost.log import IMU_ACC, IMU_GYRO, NAV_SOLUTION, FlightLog, NavSolution
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+COV_DT_S = 0.25
+"""Longest covariance step, s: the GNSS interval of a 4 Hz receiver (see
+:mod:`mavpost.fusion.errormodel`, *Discretisation*)."""
 
 REJECT_REASONS = ("", "gate", "slip", "outage", "no_previous", "heading_pending", "missing")
 
@@ -100,6 +114,32 @@ class FilterResult:
     measurements: pd.DataFrame
     epochs: pd.DataFrame
     config: dict[str, Any] = field(default_factory=dict)
+    store: ForwardStore | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ForwardStore:
+    """What the forward filter keeps per aided GNSS epoch for a backward (RTS) pass.
+
+    Attributes:
+        n: filter states (17 or 20); m = n + 7 with the clone.
+        P_prior: (E, m, m) covariance before the epoch's updates.
+        P_post: (E, m, m) after the updates and the closed-loop reset, before the
+            clone is taken.
+        dx: (E, m) the correction estimated at the epoch (fed back into the nominal
+            for the n filter states).
+        phi: (E, n, n) transition of the filter states from the previous stored epoch
+            to this one (identity for the first epoch of a segment).
+        segment: (E,) covariance segment: the covariance is reset where it changes
+            (heading acquisition), so a smoother does not cross it.
+    """
+
+    n: int
+    P_prior: FloatArray
+    P_post: FloatArray
+    dx: FloatArray
+    phi: FloatArray
+    segment: npt.NDArray[np.int64]
 
 
 def _rz(a: float) -> FloatArray:
@@ -109,8 +149,15 @@ def _rz(a: float) -> FloatArray:
 
 def _noise(cfg: FilterConfig, layout: StateLayout, temp_rate: float, t_log_s: float
            ) -> tuple[FloatArray, FloatArray]:
-    """(n,) noise PSDs and (n,) initial σ of the sensor states (module docstring of
-    :mod:`mavpost.fusion.config`)."""
+    """(n,) noise PSDs and (n,) initial σ of the sensor states.
+
+    The gyro bias is where the variants differ (module docstring, *17 and 20 states*):
+    with 17 states it is the datasheet's in-run bias instability seen as a random walk,
+    PSD 2σ_gm²/τ_gm, and nothing else; with 20 states the same walk plus the gyro
+    drift states, which start at σ = k_T Ṫ (temperature coefficient × the largest
+    logged heating rate) and walk with PSD (k_T Ṫ)²/T_log.  The accelerometer bias is
+    the same in both (2σ_gm²/τ_gm + (k_T,a Ṫ)² τ_gm, no drift states in either).
+    """
     n = layout.n
     qd = np.zeros(n)
     qd[VEL] = cfg.acc_noise_mps2_rthz ** 2
@@ -119,7 +166,7 @@ def _noise(cfg: FilterConfig, layout: StateLayout, temp_rate: float, t_log_s: fl
     ra = cfg.acc_temp_coeff_mps2_per_degc * temp_rate
     qg = 2 * cfg.gyro_gm_sigma_rps ** 2 / cfg.gyro_gm_tau_s
     qa = 2 * cfg.acc_gm_sigma_mps2 ** 2 / cfg.acc_gm_tau_s + ra ** 2 * cfg.acc_gm_tau_s
-    qd[BG] = qg if layout.gyro_drift else qg + rg ** 2 * cfg.gyro_gm_tau_s
+    qd[BG] = qg
     qd[BA] = qa
     qd[CLK] = C_MPS ** 2 * cfg.clock_h0 / 2
     qd[DRIFT] = C_MPS ** 2 * 2 * math.pi ** 2 * cfg.clock_h_minus2
@@ -174,7 +221,8 @@ def _gnss_init(log: FlightLog, cfg: FilterConfig) -> tuple[_Gnss, Any]:
 
 def run_filter(log: FlightLog, config: FilterConfig,
                outages: Sequence[tuple[float, float]] = (),
-               progress: Callable[[float], None] | None = None) -> FilterResult:
+               progress: Callable[[float], None] | None = None,
+               store_rts: bool = False) -> FilterResult:
     """Run the forward filter over a log.
 
     Args:
@@ -184,6 +232,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
             doppler20, doppler17).
         outages: (start, duration) pairs, s from the log start, without GNSS aiding.
         progress: called with the fraction done (0..1) after each epoch.
+        store_rts: keep per epoch what the RTS smoother needs (``result.store``).
     Raises:
         DataError: no IMU, no GNSS, no GNSS solution to start from.
     """
@@ -300,29 +349,38 @@ def run_filter(log: FlightLog, config: FilterConfig,
     out_sig = np.full((N, n), np.nan)
     out_sens = np.full((N, 11), np.nan)
     aiding = np.ones(N, dtype=np.int8)
-    recs: dict[str, list[Any]] = {k: [] for k in ("t_gps_s", "sat", "kind", "used", "reason",
-                                                  "slip", "innovation", "innovation_var",
-                                                  "sigma")}
-    ep_t, ep_i, ep_n = [], [], []
+    assert tab.pr is not None and tab.iv is not None and tab.dop is not None
+    pr, iv, dop = tab.pr, tab.iv, tab.dop
+    cap = 2 * pr.pr_m.size + iv.z_m.size + dop.z_mps.size + tab.sat.size + 16
+    rec_i = np.zeros((cap, 5), dtype=np.int64)
+    rec_f = np.full((cap, 3), np.nan)
+    rec_t = np.full(cap, np.nan)
+    k_rec = 0
+    tab_sat = np.ascontiguousarray(tab.sat, dtype=np.int64)
+    tab_slip = np.ascontiguousarray(tab.slip, dtype=np.int64)
+    white_sig = np.ascontiguousarray(gn.white_sigma_m, dtype=np.float64)
+    noise = np.array([gate, config.code_multipath_sigma_m ** 2, infl, infl_b])
+    n_ep = t_ep_all.size
+    store = store_rts
+    ns_ = n_ep if store else 1
+    st_prior = np.zeros((ns_, m, m))
+    st_post = np.zeros((ns_, m, m))
+    st_dx = np.zeros((ns_, m))
+    st_phi = np.zeros((ns_, n, n))
+    phi = np.eye(n)
+    ep_t: list[float] = []
+    ep_i: list[int] = []
+    ep_n: list[int] = []
+    ep_seg: list[int] = []
+    segment = 0
     u = np.zeros(m)
-    clone: dict[str, Any] | None = None
+    dx = np.zeros(m)
+    clone = np.zeros(NCLONE_F)
+    clone_epoch = -10
     coasting = False
     i_cur = i_start
-    n_ep = t_ep_all.size
     heading_row = i_start if yaw_free else -1
-
-    def record(t: float, sats: Any, kind: str, used: Any, reason: Any, slip: Any,
-               nu: Any, s: Any, sig: Any) -> None:
-        k_ = len(sats)
-        recs["t_gps_s"].extend([t] * k_)
-        recs["sat"].extend(list(sats))
-        recs["kind"].extend([kind] * k_)
-        recs["used"].extend(list(used))
-        recs["reason"].extend(list(reason))
-        recs["slip"].extend(list(slip))
-        recs["innovation"].extend(list(nu))
-        recs["innovation_var"].extend(list(s))
-        recs["sigma"].extend(list(sig))
+    w_b = np.zeros(3)
 
     for e in range(n_ep):
         t_e = float(t_ep_all[e])
@@ -333,13 +391,10 @@ def run_filter(log: FlightLog, config: FilterConfig,
         if i1 > i_cur:
             t_nav = em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, i1, t_nav,
                                  rows_f, cols_f, n, qd, yaw_free, k_sf, out_nav, out_sig,
-                                 out_sens)
+                                 out_sens, phi, store, COV_DT_S)
             i_cur = i1
         if progress is not None and e % 200 == 0:
             progress(e / n_ep)
-        sl = slice(int(tab.ep_start[e]), int(tab.ep_start[e + 1]))
-        sats = tab.index.codes.sat_ids[tab.sat[sl]]
-        k_s = sats.size
         withheld = any(a <= t_e < b for a, b in out_windows)
         # heading acquisition (static start)
         if not yaw_free:
@@ -361,111 +416,64 @@ def run_filter(log: FlightLog, config: FilterConfig,
                 P[:, :n] = 0.0
                 sig_r = sig0.copy()
                 sig_r[VEL] = 0.3
-                sig_r[ATT] = (math.sqrt(max(out_sig[i_cur - 1, 6], 1e-4) ** 2 + 1e-4),
-                              math.sqrt(max(out_sig[i_cur - 1, 7], 1e-4) ** 2 + 1e-4),
+                sig_last = np.sqrt(np.maximum(out_sig[i_cur - 1], 0.0))  # variances
+                sig_r[ATT] = (math.sqrt(max(sig_last[6], 1e-4) ** 2 + 1e-4),
+                              math.sqrt(max(sig_last[7], 1e-4) ** 2 + 1e-4),
                               math.radians(config.heading_sigma_deg))
-                sig_r[BG] = out_sig[i_cur - 1, 9:12]
-                sig_r[BA] = out_sig[i_cur - 1, 12:15]
+                sig_r[BG] = sig_last[9:12]
+                sig_r[BA] = sig_last[12:15]
                 P[:n, :n] = np.diag(sig_r ** 2)
                 yaw_free = True
                 coasting = False
-                clone = None
+                clone_epoch = -10
                 t_heading = t_e
                 heading_row = i_cur - 1
+                segment += 1  # the covariance was reset: a smoother starts afresh here
         aid = not withheld and not coasting
         if not aid:
             aiding[i_last:i_cur] = 0
-            reason = "outage" if withheld else "heading_pending"
-            record(t_e, sats, "pr", [False] * k_s, [reason] * k_s,
-                   tab.slip[sl] != 0, [np.nan] * k_s, [np.nan] * k_s, [np.nan] * k_s)
-            clone = None
+            sl = slice(int(tab.ep_start[e]), int(tab.ep_start[e + 1]))
+            k_s = sl.stop - sl.start
+            rec_i[k_rec:k_rec + k_s, 0] = tab_sat[sl]
+            rec_i[k_rec:k_rec + k_s, 1] = KIND_PR
+            rec_i[k_rec:k_rec + k_s, 2] = 0
+            rec_i[k_rec:k_rec + k_s, 3] = R_OUTAGE if withheld else R_HEADING
+            rec_i[k_rec:k_rec + k_s, 4] = tab_slip[sl] != 0
+            rec_t[k_rec:k_rec + k_s] = t_e
+            k_rec += k_s
+            clone_epoch = -10
             continue
-        # nominal antenna position at the epoch (true reception time)
-        Cnb = C_from_quat(x_nav[6:10])
-        Cne = C_ne_of(x_nav[0], x_nav[1])
-        l_n = Cnb @ lever
-        dt_x = (t_e - sens[6] / C_MPS) - t_nav
-        r_a = _antenna_e(x_nav, Cne, l_n, dt_x)
-        dx = np.zeros(m)
-        n_used = 0
-        prow = tab.pseudorange_rows(e)
-        # --- TDCP or Doppler -------------------------------------------------------
-        if use_tdcp:
-            trow = tab.tdcp_rows(e)
-            slipped = prow.row[tab.slip[prow.row] != 0]
-            record(t_e, tab.index.codes.sat_ids[tab.sat[slipped]], "tdcp",
-                   [False] * slipped.size, ["slip"] * slipped.size, [True] * slipped.size,
-                   [np.nan] * slipped.size, [np.nan] * slipped.size, [np.nan] * slipped.size)
-            if trow.z_m.size:
-                if clone is None or clone["epoch"] != e - 1:
-                    k_t = trow.z_m.size
-                    record(t_e, tab.index.codes.sat_ids[trow.sat], "tdcp", [False] * k_t,
-                           ["no_previous"] * k_t, [False] * k_t, [np.nan] * k_t,
-                           [np.nan] * k_t, [np.nan] * k_t)
-                else:
-                    zh, Ht, _ = tdcp_model(clone["r_a"], r_a, sens[6] - clone["clk"], trow)
-                    H = antenna_rows(Ht[:, 3:6], Cne, l_n, dt_x, layout)
-                    # the model's ∂/∂r_a0 is −∂ρ₀/∂r_a0; add_clone_rows wants ∂ρ₀/∂r_a0
-                    add_clone_rows(H, -Ht[:, 0:3], clone["C_ne"], clone["l_n"], layout)
-                    r = trow.sigma_m ** 2
-                    out = _updates(P, dx, H, trow.z_m - zh, r, r, gate, u)
-                    n_used += out[0]
-                    record(t_e, tab.index.codes.sat_ids[trow.sat], "tdcp", *out[1:3],
-                           [False] * trow.z_m.size, *out[3:], trow.sigma_m)
-        else:
-            drow = tab.doppler_rows(e)
-            if drow.z_mps.size:
-                # antenna velocity v + Ĉ (ω̂_ib × l) (Earth rate in ω neglected: 7e-5 rad/s)
-                w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
-                v_lev_n = Cnb @ np.cross(w_b, lever)
-                v_a_e = Cne.T @ (x_nav[3:6] + v_lev_n)
-                zh, Hd, _ = doppler_model(r_a, v_a_e, sens[7], drow)
-                H = velocity_rows(-Hd[:, 3:6], Cne, v_lev_n, layout, Hd[:, 0:3], l_n)
-                r = drow.sigma_mps ** 2
-                out = _updates(P, dx, H, drow.z_mps - zh, r, r, gate, u)
-                n_used += out[0]
-                record(t_e, tab.index.codes.sat_ids[drow.sat], "doppler", *out[1:3],
-                       [False] * drow.z_mps.size, *out[3:], drow.sigma_mps)
-        # --- pseudoranges --------------------------------------------------------------
-        if prow.pr_m.size:
-            zh, Hp_e, _ = pseudorange_model(r_a, np.array([sens[6]]), prow)
-            H = antenna_rows(Hp_e[:, :3], Cne, l_n, dt_x, layout)
-            sw2 = gn.white_sigma_m[prow.row] ** 2
-            sm2 = np.maximum(prow.sigma_m ** 2 - sw2, 0.0)
-            mp2 = config.code_multipath_sigma_m ** 2
-            r_gate = sw2 + mp2 + sm2
-            r = sw2 + mp2 * infl + sm2 * infl_b
-            out = _updates(P, dx, H, prow.pr_m - zh, r, r_gate, gate, u)
-            n_used += out[0]
-            record(t_e, tab.index.codes.sat_ids[prow.sat], "pr", *out[1:3],
-                   tab.slip[prow.row] != 0, *out[3:], np.sqrt(r))
-        # --- closed-loop reset ----------------------------------------------------------
-        _apply(x_nav, sens, dx, layout)
+        if use_tdcp is False and i_cur > 0:
+            w_b[:] = w_imu[i_cur - 1] - sens[0:3]
+        j_st = len(ep_t) if store else 0
+        k0 = k_rec
+        k_rec, n_used = epoch_kernel(
+            e, t_e, t_nav, n, use_tdcp, clone_epoch == e - 1, yaw_free, x_nav, sens, P, dx,
+            u, lever, w_b, clone, noise, tab_sat, tab_slip, white_sig,
+            tab.pr_start, pr.row, pr.sat, pr.pr_m, pr.r_s_e_m, pr.dts_m, pr.delay_m,
+            pr.sigma_m, tab.iv_start, iv.sat, iv.z_m, iv.r_s0_e_m, iv.r_s1_e_m, iv.ddts_m,
+            iv.ddelay_m, iv.sigma_m, tab.dop_start, dop.sat, dop.z_mps, dop.r_s_e_m,
+            dop.v_s_e_mps, dop.dts_rate_mps, dop.sigma_mps, rec_i, rec_f, k_rec,
+            st_prior[j_st], st_post[j_st], st_dx[j_st], store)
+        rec_t[k0:k_rec] = t_e
+        if store:
+            st_phi[j_st] = phi
+            phi[:] = np.eye(n)
         if i_cur > 0:
             out_nav[i_cur - 1] = x_nav
             out_sens[i_cur - 1] = sens
-            out_sig[i_cur - 1] = np.sqrt(np.maximum(np.diag(P)[:n], 0.0))
-        if not yaw_free:
-            P[8, :] = 0.0
-            P[:, 8] = 0.0
-        # --- clone (errors of this epoch, after the update) ------------------------------
-        idx = np.r_[0:3, 6:9, CLK]
-        P[n:, :] = P[idx, :]
-        P[:, n:] = P[:, idx]
-        Cnb = C_from_quat(x_nav[6:10])
-        Cne = C_ne_of(x_nav[0], x_nav[1])
-        l_n = Cnb @ lever
-        dt_x = (t_e - sens[6] / C_MPS) - t_nav
-        clone = {"r_a": _antenna_e(x_nav, Cne, l_n, dt_x), "clk": sens[6], "C_ne": Cne,
-                 "l_n": l_n, "epoch": e}
+            out_sig[i_cur - 1] = np.diag(P)[:n]
+        clone_epoch = e
         ep_t.append(t_e)
         ep_i.append(i_cur - 1)
         ep_n.append(n_used)
+        ep_seg.append(segment)
     if i_cur < N:
         em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, N, t_nav, rows_f, cols_f,
-                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens)
+                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens, phi, False, COV_DT_S)
     if progress is not None:
         progress(1.0)
+    out_sig = np.sqrt(np.maximum(out_sig, 0.0), out=out_sig)  # variances → 1σ
     sol = _solution(t_imu, out_nav, out_sig, out_sens, aiding, layout, i_start, heading_row)
     echo = {"filter": config.variant, "point": "imu", "states": n,
             "t_heading_valid_gps_s": t_heading, "alignment": "static" if static else "in-flight",
@@ -473,70 +481,268 @@ def run_filter(log: FlightLog, config: FilterConfig,
             "code_inflation": [infl, infl_b], "temp_rate_degc_per_s": temp_rate,
             "clock_jumps_gps_s": gn.clock_jump_epochs.tolist(),
             "config": config.echo(), "sources": list(log.meta.sources)}
-    meas = pd.DataFrame(recs)
+    ri = rec_i[:k_rec]
+    meas = pd.DataFrame({
+        "t_gps_s": rec_t[:k_rec], "sat": tab.index.codes.sat_ids[ri[:, 0]],
+        "kind": np.asarray(KINDS, dtype=object)[ri[:, 1]], "used": ri[:, 2] == 1,
+        "reason": np.asarray(REJECT_REASONS, dtype=object)[ri[:, 3]], "slip": ri[:, 4] == 1,
+        "innovation": rec_f[:k_rec, 0], "innovation_var": rec_f[:k_rec, 1],
+        "sigma": rec_f[:k_rec, 2]})
     epochs = pd.DataFrame({"t_gps_s": ep_t, "imu_index": ep_i, "n_used": ep_n})
-    return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo)
+    fs = None
+    if store:
+        E = len(ep_t)
+        fs = ForwardStore(n, st_prior[:E], st_post[:E], st_dx[:E], st_phi[:E],
+                          np.asarray(ep_seg, dtype=np.int64))
+    return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo,
+                        fs)
 
 
-def _antenna_e(x_nav: FloatArray, Cne: FloatArray, l_n: FloatArray, dt_x: float
-               ) -> FloatArray:
-    """(3,) antenna ECEF position: IMU point moved by v Δt_x, plus the lever arm l_n."""
-    r_b = np.asarray(ecef_from_lla(x_nav[0], x_nav[1], x_nav[2]), dtype=np.float64)
-    return np.asarray(r_b + Cne.T @ (x_nav[3:6] * dt_x + l_n))
+KIND_PR, KIND_TDCP, KIND_DOPPLER = 0, 1, 2
+KINDS = ("pr", "tdcp", "doppler")
+R_NONE, R_GATE, R_SLIP, R_OUTAGE, R_NO_PREVIOUS, R_HEADING, R_MISSING = range(7)
+_OUTCOME_REASON = np.array([R_NONE, R_GATE, R_MISSING], dtype=np.int64)
+CLONE_IDX = np.r_[0:3, 6:9, CLK].astype(np.int64)
+"""Filter states copied into the clone: POS, ATT, CLK."""
+NCLONE_F = 16
+"""Clone record: antenna ECEF (3), clock m (1), C_ne (9, row-major), l_n (3)."""
 
 
-def _updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray, r: FloatArray,
-             r_gate: FloatArray, gate: float, u: FloatArray
-             ) -> tuple[int, list[bool], list[str], list[float], list[float]]:
-    """Sequential scalar updates of rows H (S, m) with innovations y at the nominal state.
-
-    Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
-    (``r_gate`` the single-epoch variance, ``r`` the one the update uses).
-    Returns (number used, used, reason, innovation, innovation variance).
-    """
-    used: list[bool] = []
-    reason: list[str] = []
-    nus: list[float] = []
-    ss: list[float] = []
-    n = 0
-    for j in range(H.shape[0]):
-        if not math.isfinite(y[j]):
-            used.append(False)
-            reason.append("missing")
-            nus.append(math.nan)
-            ss.append(math.nan)
-            continue
-        s = innovation_variance(P, H[j], float(r[j]), u)
-        nu = float(y[j] - H[j] @ dx)
-        nus.append(nu)
-        ss.append(s)
-        if nu * nu / (s - r[j] + r_gate[j]) > gate:
-            used.append(False)
-            reason.append("gate")
-            continue
-        joseph_update(P, dx, H[j], float(y[j]), float(r[j]), s, u)
-        used.append(True)
-        reason.append("")
-        n += 1
-    return n, used, reason, nus, ss
+@njit(cache=True)
+def _nominal(x_nav: FloatArray, sens: FloatArray, lever: FloatArray, t_e: float,
+             t_nav: float, Cnb: FloatArray, Cne: FloatArray, l_n: FloatArray,
+             r_a: FloatArray) -> float:
+    """Ĉ_nb, C_ne, l_n = Ĉ_nb l and the antenna ECEF at the epoch's true reception time
+    (IMU point moved by v Δt_x); returns Δt_x."""
+    qw, qx, qy, qz = x_nav[6], x_nav[7], x_nav[8], x_nav[9]
+    Cnb[0, 0] = 1 - 2 * (qy * qy + qz * qz)
+    Cnb[0, 1] = 2 * (qx * qy - qw * qz)
+    Cnb[0, 2] = 2 * (qx * qz + qw * qy)
+    Cnb[1, 0] = 2 * (qx * qy + qw * qz)
+    Cnb[1, 1] = 1 - 2 * (qx * qx + qz * qz)
+    Cnb[1, 2] = 2 * (qy * qz - qw * qx)
+    Cnb[2, 0] = 2 * (qx * qz - qw * qy)
+    Cnb[2, 1] = 2 * (qy * qz + qw * qx)
+    Cnb[2, 2] = 1 - 2 * (qx * qx + qy * qy)
+    lat, lon, h = x_nav[0], x_nav[1], x_nav[2]
+    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    Cne[0, 0], Cne[0, 1], Cne[0, 2] = -sl * co, -sl * so, cl
+    Cne[1, 0], Cne[1, 1], Cne[1, 2] = -so, co, 0.0
+    Cne[2, 0], Cne[2, 1], Cne[2, 2] = -cl * co, -cl * so, -sl
+    for i in range(3):
+        l_n[i] = Cnb[i, 0] * lever[0] + Cnb[i, 1] * lever[1] + Cnb[i, 2] * lever[2]
+    dt_x = (t_e - sens[6] / C_MPS) - t_nav
+    re = A_M / math.sqrt(1.0 - E2 * sl * sl)
+    r_a[0] = (re + h) * cl * co
+    r_a[1] = (re + h) * cl * so
+    r_a[2] = (re * (1.0 - E2) + h) * sl
+    for i in range(3):
+        for j in range(3):
+            r_a[i] += Cne[j, i] * (x_nav[3 + j] * dt_x + l_n[j])
+    return dt_x
 
 
-def _apply(x_nav: FloatArray, sens: FloatArray, dx: FloatArray, layout: StateLayout) -> None:
+@njit(cache=True)
+def _apply_kernel(x_nav: FloatArray, sens: FloatArray, dx: FloatArray, n: int) -> None:
     """Feed the error estimate back into the nominal state (closed loop)."""
     lat, h = x_nav[0], x_nav[2]
-    rn = float(meridian_radius(lat)) + h
-    re = float(transverse_radius(lat)) + h
+    s = math.sin(lat)
+    w = math.sqrt(1.0 - E2 * s * s)
+    rn = A_M * (1.0 - E2) / (w * w * w) + h
+    re = A_M / w + h
     x_nav[0] += dx[0] / rn
     x_nav[1] += dx[1] / (re * math.cos(lat))
     x_nav[2] -= dx[2]
-    x_nav[3:6] += dx[VEL]
-    x_nav[6:10] = quat_correct(x_nav[6:10], dx[ATT])
-    sens[0:3] += dx[BG]
-    sens[3:6] += dx[BA]
-    sens[6] += dx[CLK]
-    sens[7] += dx[DRIFT]
-    if layout.gyro_drift:
-        sens[8:11] += dx[GDRIFT]
+    for i in range(3):
+        x_nav[3 + i] += dx[3 + i]
+    # q ← normalise(quat_from_rotvec(δψ) ⊗ q)
+    vx, vy, vz = dx[6], dx[7], dx[8]
+    th = math.sqrt(vx * vx + vy * vy + vz * vz)
+    pw = math.cos(th / 2)
+    hs = 0.5 if th == 0.0 else math.sin(th / 2) / th
+    px, py, pz = hs * vx, hs * vy, hs * vz
+    qw, qx, qy, qz = x_nav[6], x_nav[7], x_nav[8], x_nav[9]
+    a = pw * qw - px * qx - py * qy - pz * qz
+    b = pw * qx + px * qw + py * qz - pz * qy
+    c = pw * qy - px * qz + py * qw + pz * qx
+    d = pw * qz + px * qy - py * qx + pz * qw
+    nq = math.sqrt(a * a + b * b + c * c + d * d)
+    x_nav[6], x_nav[7], x_nav[8], x_nav[9] = a / nq, b / nq, c / nq, d / nq
+    for i in range(6):
+        sens[i] += dx[9 + i]
+    sens[6] += dx[15]
+    sens[7] += dx[16]
+    if n == 20:
+        for i in range(3):
+            sens[8 + i] += dx[17 + i]
+
+
+@njit(cache=True)
+def _record(rec_i: IntArray, rec_f: FloatArray, k: int, sat: int, kind: int, used: int,
+            reason: int, slip: int, nu: float, s: float, sig: float) -> None:
+    rec_i[k, 0], rec_i[k, 1], rec_i[k, 2], rec_i[k, 3], rec_i[k, 4] = sat, kind, used, \
+        reason, slip
+    rec_f[k, 0], rec_f[k, 1], rec_f[k, 2] = nu, s, sig
+
+
+@njit(cache=True)
+def _update_rows(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
+                 r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
+                 sat: IntArray, slip: IntArray, sig: FloatArray, kind: int,
+                 rec_i: IntArray, rec_f: FloatArray, k: int) -> tuple[int, int]:
+    """Sequential updates of the rows, recorded from record k; (records, rows used)."""
+    S = y.size
+    outcome = np.empty(S, dtype=np.int64)
+    nu = np.empty(S)
+    sv = np.empty(S)
+    n_used = sequential_updates(P, dx, H, y, r, r_gate, gate, u, outcome, nu, sv)
+    for j in range(S):
+        _record(rec_i, rec_f, k + j, sat[j], kind, 1 if outcome[j] == USED else 0,
+                _OUTCOME_REASON[outcome[j]], slip[j], nu[j], sv[j], sig[j])
+    return k + S, n_used
+
+
+@njit(cache=True)
+def _rows3(v: FloatArray, S: int) -> FloatArray:
+    out = np.empty((S, 3))
+    for j in range(S):
+        out[j, 0], out[j, 1], out[j, 2] = v[0], v[1], v[2]
+    return out
+
+
+@njit(cache=True)
+def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
+                 has_clone: bool, yaw_free: bool, x_nav: FloatArray, sens: FloatArray,
+                 P: FloatArray, dx: FloatArray, u: FloatArray, lever: FloatArray,
+                 w_b: FloatArray, clone: FloatArray, noise: FloatArray,
+                 tab_sat: IntArray, tab_slip: IntArray, white_sig: FloatArray,
+                 pr_start: IntArray, pr_row: IntArray, pr_sat: IntArray, pr_z: FloatArray,
+                 pr_rs: FloatArray, pr_dts: FloatArray, pr_delay: FloatArray,
+                 pr_sig: FloatArray,
+                 iv_start: IntArray, iv_sat: IntArray, iv_z: FloatArray, iv_rs0: FloatArray,
+                 iv_rs1: FloatArray, iv_ddts: FloatArray, iv_ddelay: FloatArray,
+                 iv_sig: FloatArray,
+                 dp_start: IntArray, dp_sat: IntArray, dp_z: FloatArray, dp_rs: FloatArray,
+                 dp_vs: FloatArray, dp_dtsr: FloatArray, dp_sig: FloatArray,
+                 rec_i: IntArray, rec_f: FloatArray, k: int,
+                 P_prior: FloatArray, P_post: FloatArray, dx_out: FloatArray,
+                 store: bool) -> tuple[int, int]:
+    """All GNSS updates of one aided epoch, the closed-loop reset and the new clone.
+
+    TDCP (or Doppler) rows, then pseudorange rows, each scalar after its χ² test
+    (:func:`mavpost.fusion.kalman.sequential_updates`); the estimate is fed back into
+    ``x_nav``/``sens``; the clone (P rows/columns and ``clone``) is taken from the
+    corrected state.  Records every row into ``rec_i`` (sat, kind, used, reason, slip)
+    and ``rec_f`` (innovation, its variance, σ) from index ``k``.  ``noise`` holds
+    (gate, σ²_mp, code inflation, model-error inflation).  With ``store``: P before
+    the update into ``P_prior``, P after it (before the clone) into ``P_post`` and the
+    correction into ``dx_out`` (for the RTS smoother).  Returns (next record, rows used).
+    """
+    m = P.shape[0]
+    gate, mp2, infl, infl_b = noise[0], noise[1], noise[2], noise[3]
+    if store:
+        for i in range(m):
+            for j in range(m):
+                P_prior[i, j] = P[i, j]
+    Cnb = np.empty((3, 3))
+    Cne = np.empty((3, 3))
+    l_n = np.empty(3)
+    r_a = np.empty(3)
+    dt_x = _nominal(x_nav, sens, lever, t_e, t_nav, Cnb, Cne, l_n, r_a)
+    for i in range(m):
+        dx[i] = 0.0
+    n_used = 0
+    a, b = pr_start[e], pr_start[e + 1]
+    S = b - a
+    if use_tdcp:
+        for j in range(a, b):
+            if tab_slip[pr_row[j]] != 0:
+                _record(rec_i, rec_f, k, tab_sat[pr_row[j]], KIND_TDCP, 0, R_SLIP, 1,
+                        math.nan, math.nan, math.nan)
+                k += 1
+        c0, c1 = iv_start[e], iv_start[e + 1]
+        St = c1 - c0
+        if St > 0 and not has_clone:
+            for j in range(c0, c1):
+                _record(rec_i, rec_f, k, iv_sat[j], KIND_TDCP, 0, R_NO_PREVIOUS, 0,
+                        math.nan, math.nan, math.nan)
+                k += 1
+        elif St > 0:
+            zh, g0m, g1 = tdcp_kernel(_rows3(clone[0:3], St), _rows3(r_a, St),
+                                      np.full(St, sens[6] - clone[3]), iv_rs0[c0:c1],
+                                      iv_rs1[c0:c1], iv_ddts[c0:c1], iv_ddelay[c0:c1])
+            H = np.zeros((St, m))
+            antenna_rows_into(g1, Cne, l_n, dt_x, H)
+            clone_rows_into(-g0m, clone[4:13].reshape(3, 3), clone[13:16], n, H)
+            r = iv_sig[c0:c1] ** 2
+            k, nu = _update_rows(P, dx, H, iv_z[c0:c1] - zh, r, r, gate, u,
+                                 iv_sat[c0:c1], np.zeros(St, dtype=np.int64),
+                                 iv_sig[c0:c1], KIND_TDCP, rec_i, rec_f, k)
+            n_used += nu
+    else:
+        c0, c1 = dp_start[e], dp_start[e + 1]
+        Sd = c1 - c0
+        if Sd > 0:
+            # antenna velocity v + Ĉ (ω̂_ib × l) (Earth rate in ω neglected: 7e-5 rad/s)
+            wl = np.empty(3)
+            wl[0] = w_b[1] * lever[2] - w_b[2] * lever[1]
+            wl[1] = w_b[2] * lever[0] - w_b[0] * lever[2]
+            wl[2] = w_b[0] * lever[1] - w_b[1] * lever[0]
+            v_lev = Cnb @ wl
+            v_a = Cne.T @ (x_nav[3:6] + v_lev)
+            zh, gr, gv = doppler_kernel(_rows3(r_a, Sd), _rows3(v_a, Sd),
+                                        np.full(Sd, sens[7]), dp_rs[c0:c1], dp_vs[c0:c1],
+                                        dp_dtsr[c0:c1])
+            H = np.zeros((Sd, m))
+            velocity_rows_into(gv, Cne, v_lev, gr, l_n, H)
+            r = dp_sig[c0:c1] ** 2
+            k, nu = _update_rows(P, dx, H, dp_z[c0:c1] - zh, r, r, gate, u,
+                                 dp_sat[c0:c1], np.zeros(Sd, dtype=np.int64),
+                                 dp_sig[c0:c1], KIND_DOPPLER, rec_i, rec_f, k)
+            n_used += nu
+    if S > 0:
+        clk = np.full(S, sens[6])
+        zh, g = pseudorange_kernel(_rows3(r_a, S), clk, pr_rs[a:b], pr_dts[a:b],
+                                   pr_delay[a:b])
+        H = np.zeros((S, m))
+        antenna_rows_into(g, Cne, l_n, dt_x, H)
+        r = np.empty(S)
+        r_gate = np.empty(S)
+        slip = np.empty(S, dtype=np.int64)
+        for j in range(S):
+            sw2 = white_sig[pr_row[a + j]] ** 2
+            sm2 = max(pr_sig[a + j] ** 2 - sw2, 0.0)
+            r_gate[j] = sw2 + mp2 + sm2
+            r[j] = sw2 + mp2 * infl + sm2 * infl_b
+            slip[j] = 1 if tab_slip[pr_row[a + j]] != 0 else 0
+        k, nu = _update_rows(P, dx, H, pr_z[a:b] - zh, r, r_gate, gate, u, pr_sat[a:b],
+                             slip, np.sqrt(r), KIND_PR, rec_i, rec_f, k)
+        n_used += nu
+    # closed-loop reset
+    _apply_kernel(x_nav, sens, dx, n)
+    if not yaw_free:
+        for j in range(m):
+            P[8, j] = 0.0
+            P[j, 8] = 0.0
+    if store:
+        for i in range(m):
+            dx_out[i] = dx[i]
+            for j in range(m):
+                P_post[i, j] = P[i, j]
+    # clone of this epoch's errors (after the update)
+    for i in range(CLONE_IDX.size):
+        for j in range(m):
+            P[n + i, j] = P[CLONE_IDX[i], j]
+    for i in range(m):
+        for j in range(CLONE_IDX.size):
+            P[i, n + j] = P[i, CLONE_IDX[j]]
+    _nominal(x_nav, sens, lever, t_e, t_nav, Cnb, Cne, l_n, r_a)
+    clone[0:3] = r_a
+    clone[3] = sens[6]
+    clone[4:13] = Cne.reshape(9)
+    clone[13:16] = l_n
+    return k, n_used
+
 
 
 def _solution(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatArray,
@@ -617,4 +823,4 @@ def resample(result: FilterResult, rate_hz: float) -> FilterResult:
     sol = NavSolution(tab.loc[keep].reset_index(drop=True), result.solution.name,
                       {**result.config, "rate_hz": rate_hz})
     return FilterResult(sol, result.measurements, result.epochs,
-                        {**result.config, "rate_hz": rate_hz})
+                        {**result.config, "rate_hz": rate_hz}, result.store)

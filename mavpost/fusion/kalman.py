@@ -11,11 +11,14 @@ gain needs a division by the scalar innovation variance instead of a matrix inve
 
 The Joseph product is expanded so that it costs O(m²) for an (m, m) P:
 with u = P hᵀ (= k s), (I − k h) P (I − k h)ᵀ + r k kᵀ = P − k uᵀ − u kᵀ + (s) k kᵀ.
-Compiled with numba; the innovation test (χ² gate) is left to the caller, which
-needs s before deciding.
+Compiled with numba.  :func:`sequential_updates` processes all rows of an epoch in one
+compiled call: each row is first tested against the χ²(1) gate with its innovation
+variance, then applied.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -51,10 +54,54 @@ def joseph_update(P: np.ndarray, dx: np.ndarray, h: np.ndarray, y: float, r: flo
     nu = y
     for i in range(m):
         nu -= h[i] * dx[i]
-    k = u / s
     for i in range(m):
-        dx[i] += k[i] * nu
+        dx[i] += u[i] / s * nu
     for i in range(m):
+        ki = u[i] / s
         for j in range(m):
-            P[i, j] += -k[i] * u[j] - u[i] * k[j] + s * k[i] * k[j]
+            kj = u[j] / s
+            P[i, j] += -ki * u[j] - u[i] * kj + s * ki * kj
     return nu
+
+
+USED = 0
+"""Outcome of a row in :func:`sequential_updates`: applied."""
+GATED = 1
+"""Outcome: rejected by the innovation test."""
+MISSING = 2
+"""Outcome: no finite innovation (measurement or prediction missing)."""
+
+
+@njit(cache=True)
+def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarray,
+                       r: np.ndarray, r_gate: np.ndarray, gate: float, u: np.ndarray,
+                       outcome: np.ndarray, nu_out: np.ndarray, s_out: np.ndarray) -> int:
+    """Sequential scalar updates of rows H (S, m) with innovations y at the nominal state.
+
+    Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
+    (``r_gate`` the single-epoch variance, ``r`` the one the update uses).  Writes per
+    row the outcome (:data:`USED`, :data:`GATED`, :data:`MISSING`), the innovation and
+    its variance h P hᵀ + r (NaN when missing); returns the number of rows used.
+    """
+    n_used = 0
+    m = P.shape[0]
+    for j in range(H.shape[0]):
+        if not math.isfinite(y[j]):
+            outcome[j] = MISSING
+            nu_out[j] = math.nan
+            s_out[j] = math.nan
+            continue
+        h = H[j]
+        s = innovation_variance(P, h, r[j], u)
+        nu = y[j]
+        for i in range(m):
+            nu -= h[i] * dx[i]
+        nu_out[j] = nu
+        s_out[j] = s
+        if nu * nu / (s - r[j] + r_gate[j]) > gate:
+            outcome[j] = GATED
+            continue
+        joseph_update(P, dx, h, y[j], r[j], s, u)
+        outcome[j] = USED
+        n_used += 1
+    return n_used

@@ -43,10 +43,13 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from mavpost.fusion.states import ATT, CLK, DRIFT, POS, VEL, StateLayout
 
 FloatArray = npt.NDArray[np.float64]
+
+POS_0, VEL_0, ATT_0 = POS.start, VEL.start, ATT.start
 
 
 def antenna_rows(g_e: FloatArray, C_ne: FloatArray, l_n: FloatArray, dt_x: float,
@@ -59,22 +62,16 @@ def antenna_rows(g_e: FloatArray, C_ne: FloatArray, l_n: FloatArray, dt_x: float
         dt_x: time from the state's IMU sample to the measurement, s.
     Returns rows with POS, VEL, ATT and CLK (+1) set; m = layout.n_aug.
     """
-    g_n = g_e @ C_ne.T
     H = np.zeros((g_e.shape[0], layout.n_aug))
-    H[:, POS] = g_n
-    H[:, VEL] = g_n * dt_x
-    H[:, ATT] = np.cross(l_n, g_n)
-    H[:, CLK] = 1.0
+    antenna_rows_into(np.ascontiguousarray(g_e, dtype=np.float64), C_ne, l_n, dt_x, H)
     return H
 
 
 def add_clone_rows(H: FloatArray, g_e_prev: FloatArray, C_ne_prev: FloatArray,
                    l_n_prev: FloatArray, layout: StateLayout) -> FloatArray:
     """Add the previous-epoch (clone) part of TDCP rows to ``H`` (in place; returned)."""
-    g_n = g_e_prev @ C_ne_prev.T
-    H[:, layout.cpos] = -g_n
-    H[:, layout.catt] = -np.cross(l_n_prev, g_n)
-    H[:, layout.cclk] = -1.0
+    clone_rows_into(np.ascontiguousarray(g_e_prev, dtype=np.float64), C_ne_prev, l_n_prev,
+                    layout.n, H)
     return H
 
 
@@ -90,13 +87,73 @@ def velocity_rows(u_e: FloatArray, C_ne: FloatArray, v_lever_n: FloatArray,
     lever-arm velocity (δb_g × l, below 1 mm/s) and the turn of v_n in ECEF with the
     NED frame (|v|/R ≈ 4e-6 m/s per metre of position error) are left out.
     """
-    g_n = -(u_e @ C_ne.T)
     H = np.zeros((u_e.shape[0], layout.n_aug))
-    H[:, VEL] = g_n
-    H[:, ATT] = np.cross(v_lever_n, g_n)
-    if g_pos_e is not None and l_n is not None:
-        gp = g_pos_e @ C_ne.T
-        H[:, POS] = gp
-        H[:, ATT] += np.cross(l_n, gp)
-    H[:, DRIFT] = 1.0
+    gp = np.zeros_like(u_e) if g_pos_e is None else g_pos_e
+    ln = np.zeros(3) if l_n is None else l_n
+    velocity_rows_into(np.ascontiguousarray(-u_e, dtype=np.float64), C_ne, v_lever_n,
+                       np.ascontiguousarray(gp, dtype=np.float64),
+                       np.asarray(ln, dtype=np.float64), H)
     return H
+
+
+# --- compiled forms (the filter's per-epoch kernel calls these) --------------------------
+
+
+@njit(cache=True)
+def _rot_cross(C: np.ndarray, g: np.ndarray, j: int, lv: np.ndarray, out: np.ndarray,
+               ) -> None:
+    """out[0:3] = C g[j] (NED gradient); out[3:6] = lv × out[0:3]."""
+    for i in range(3):
+        out[i] = C[i, 0] * g[j, 0] + C[i, 1] * g[j, 1] + C[i, 2] * g[j, 2]
+    out[3] = lv[1] * out[2] - lv[2] * out[1]
+    out[4] = lv[2] * out[0] - lv[0] * out[2]
+    out[5] = lv[0] * out[1] - lv[1] * out[0]
+
+
+@njit(cache=True)
+def antenna_rows_into(g_e: np.ndarray, C_ne: np.ndarray, l_n: np.ndarray, dt_x: float,
+                      H: np.ndarray) -> None:
+    """Compiled :func:`antenna_rows`: sets POS, VEL, ATT and CLK of rows H (S, m)."""
+    tmp = np.empty(6)
+    for j in range(g_e.shape[0]):
+        _rot_cross(C_ne, g_e, j, l_n, tmp)
+        for i in range(3):
+            H[j, POS_0 + i] = tmp[i]
+            H[j, VEL_0 + i] = tmp[i] * dt_x
+            H[j, ATT_0 + i] = tmp[3 + i]
+        H[j, CLK] = 1.0
+
+
+@njit(cache=True)
+def clone_rows_into(g_e_prev: np.ndarray, C_ne_prev: np.ndarray, l_n_prev: np.ndarray,
+                    n: int, H: np.ndarray) -> None:
+    """Compiled :func:`add_clone_rows` (``n`` filter states before the clone)."""
+    tmp = np.empty(6)
+    for j in range(g_e_prev.shape[0]):
+        _rot_cross(C_ne_prev, g_e_prev, j, l_n_prev, tmp)
+        for i in range(3):
+            H[j, n + i] = -tmp[i]
+            H[j, n + 3 + i] = -tmp[3 + i]
+        H[j, n + 6] = -1.0
+
+
+@njit(cache=True)
+def velocity_rows_into(g_v_e: np.ndarray, C_ne: np.ndarray, v_lever_n: np.ndarray,
+                       g_pos_e: np.ndarray, l_n: np.ndarray, H: np.ndarray) -> None:
+    """Compiled :func:`velocity_rows` with g_v_e = ∂ρ̇/∂v_a (= −u) and g_pos_e =
+    ∂ρ̇/∂r_a (zeros to leave the position rows out)."""
+    tmp = np.empty(6)
+    for j in range(g_v_e.shape[0]):
+        _rot_cross(C_ne, g_v_e, j, v_lever_n, tmp)
+        for i in range(3):
+            H[j, VEL_0 + i] = tmp[i]
+            H[j, ATT_0 + i] = tmp[3 + i]
+        _rot_cross(C_ne, g_pos_e, j, l_n, tmp)
+        for i in range(3):
+            H[j, POS_0 + i] = tmp[i]
+            H[j, ATT_0 + i] += tmp[3 + i]
+        H[j, DRIFT] = 1.0
+
+
+__all__ = ["add_clone_rows", "antenna_rows", "antenna_rows_into", "clone_rows_into",
+           "velocity_rows", "velocity_rows_into"]

@@ -155,3 +155,47 @@ def test_joseph_scalar_updates_equal_the_batch_update() -> None:
     np.testing.assert_allclose(dx, dx_batch, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(P2, P_batch, rtol=1e-9, atol=1e-11)
     assert np.all(np.linalg.eigvalsh(P2) > 0)
+
+
+def test_covariance_over_the_gnss_interval_matches_per_sample_in_a_60_degree_turn() -> None:
+    """One covariance step over 0.25 s (means of Ĉ and f_n, second order) against 25
+    per-sample steps in a coordinated 60° bank turn at 25 m/s (ω = g tan φ / V = 0.68
+    rad/s: Ĉ turns by 10° within the block).  What the block leaves out is the order of
+    the rotating terms inside it, a relative part of about ω ΔT / 6 (2.8 %) of the
+    second-order growth; the bound is on the whole increment."""
+    from mavpost.fusion.errormodel import propagate
+    from mavpost.ins import strapdown as sd
+
+    lay = StateLayout(20)
+    n, m = lay.n, lay.n_aug
+    g, v, bank = 9.81, 25.0, math.radians(60.0)
+    om = g * math.tan(bank) / v
+    N = 25
+    t = 1.4e9 + 0.01 * np.arange(1, N + 1)
+    w = np.tile([0.0, om * math.sin(bank), om * math.cos(bank)], (N, 1))
+    f = np.tile([0.0, 0.0, -g / math.cos(bank)], (N, 1))
+    x0 = sd.NavState.from_euler(1.4e9, LAT, 0.18, H, [v, 0.0, 0.0], bank, 0.0, 0.0).to_array()
+    sig = np.r_[[1.0] * 3, [0.05] * 3, [5e-3] * 3, [1e-4] * 3, [0.02] * 3, 3.0, 0.1, [1e-6] * 3]
+    P0 = np.zeros((m, m))
+    P0[:n, :n] = np.diag(sig ** 2)
+    idx = np.r_[0:3, 6:9, 15]
+    P0[n:, :] = P0[idx, :]
+    P0[:, n:] = P0[:, idx]
+    qd = np.r_[[0.0] * 3, [1.5e-3 ** 2] * 3, [1.75e-3 ** 2] * 3, [1e-12] * 3, [1e-8] * 3,
+               0.01, 1e-4, [1e-16] * 3]
+    rows, cols = sparsity(lay)
+    res = []
+    for cov_dt in (0.0, 0.25):
+        P, phi = P0.copy(), np.eye(n)
+        propagate(x0.copy(), np.zeros(11), P, t, w, f, 0, N, 1.4e9, rows, cols, n, qd, True,
+                  np.zeros(2), np.zeros((N, NX)), np.zeros((N, n)), np.zeros((N, 11)), phi,
+                  True, cov_dt)
+        res.append((P, phi))
+    (Ps, phis), (Pb, phib) = res
+    bound = om * 0.25 / 6.0
+    inc = np.abs(np.diag(Ps - P0))[:n]
+    assert np.all(np.abs(np.diag(Pb - Ps))[:n] <= bound * inc + 1e-18)
+    corr = np.abs(Pb - Ps) / np.sqrt(np.outer(np.diag(Ps), np.diag(Ps)))
+    assert corr.max() < bound
+    # the chained transition is the product of the per-sample ones to the same order
+    assert np.abs(phib - phis).max() <= bound * np.abs(phis - np.eye(n)).max()
