@@ -151,8 +151,6 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
     """The GNSS/INS filter branch of ``process log`` (logic in mavpost.fusion)."""
     if filter_name in ("loose", "gnss"):
         raise not_built(f"process log --filter {filter_name}")
-    if smoother == "rts":
-        raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
     from mavpost.fusion.config import load_config
     from mavpost.fusion.filter import parse_outage, resample, run_filter
@@ -166,7 +164,12 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
         echo_warnings(log)
         cfg = load_config(filter_name, log.meta.sensor_specs, config_path)
         with bar.step(f"{filter_name} filter"):
-            result = run_filter(log, cfg, windows)
+            result = run_filter(log, cfg, windows, store_rts=smoother == "rts")
+        if smoother == "rts":
+            from mavpost.fusion.rts import rts_smooth
+
+            with bar.step("RTS smoother"):
+                result = rts_smooth(result)
         if smoother == "gtsam":
             from mavpost.fusion.smoother import run_smoother
 

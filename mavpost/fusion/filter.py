@@ -132,6 +132,7 @@ class ForwardStore:
             to this one (identity for the first epoch of a segment).
         segment: (E,) covariance segment: the covariance is reset where it changes
             (heading acquisition), so a smoother does not cross it.
+        t_s: (E,) GPS time of the solution row holding the post-update state, s.
     """
 
     n: int
@@ -140,6 +141,7 @@ class ForwardStore:
     dx: FloatArray
     phi: FloatArray
     segment: npt.NDArray[np.int64]
+    t_s: FloatArray
 
 
 def _rz(a: float) -> FloatArray:
@@ -493,7 +495,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     if store:
         E = len(ep_t)
         fs = ForwardStore(n, st_prior[:E], st_post[:E], st_dx[:E], st_phi[:E],
-                          np.asarray(ep_seg, dtype=np.int64))
+                          np.asarray(ep_seg, dtype=np.int64), t_imu[np.asarray(ep_i, dtype=int)])
     return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo,
                         fs)
 
