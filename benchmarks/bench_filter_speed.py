@@ -1,28 +1,43 @@
-"""Speed of the filter's compiled inertial loop (strapdown + 20-state covariance).
+"""Throughput of the filter's compiled core on a simulated one-hour flight.
 
-Runs :func:`mavpost.fusion.errormodel.propagate` over one simulated hour of 100 Hz IMU
-samples (360 000, a level flight at 25 m/s with a slow turn) with the 27×27 covariance
-of the 20-state filter plus its clone, and the bare compiled strapdown over the same
-samples as the peer in the same process (the house rule: ratios, not absolute times, on
-a shared machine).  Reports samples per second, the ratio and the memory of the output
-arrays.  The per-epoch GNSS updates run in Python and are not in this figure (see the
-accuracy benchmark's run times).
+One hour of 100 Hz IMU samples (360 000; level flight at 25 m/s in a slow turn) with
+GNSS updates at 4 Hz (14 400 epochs, 8 satellites: 8 pseudoranges and 8 TDCP rows per
+epoch) through exactly what :func:`mavpost.fusion.filter.run_filter` runs per epoch:
+:func:`mavpost.fusion.errormodel.propagate` (strapdown at every sample, 20 + 7 state
+covariance once per 0.25 s interval) then :func:`mavpost.fusion.filter.epoch_kernel`
+(rows, χ² gate, sequential Joseph updates, closed-loop reset, clone), in the compiled
+epoch loop :func:`mavpost.fusion.filter.run_aided_epochs` called in chunks of 200 epochs,
+as run_filter does once the heading is known.  The GNSS rows are synthetic (satellites fixed in
+ECEF, measurements from the bare strapdown trajectory, so every row passes the gate).
+Peer in the same process: the bare compiled strapdown over the same samples (the house
+rule: ratios, not absolute times, on a shared machine).  Memory: the per-sample output
+arrays and the process's peak resident size.
 
-    python benchmarks/bench_filter_speed.py [--write]
+What this leaves out (measured by the accuracy benchmark's run times and RESULTS.md's
+profile of ``process log``): the GNSS preprocessing before the filter (SPP, TDCP
+velocity, corrected table) and the solution table at the end.
+
+    python benchmarks/bench_filter_speed.py [--write] [--hours 1]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import resource
 import time
 
 import numpy as np
 
 from benchmarks._common import machine, write_section
 from mavpost.fusion import errormodel as em
+from mavpost.fusion.filter import CLONE_IDX, NCLONE_F, run_aided_epochs
 from mavpost.fusion.states import StateLayout
+from mavpost.geo.frames import ecef_from_lla
+from mavpost.gnss.models import range_kernel
 from mavpost.ins import strapdown as sd
+
+N_SAT = 8
 
 
 def main() -> None:
@@ -38,46 +53,95 @@ def main() -> None:
     f[:, 2] = -9.81
     f[:, 1] = 25.0 * math.radians(3.0)
     lay = StateLayout(20)
+    nst, m = lay.n, lay.n_aug
     rows, cols = em.sparsity(lay)
-    qd = np.full(lay.n, 1e-6)
+    qd = np.full(nst, 1e-6)
     x0 = sd.NavState.from_euler(1.4e9, math.radians(52.3), math.radians(10.5), 100.0,
                                 [25.0, 0.0, 0.0], 0.0, 0.0, 0.0).to_array()
     out_nav = np.empty((n, sd.NX))
-    out_sig = np.empty((n, lay.n))
+    out_var = np.empty((n, nst))
     out_sens = np.empty((n, 11))
+    # GNSS epochs every 25 samples; rows from the bare strapdown trajectory
+    ref = sd._mechanise_kernel(t, w, f, 1.4e9, x0)
+    ep_i = np.arange(24, n, 25)
+    E = ep_i.size
+    r_ant = np.asarray(ecef_from_lla(ref[ep_i + 1, 0], ref[ep_i + 1, 1], ref[ep_i + 1, 2]))
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=(N_SAT, 3))
+    u[:, 2] = np.abs(u[:, 2]) + 0.5
+    r_s = r_ant[0] + 2.2e7 * u / np.linalg.norm(u, axis=1)[:, None]
+    rs_all = np.ascontiguousarray(np.tile(r_s, (E, 1)))
+    rho = range_kernel(rs_all, np.repeat(r_ant, N_SAT, axis=0))[0]
+    M = E * N_SAT
+    z_pr = rho.copy()
+    z_td = np.r_[np.zeros(N_SAT), rho[N_SAT:] - rho[:-N_SAT]]
+    starts = np.arange(0, M + 1, N_SAT, dtype=np.int64)
+    sat = np.tile(np.arange(N_SAT, dtype=np.int64), E)
+    zeros_m, ones_m = np.zeros(M), np.ones(M)
+    sig_pr, sig_td = np.full(M, 3.0), np.full(M, 0.004)
+    empty_i = np.zeros(E + 1, dtype=np.int64)
+    noise = np.array([10.83, 1.0, 1.0, 1.0])
+    lever = np.zeros(3)
+    cap = 3 * M + 16
 
-    def run_filter_loop() -> float:
-        P = np.eye(lay.n_aug) * 1e-2
+    def run_core() -> tuple[float, int]:
+        P = np.eye(m) * 1e-2
+        P[nst:, :] = P[CLONE_IDX, :]
+        P[:, nst:] = P[:, CLONE_IDX]
         x, sens = x0.copy(), np.zeros(11)
+        dx, uu, clone, w_b = np.zeros(m), np.zeros(m), np.zeros(NCLONE_F), np.zeros(3)
+        rec_i = np.zeros((cap, 5), dtype=np.int64)
+        rec_f = np.zeros((cap, 3))
+        rec_t = np.zeros(cap)
+        st = np.zeros((1, m, m))
+        phi = np.eye(nst)
+        ep = [np.zeros(E), np.zeros(E, dtype=np.int64), np.zeros(E, dtype=np.int64),
+              np.zeros(E, dtype=np.int64)]
+        ist = np.array([0, 0, 0, -10], dtype=np.int64)
+        tst = np.array([1.4e9])
         t0 = time.perf_counter()
-        em.propagate(x, sens, P, t, w, f, 0, n, 1.4e9, rows, cols, lay.n, qd, True,
-                     np.array([1e-5, 1e-5]), out_nav, out_sig, out_sens, np.eye(lay.n), False, 0.25)
-        return time.perf_counter() - t0
+        for e in range(0, E, 200):  # chunks, as run_filter (its progress bar)
+            run_aided_epochs(
+                e, min(e + 200, E), t[ep_i], np.zeros(E, dtype=np.bool_), ist, tst, 0, nst,
+                True, x, sens, P, dx, uu, lever, w_b, clone, noise, t, w, f, rows, cols, qd,
+                np.zeros(2), out_nav, out_var, out_sens, np.ones(n, dtype=np.int8), phi,
+                False, starts, sat, np.zeros(M, dtype=np.int64), ones_m, starts,
+                np.arange(M, dtype=np.int64), sat, z_pr, rs_all, zeros_m, zeros_m, sig_pr,
+                starts, sat, z_td, rs_all, rs_all, zeros_m, zeros_m, sig_td,
+                empty_i, sat[:0], zeros_m[:0], rs_all[:0], rs_all[:0], zeros_m[:0],
+                zeros_m[:0], rec_i, rec_f, rec_t, st, st, st[:, 0], st[:, :nst, :nst],
+                *ep)
+        dt = time.perf_counter() - t0
+        return dt, int(rec_i[:int(ist[1]), 2].sum())
 
     def run_strapdown() -> float:
         t0 = time.perf_counter()
         sd._mechanise_kernel(t, w, f, 1.4e9, x0)
         return time.perf_counter() - t0
 
-    em.propagate(x0.copy(), np.zeros(11), np.eye(lay.n_aug), t[:10], w[:10], f[:10], 0, 10,
-                 1.4e9, rows, cols, lay.n, qd, True, np.zeros(2), out_nav, out_sig, out_sens,
-                 np.eye(lay.n), False, 0.25)
-    sd._mechanise_kernel(t[:10], w[:10], f[:10], 1.4e9, x0)  # compile
-    tf = min(run_filter_loop() for _ in range(2))
+    # compile (cached on disk after the first run)
+    run_strapdown()
+    tf, used = min(run_core() for _ in range(2))
     ts = min(run_strapdown() for _ in range(2))
-    mem_mb = (out_nav.nbytes + out_sig.nbytes + out_sens.nbytes) / 1e6
+    with open("/proc/loadavg") as fh:
+        load = fh.read().split()[0]
+    mem_mb = (out_nav.nbytes + out_var.nbytes + out_sens.nbytes) / 1e6
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     text = "\n".join([
         "<!-- fusion-speed:start -->",
-        "## Filter inertial loop speed (`benchmarks/bench_filter_speed.py`)", "",
-        f"Machine: {machine()}.  ",
+        "## Filter core throughput (`benchmarks/bench_filter_speed.py`)", "",
+        f"Machine: {machine()}; load average {load} at the end (shared with the other "
+        "engineers' jobs: the ratio is the figure to trust).  ",
         "Command: `python benchmarks/bench_filter_speed.py --write`.", "",
-        f"{n} IMU samples (one hour at 100 Hz), 20 states + 7 clone states:", "",
-        "| loop | time s | samples/s |", "|---|---|---|",
-        f"| strapdown + F + Φ P Φᵀ + Q (propagate) | {tf:.2f} | {n / tf:,.0f} |",
+        f"{n} IMU samples (one hour at 100 Hz), 20 states + 7 clone states, GNSS at 4 Hz "
+        f"({E} epochs × {N_SAT} pseudoranges + {N_SAT} TDCP, {used} rows used), best of 2:",
+        "", "| loop | time s | IMU samples/s |", "|---|---|---|",
+        f"| filter core: strapdown + covariance per interval + compiled epoch loop "
+        f"| {tf:.2f} | {n / tf:,.0f} |",
         f"| strapdown alone (peer) | {ts:.2f} | {n / ts:,.0f} |", "",
-        f"Covariance cost: {tf / ts:.1f}× the bare strapdown.  Output arrays (state, 1σ, "
-        f"sensor states per sample): {mem_mb:.0f} MB.  The GNSS updates (4 Hz) run per "
-        "epoch in Python and are measured by the accuracy benchmark's run times.",
+        f"Filter core / bare strapdown: {tf / ts:.2f}× the time.  Output arrays (state, "
+        f"variances, sensor states per sample): {mem_mb:.0f} MB; peak resident size of the "
+        f"benchmark process {peak_mb:.0f} MB.",
         "<!-- fusion-speed:end -->"])
     print(text)
     if args.write:

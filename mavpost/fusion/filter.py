@@ -370,10 +370,14 @@ def run_filter(log: FlightLog, config: FilterConfig,
     st_dx = np.zeros((ns_, m))
     st_phi = np.zeros((ns_, n, n))
     phi = np.eye(n)
-    ep_t: list[float] = []
-    ep_i: list[int] = []
-    ep_n: list[int] = []
-    ep_seg: list[int] = []
+    ep_t = np.zeros(n_ep)
+    ep_i = np.zeros(n_ep, dtype=np.int64)
+    ep_n = np.zeros(n_ep, dtype=np.int64)
+    ep_seg = np.zeros(n_ep, dtype=np.int64)
+    n_st = 0
+    withheld_ep = np.array([any(a <= t < b for a, b in out_windows)
+                            for t in t_ep_all.tolist()], dtype=np.bool_)
+    e_skip = 0
     segment = 0
     u = np.zeros(m)
     dx = np.zeros(m)
@@ -385,6 +389,28 @@ def run_filter(log: FlightLog, config: FilterConfig,
     w_b = np.zeros(3)
 
     for e in range(n_ep):
+        if yaw_free:
+            # heading known: the rest runs compiled, in chunks (for the progress bar)
+            if e < e_skip:
+                continue
+            e_skip = min(e + 200, n_ep)
+            ist = np.array([i_cur, k_rec, n_st, clone_epoch], dtype=np.int64)
+            tst = np.array([t_nav])
+            run_aided_epochs(
+                e, e_skip, t_ep_all, withheld_ep, ist, tst, segment, n, use_tdcp, x_nav,
+                sens, P, dx, u, lever, w_b, clone, noise, t_imu, w_imu, f_imu, rows_f,
+                cols_f, qd, k_sf, out_nav, out_sig, out_sens, aiding, phi, store,
+                tab.ep_start, tab_sat, tab_slip, white_sig, tab.pr_start, pr.row, pr.sat,
+                pr.pr_m, pr.r_s_e_m, pr.dts_m, pr.delay_m, pr.sigma_m, tab.iv_start,
+                iv.sat, iv.z_m, iv.r_s0_e_m, iv.r_s1_e_m, iv.ddts_m, iv.ddelay_m,
+                iv.sigma_m, tab.dop_start, dop.sat, dop.z_mps, dop.r_s_e_m, dop.v_s_e_mps,
+                dop.dts_rate_mps, dop.sigma_mps, rec_i, rec_f, rec_t, st_prior, st_post,
+                st_dx, st_phi, ep_t, ep_i, ep_n, ep_seg)
+            i_cur, k_rec, n_st, clone_epoch = (int(a) for a in ist)
+            t_nav = float(tst[0])
+            if progress is not None:
+                progress(e_skip / n_ep)
+            continue
         t_e = float(t_ep_all[e])
         if t_e < t_nav:
             continue
@@ -397,7 +423,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
             i_cur = i1
         if progress is not None and e % 200 == 0:
             progress(e / n_ep)
-        withheld = any(a <= t_e < b for a, b in out_windows)
+        withheld = bool(withheld_ep[e])
         # heading acquisition (static start)
         if not yaw_free:
             ge = int(np.argmin(np.abs(gi.t - t_e)))
@@ -447,7 +473,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
             continue
         if use_tdcp is False and i_cur > 0:
             w_b[:] = w_imu[i_cur - 1] - sens[0:3]
-        j_st = len(ep_t) if store else 0
+        j_st = n_st if store else 0
         k0 = k_rec
         k_rec, n_used = epoch_kernel(
             e, t_e, t_nav, n, use_tdcp, clone_epoch == e - 1, yaw_free, x_nav, sens, P, dx,
@@ -466,10 +492,8 @@ def run_filter(log: FlightLog, config: FilterConfig,
             out_sens[i_cur - 1] = sens
             out_sig[i_cur - 1] = np.diag(P)[:n]
         clone_epoch = e
-        ep_t.append(t_e)
-        ep_i.append(i_cur - 1)
-        ep_n.append(n_used)
-        ep_seg.append(segment)
+        ep_t[n_st], ep_i[n_st], ep_n[n_st], ep_seg[n_st] = t_e, i_cur - 1, n_used, segment
+        n_st += 1
     if i_cur < N:
         em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, N, t_nav, rows_f, cols_f,
                      n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens, phi, False, COV_DT_S)
@@ -490,12 +514,13 @@ def run_filter(log: FlightLog, config: FilterConfig,
         "reason": np.asarray(REJECT_REASONS, dtype=object)[ri[:, 3]], "slip": ri[:, 4] == 1,
         "innovation": rec_f[:k_rec, 0], "innovation_var": rec_f[:k_rec, 1],
         "sigma": rec_f[:k_rec, 2]})
-    epochs = pd.DataFrame({"t_gps_s": ep_t, "imu_index": ep_i, "n_used": ep_n})
+    epochs = pd.DataFrame({"t_gps_s": ep_t[:n_st], "imu_index": ep_i[:n_st],
+                           "n_used": ep_n[:n_st]})
     fs = None
     if store:
-        E = len(ep_t)
+        E = n_st
         fs = ForwardStore(n, st_prior[:E], st_post[:E], st_dx[:E], st_phi[:E],
-                          np.asarray(ep_seg, dtype=np.int64), t_imu[np.asarray(ep_i, dtype=int)])
+                          ep_seg[:E].copy(), t_imu[ep_i[:E]])
     return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo,
                         fs)
 
@@ -744,6 +769,94 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
     clone[4:13] = Cne.reshape(9)
     clone[13:16] = l_n
     return k, n_used
+
+
+
+@njit(cache=True)
+def run_aided_epochs(e0: int, e1: int, t_ep: FloatArray, withheld: npt.NDArray[np.bool_],
+               ist: IntArray, tst: FloatArray, segment: int, n: int, use_tdcp: bool,
+               x_nav: FloatArray, sens: FloatArray, P: FloatArray, dx: FloatArray,
+               u: FloatArray, lever: FloatArray, w_b: FloatArray, clone: FloatArray,
+               noise: FloatArray, t_imu: FloatArray, w_imu: FloatArray, f_imu: FloatArray,
+               rows_f: IntArray, cols_f: IntArray, qd: FloatArray, k_sf: FloatArray,
+               out_nav: FloatArray, out_var: FloatArray, out_sens: FloatArray,
+               aiding: npt.NDArray[np.int8], phi: FloatArray, store: bool,
+               ep_start: IntArray, tab_sat: IntArray, tab_slip: IntArray,
+               white_sig: FloatArray,
+               pr_start: IntArray, pr_row: IntArray, pr_sat: IntArray, pr_z: FloatArray,
+               pr_rs: FloatArray, pr_dts: FloatArray, pr_delay: FloatArray,
+               pr_sig: FloatArray,
+               iv_start: IntArray, iv_sat: IntArray, iv_z: FloatArray, iv_rs0: FloatArray,
+               iv_rs1: FloatArray, iv_ddts: FloatArray, iv_ddelay: FloatArray,
+               iv_sig: FloatArray,
+               dp_start: IntArray, dp_sat: IntArray, dp_z: FloatArray, dp_rs: FloatArray,
+               dp_vs: FloatArray, dp_dtsr: FloatArray, dp_sig: FloatArray,
+               rec_i: IntArray, rec_f: FloatArray, rec_t: FloatArray,
+               st_prior: FloatArray, st_post: FloatArray, st_dx: FloatArray,
+               st_phi: FloatArray, ep_t: FloatArray, ep_i: IntArray, ep_n: IntArray,
+               ep_seg: IntArray) -> None:
+    """Epochs e0 … e1−1 once the heading is known: propagate to each epoch, then its
+    updates (:func:`epoch_kernel`), or record it as withheld (outage).  The loop
+    :func:`run_filter` runs in Python before the heading is known, compiled: the
+    changing scalars travel in ``ist`` (IMU index, record count, stored epochs, epoch of
+    the clone) and ``tst`` (time of the state)."""
+    i_cur, k_rec, n_st, clone_epoch = ist[0], ist[1], ist[2], ist[3]
+    t_nav = tst[0]
+    for e in range(e0, e1):
+        t_e = t_ep[e]
+        if t_e < t_nav:
+            continue
+        i1 = np.searchsorted(t_imu, t_e + 1e-6, side="right")
+        i_last = i_cur
+        if i1 > i_cur:
+            t_nav = em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, i1, t_nav,
+                                 rows_f, cols_f, n, qd, True, k_sf, out_nav, out_var,
+                                 out_sens, phi, store, COV_DT_S)
+            i_cur = i1
+        if withheld[e]:
+            for i in range(i_last, i_cur):
+                aiding[i] = 0
+            for r in range(ep_start[e], ep_start[e + 1]):
+                _record(rec_i, rec_f, k_rec, tab_sat[r], KIND_PR, 0, R_OUTAGE,
+                        1 if tab_slip[r] != 0 else 0, math.nan, math.nan, math.nan)
+                rec_t[k_rec] = t_e
+                k_rec += 1
+            clone_epoch = -10
+            continue
+        if i_cur > 0:
+            for i in range(3):
+                w_b[i] = w_imu[i_cur - 1, i] - sens[i]
+        j_st = n_st if store else 0
+        k0 = k_rec
+        k_rec, n_used = epoch_kernel(
+            e, t_e, t_nav, n, use_tdcp, clone_epoch == e - 1, True, x_nav, sens, P, dx, u,
+            lever, w_b, clone, noise, tab_sat, tab_slip, white_sig, pr_start, pr_row,
+            pr_sat, pr_z, pr_rs, pr_dts, pr_delay, pr_sig, iv_start, iv_sat, iv_z,
+            iv_rs0, iv_rs1, iv_ddts, iv_ddelay, iv_sig, dp_start, dp_sat, dp_z, dp_rs,
+            dp_vs, dp_dtsr, dp_sig, rec_i, rec_f, k_rec, st_prior[j_st], st_post[j_st],
+            st_dx[j_st], store)
+        for k in range(k0, k_rec):
+            rec_t[k] = t_e
+        if store:
+            for i in range(n):
+                for j in range(n):
+                    st_phi[j_st, i, j] = phi[i, j]
+                    phi[i, j] = 1.0 if i == j else 0.0
+        if i_cur > 0:
+            for i in range(x_nav.size):
+                out_nav[i_cur - 1, i] = x_nav[i]
+            for i in range(sens.size):
+                out_sens[i_cur - 1, i] = sens[i]
+            for i in range(n):
+                out_var[i_cur - 1, i] = P[i, i]
+        clone_epoch = e
+        ep_t[n_st] = t_e
+        ep_i[n_st] = i_cur - 1
+        ep_n[n_st] = n_used
+        ep_seg[n_st] = segment
+        n_st += 1
+    ist[0], ist[1], ist[2], ist[3] = i_cur, k_rec, n_st, clone_epoch
+    tst[0] = t_nav
 
 
 

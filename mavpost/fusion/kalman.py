@@ -28,14 +28,21 @@ from numba import njit
 def innovation_variance(P: np.ndarray, h: np.ndarray, r: float, u: np.ndarray) -> float:
     """s = h P hᵀ + r; fills u = P hᵀ (scratch, (m,)).  h is a dense (m,) row."""
     m = P.shape[0]
+    nz = np.empty(m, dtype=np.int64)  # the row's non-zeros (a GNSS row has about 10)
+    k = 0
+    for j in range(m):
+        if h[j] != 0.0:
+            nz[k] = j
+            k += 1
     s = r
     for i in range(m):
         acc = 0.0
-        for j in range(m):
-            if h[j] != 0.0:
-                acc += P[i, j] * h[j]
+        for jj in range(k):
+            j = nz[jj]
+            acc += P[i, j] * h[j]
         u[i] = acc
-        s += h[i] * acc
+    for jj in range(k):
+        s += h[nz[jj]] * u[nz[jj]]
     return s
 
 
@@ -54,13 +61,17 @@ def joseph_update(P: np.ndarray, dx: np.ndarray, h: np.ndarray, y: float, r: flo
     nu = y
     for i in range(m):
         nu -= h[i] * dx[i]
+    inv_s = 1.0 / s
     for i in range(m):
-        dx[i] += u[i] / s * nu
+        dx[i] += u[i] * inv_s * nu
+    # the product is symmetric: the upper triangle, mirrored
     for i in range(m):
-        ki = u[i] / s
-        for j in range(m):
-            kj = u[j] / s
-            P[i, j] += -ki * u[j] - u[i] * kj + s * ki * kj
+        ki = u[i] * inv_s
+        for j in range(i, m):
+            kj = u[j] * inv_s
+            a = P[i, j] - ki * u[j] - u[i] * kj + s * ki * kj
+            P[i, j] = a
+            P[j, i] = a
     return nu
 
 
