@@ -1,6 +1,7 @@
 """Accuracy of the forward GNSS/INS filter variants on the bundled sample flight.
 
-Runs tdcp20, tdcp17, doppler20 and doppler17 on the sample flight and compares each
+Runs tdcp20, tdcp17, doppler20 and doppler17, and tdcp20/tdcp17 with the RTS smoother
+(``+rts``), on the sample flight and compares each
 solution with the truth file (truth is read here only, never by the filter), from
 100 s (after take-off) to the end: attitude error 1σ (standard deviation) and RMS per
 axis, the share of |roll error| < 0.5°, velocity and position RMS per NED axis, and the
@@ -20,6 +21,7 @@ from benchmarks._common import machine, write_section
 from mavpost.formats.registry import open_log
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
+from mavpost.fusion.rts import rts_smooth
 from mavpost.sample_data import sample_data_dir
 from tests.flights import truth_errors
 
@@ -27,7 +29,8 @@ from tests.flights import truth_errors
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--write", action="store_true")
-    ap.add_argument("--variants", default="tdcp20,tdcp17,doppler20,doppler17")
+    ap.add_argument("--variants",
+                    default="tdcp20,tdcp17,doppler20,doppler17,tdcp20+rts,tdcp17+rts")
     args = ap.parse_args()
     d = sample_data_dir()
     t = time.perf_counter()
@@ -40,7 +43,11 @@ def main() -> None:
              "|---|---|---|---|---|---|---|---|"]
     for v in args.variants.split(","):
         t = time.perf_counter()
-        res = run_filter(log, load_config(v, log.meta.sensor_specs))
+        base, _, smoother = v.partition("+")
+        res = run_filter(log, load_config(base, log.meta.sensor_specs),
+                         store_rts=smoother == "rts")
+        if smoother == "rts":
+            res = rts_smooth(res)
         dt = time.perf_counter() - t
         e = truth_errors(res.solution.table, z, 100.0)
         a = e["att_deg"]
