@@ -57,7 +57,3 @@ class DataError(MavpostError):
     exit_code = 3
 
 
-class NotBuiltError(MavpostError):
-    """A command that exists but whose implementation has not been built yet."""
-
-    exit_code = 4

@@ -11,15 +11,9 @@ from typing import Any, TypeVar
 
 import click
 
-from mavpost.errors import ConfigError, NotBuiltError
+from mavpost.errors import ConfigError
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def not_built(what: str) -> NotBuiltError:
-    """The error of a command whose implementation is not in this version yet."""
-    return NotBuiltError(f"{what} is not available in this version of mavpost yet; "
-                         "no result was written")
 
 
 def progress_option(func: F) -> F:

@@ -9,7 +9,6 @@ import click
 from mavpost.cli.common import (
     Progress,
     echo_warnings,
-    not_built,
     progress_option,
     reader_options,
     reader_options_from,
@@ -179,8 +178,6 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
 
         raise ConfigError(f"--smoother {smoother} runs over the tightly-coupled filters; "
                           f"use --smoother none with --filter {filter_name}")
-    if smoother == "rts":
-        raise not_built(f"process log --smoother {smoother}")
     from mavpost.formats.registry import open_log
     from mavpost.fusion.config import FilterConfig, filter_gnss_model, load_config
     from mavpost.fusion.filter import parse_outage, resample, run_filter
@@ -211,7 +208,12 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
 
                 result = run_gnss_filter(log, cfg, windows)
             else:
-                result = run_filter(log, cfg, windows)
+                result = run_filter(log, cfg, windows, store_rts=smoother == "rts")
+        if smoother == "rts":
+            from mavpost.fusion.rts import rts_smooth
+
+            with bar.step("RTS smoother"):
+                result = rts_smooth(result)
         if smoother == "gtsam":
             from mavpost.fusion.smoother import run_smoother
 

@@ -11,11 +11,14 @@ gain needs a division by the scalar innovation variance instead of a matrix inve
 
 The Joseph product is expanded so that it costs O(m²) for an (m, m) P:
 with u = P hᵀ (= k s), (I − k h) P (I − k h)ᵀ + r k kᵀ = P − k uᵀ − u kᵀ + (s) k kᵀ.
-Compiled with numba; the innovation test (χ² gate) is left to the caller, which
-needs s before deciding.
+Compiled with numba.  :func:`sequential_updates` processes all rows of an epoch in one
+compiled call: each row is first tested against the χ²(1) gate with its innovation
+variance, then applied.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -25,14 +28,21 @@ from numba import njit
 def innovation_variance(P: np.ndarray, h: np.ndarray, r: float, u: np.ndarray) -> float:
     """s = h P hᵀ + r; fills u = P hᵀ (scratch, (m,)).  h is a dense (m,) row."""
     m = P.shape[0]
+    nz = np.empty(m, dtype=np.int64)  # the row's non-zeros (a GNSS row has about 10)
+    k = 0
+    for j in range(m):
+        if h[j] != 0.0:
+            nz[k] = j
+            k += 1
     s = r
     for i in range(m):
         acc = 0.0
-        for j in range(m):
-            if h[j] != 0.0:
-                acc += P[i, j] * h[j]
+        for jj in range(k):
+            j = nz[jj]
+            acc += P[i, j] * h[j]
         u[i] = acc
-        s += h[i] * acc
+    for jj in range(k):
+        s += h[nz[jj]] * u[nz[jj]]
     return s
 
 
@@ -51,10 +61,58 @@ def joseph_update(P: np.ndarray, dx: np.ndarray, h: np.ndarray, y: float, r: flo
     nu = y
     for i in range(m):
         nu -= h[i] * dx[i]
-    k = u / s
+    inv_s = 1.0 / s
     for i in range(m):
-        dx[i] += k[i] * nu
+        dx[i] += u[i] * inv_s * nu
+    # the product is symmetric: the upper triangle, mirrored
     for i in range(m):
-        for j in range(m):
-            P[i, j] += -k[i] * u[j] - u[i] * k[j] + s * k[i] * k[j]
+        ki = u[i] * inv_s
+        for j in range(i, m):
+            kj = u[j] * inv_s
+            a = P[i, j] - ki * u[j] - u[i] * kj + s * ki * kj
+            P[i, j] = a
+            P[j, i] = a
     return nu
+
+
+USED = 0
+"""Outcome of a row in :func:`sequential_updates`: applied."""
+GATED = 1
+"""Outcome: rejected by the innovation test."""
+MISSING = 2
+"""Outcome: no finite innovation (measurement or prediction missing)."""
+
+
+@njit(cache=True)
+def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarray,
+                       r: np.ndarray, r_gate: np.ndarray, gate: float, u: np.ndarray,
+                       outcome: np.ndarray, nu_out: np.ndarray, s_out: np.ndarray) -> int:
+    """Sequential scalar updates of rows H (S, m) with innovations y at the nominal state.
+
+    Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
+    (``r_gate`` the single-epoch variance, ``r`` the one the update uses).  Writes per
+    row the outcome (:data:`USED`, :data:`GATED`, :data:`MISSING`), the innovation and
+    its variance h P hᵀ + r (NaN when missing); returns the number of rows used.
+    """
+    n_used = 0
+    m = P.shape[0]
+    for j in range(H.shape[0]):
+        if not math.isfinite(y[j]):
+            outcome[j] = MISSING
+            nu_out[j] = math.nan
+            s_out[j] = math.nan
+            continue
+        h = H[j]
+        s = innovation_variance(P, h, r[j], u)
+        nu = y[j]
+        for i in range(m):
+            nu -= h[i] * dx[i]
+        nu_out[j] = nu
+        s_out[j] = s
+        if nu * nu / (s - r[j] + r_gate[j]) > gate:
+            outcome[j] = GATED
+            continue
+        joseph_update(P, dx, h, y[j], r[j], s, u)
+        outcome[j] = USED
+        n_used += 1
+    return n_used

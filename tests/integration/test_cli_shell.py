@@ -6,7 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from click.testing import CliRunner
 
 from mavpost import __version__
@@ -20,21 +19,6 @@ def test_version_and_help() -> None:
     assert r.exit_code == 0
     for group in ("process", "compare", "report", "plan", "simulate", "inspect", "demo"):
         assert group in r.output
-
-
-@pytest.mark.parametrize("args", [
-    ["process", "log", "{f}", "--smoother", "rts", "-o", "{out}"],
-])
-def test_commands_not_built_yet_say_so_and_write_nothing(args: list[str], tmp_path: Path) -> None:
-    f = tmp_path / "in.txt"
-    f.write_text("x\n")
-    out = tmp_path / "out"
-    argv = [a.format(f=f, out=out) for a in args]
-    r = CliRunner().invoke(cli, argv)
-    assert r.exit_code == 4
-    assert "not available in this version" in r.output and r.output.count("\n") == 1
-    assert "Traceback" not in r.output
-    assert not out.exists()
 
 
 def test_error_is_one_line_and_debug_shows_the_traceback(tmp_path: Path) -> None:
