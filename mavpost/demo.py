@@ -1,18 +1,19 @@
 """The demo: the main job on the bundled sample flight.
 
 It reads the sample flight (RINEX observation and navigation files and the MCAP log),
-runs every estimator of :data:`ESTIMATORS` on it (the 17- and 20-state GNSS/INS filters
-aided by pseudoranges and time-differenced carrier phase, and the GNSS-only solution) and
-writes each solution as a solution CSV (the filters at 10 Hz), compares them with the
-flight's reference navigation system (boresight estimated, the antenna lever arm from the
-log), and writes the comparison as JSON and the HTML
-report.  Adding an estimator to the demo is one :class:`Estimator` entry.
+runs the estimators of :data:`DEFAULT_ESTIMATORS` on it (the 17- and 20-state GNSS/INS
+filters aided by pseudoranges and time-differenced carrier phase, and the GTSAM
+smoother seeded by the 20-state filter; the GNSS-only solution on request) and writes
+each solution as a solution CSV (the filters at 10 Hz, the smoother at the 4 Hz GNSS
+epochs), compares them with the flight's reference navigation system (boresight
+estimated, the antenna lever arm from the log), and writes the comparison as JSON and
+the HTML report.  Adding an estimator to the demo is one :class:`Estimator` entry.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,11 +38,15 @@ SAMPLE_FILES = ("flight.obs", "flight.nav", "flight.mcap")
 
 @dataclass(frozen=True)
 class EstimatorRun:
-    """What an estimator gave: its solution and, for a filter, its measurement records
-    (``t_gps_s, sat, kind, used, reason, slip, innovation, innovation_var, sigma``)."""
+    """What an estimator gave: its solution and, for a filter or smoother, its
+    measurement records (``t_gps_s, sat, kind, used, reason, slip, innovation,
+    innovation_var, sigma``); ``result``: the estimator's full result (a forward
+    filter's :class:`~mavpost.fusion.filter.FilterResult` at the IMU rate, for the
+    estimators run after it)."""
 
     solution: NavSolution
     measurements: pd.DataFrame | None = None
+    result: Any = None
 
 
 @dataclass(frozen=True)
@@ -51,41 +56,67 @@ class Estimator:
     Attributes:
         name: its short name (solution file ``<name>_solution.csv``, table column).
         description: what it is, in words.
-        run: ``run(log) -> EstimatorRun``.
+        run: ``run(log, done) -> EstimatorRun``; ``done``: the runs of the estimators
+            before it, by name (a smoother takes its seed from a filter there).
     """
 
     name: str
     description: str
-    run: Callable[[FlightLog], EstimatorRun]
+    run: Callable[[FlightLog, Mapping[str, EstimatorRun]], EstimatorRun]
 
 
 REPORT_RATE_HZ = 10.0
 """Filter solutions are written and compared at this rate (the IMU's 100 Hz thinned)."""
 
+SMOOTHER_SEED = "tdcp20"
+"""The forward filter whose result seeds the smoother (run for it when not in the demo)."""
 
-def _gnss_only(log: FlightLog) -> EstimatorRun:
+
+def _gnss_only(log: FlightLog, done: Mapping[str, EstimatorRun]) -> EstimatorRun:
     return EstimatorRun(gnss_solution(log, GnssConfig()))
 
 
-def _filter(variant: str) -> Callable[[FlightLog], EstimatorRun]:
-    def run(log: FlightLog) -> EstimatorRun:
-        from mavpost.fusion.config import load_config
-        from mavpost.fusion.filter import resample, run_filter
+def _run_filter(variant: str, log: FlightLog) -> Any:
+    from mavpost.fusion.config import load_config
+    from mavpost.fusion.filter import run_filter
 
-        res = resample(run_filter(log, load_config(variant, log.meta.sensor_specs,
-                                                   toml_path=None)), REPORT_RATE_HZ)
-        return EstimatorRun(res.solution, res.measurements)
+    return run_filter(log, load_config(variant, log.meta.sensor_specs, toml_path=None))
+
+
+def _filter(variant: str) -> Callable[[FlightLog, Mapping[str, EstimatorRun]], EstimatorRun]:
+    def run(log: FlightLog, done: Mapping[str, EstimatorRun]) -> EstimatorRun:
+        from mavpost.fusion.filter import resample
+
+        full = _run_filter(variant, log)
+        res = resample(full, REPORT_RATE_HZ)
+        return EstimatorRun(res.solution, res.measurements, full)
     return run
+
+
+def _smoother(log: FlightLog, done: Mapping[str, EstimatorRun]) -> EstimatorRun:
+    from mavpost.fusion.smoother import run_smoother
+
+    prev = done.get(SMOOTHER_SEED)
+    seed = prev.result if prev is not None and prev.result is not None else \
+        _run_filter(SMOOTHER_SEED, log)
+    res = run_smoother(log, filter_result=seed)
+    sol = NavSolution(res.solution.table, res.solution.name, dict(res.solution.config))
+    return EstimatorRun(sol, res.measurements)
 
 
 ESTIMATORS: tuple[Estimator, ...] = (
     Estimator("tdcp17", "GNSS/INS filter, 17 states, pseudorange and time-differenced "
               "carrier phase", _filter("tdcp17")),
     Estimator("tdcp20", "GNSS/INS filter, 20 states (gyro drifts too)", _filter("tdcp20")),
+    Estimator("smoother", "GTSAM factor-graph smoother over the whole flight, seeded by "
+              "the 20-state filter", _smoother),
     Estimator("gnss", "GNSS only: single point positions, carrier-phase (TDCP) velocities",
               _gnss_only),
 )
-"""The estimators of the demo, in the order of the table; adding one is one entry."""
+"""The estimators the demo knows, in the order of the table; adding one is one entry."""
+
+DEFAULT_ESTIMATORS: tuple[Estimator, ...] = ESTIMATORS[:3]
+"""What ``mavpost demo`` runs unless told: the two filters and the smoother."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +149,7 @@ def load_sample_flight() -> FlightLog:
 def select_estimators(names: Sequence[str] = ()) -> tuple[Estimator, ...]:
     """The estimators named (all when none); ConfigError names the known ones."""
     if not names:
-        return ESTIMATORS
+        return DEFAULT_ESTIMATORS
     known = {e.name: e for e in ESTIMATORS}
     bad = [n for n in names if n not in known]
     if bad:
@@ -128,7 +159,7 @@ def select_estimators(names: Sequence[str] = ()) -> tuple[Estimator, ...]:
 
 
 def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = None,
-             estimators: tuple[Estimator, ...] = ESTIMATORS) -> DemoResult:
+             estimators: tuple[Estimator, ...] = DEFAULT_ESTIMATORS) -> DemoResult:
     """Process the sample flight into ``outdir`` (created if needed).
 
     Writes ``<name>_solution.csv`` per estimator, ``compare.json`` (the statistics),
@@ -145,9 +176,11 @@ def run_demo(outdir: str | Path, *, progress: Callable[[str], None] | None = Non
     files: list[Path] = []
     sols: list[NavSolution] = []
     measurements: dict[str, pd.DataFrame] = {}
+    done: dict[str, EstimatorRun] = {}
     for k, est in enumerate(estimators):
         say(f"[{k + 2}/{n_steps}] {est.name}: {est.description}")
-        run = est.run(log)
+        run = est.run(log, done)
+        done[est.name] = run
         sols.append(run.solution)
         if run.measurements is not None:
             measurements[est.name] = run.measurements

@@ -15,8 +15,8 @@ from mavpost.cli.common import progress_option
 @click.option("-o", "--outdir", "outdir_opt", type=click.Path(), default=None,
               help="Where the results go (same as OUTDIR).  [default: mavpost-demo]")
 @click.option("--estimator", "estimators", multiple=True,
-              help="Run only this estimator (tdcp17, tdcp20, gnss); may be repeated.  "
-              "[default: all]")
+              help="Run only this estimator (tdcp17, tdcp20, smoother, gnss); may be "
+              "repeated.  [default: tdcp17, tdcp20, smoother]")
 @progress_option
 def demo(outdir: str | None, outdir_opt: str | None, estimators: tuple[str, ...],
          progress: bool | None) -> None:

@@ -23,9 +23,14 @@ Space
 Boresight
     The reference reports ``C_nr`` of its own IMU frame r; the body attitude is
     ``C_nb = C_nr C_brᵀ``.  ``C_br`` is given (roll, pitch, yaw), assumed identity, or
-    estimated as the rotation average (chordal L2 mean, projected onto SO(3) by SVD) of
-    ``C_nb,solᵀ C_nr`` over the compared epochs — a constant rotation that also takes in
-    any constant attitude error of the solution, which is why it is reported.
+    estimated from ``C_nb,solᵀ C_nr`` over the compared epochs: weighted by the
+    attitude 1σ of the solution and the reference where the solution has them (so the
+    levelling on the ground and the epochs before the heading is observed, which a
+    filter reports with a large 1σ, hardly count), else the plain rotation average
+    (chordal L2 mean, projected onto SO(3) by SVD).  The estimate is a constant rotation
+    that also takes in any constant attitude error of the solution — for a MEMS IMU the
+    rotation of its own sensing axes against its case (axis misalignment, a datasheet
+    figure of about 0.1°), which no filter can observe — which is why it is reported.
 
 Errors are solution minus reference, in the local NED frame of the reference:
 ``dn_m, de_m, dd_m``, ``dvn_mps, dve_mps, dvd_mps`` and the Euler-angle differences
@@ -47,6 +52,7 @@ import pandas as pd
 from mavpost.errors import ConfigError, DataError
 from mavpost.geo.rotations import (
     C_from_euler,
+    C_from_rotvec,
     angle_wrap,
     euler_from_C,
     euler_from_quat,
@@ -135,6 +141,8 @@ class Boresight:
         n: epochs the estimate used (0 unless estimated).
         spread_rad: RMS angle of the per-epoch rotations about the estimate (NaN unless
             estimated).
+        weighting: ``"1σ"`` (each epoch weighted by the solution's and the reference's
+            attitude 1σ), ``"unweighted"`` (no 1σ: rotation average) or ``""``.
     """
 
     C_br: FloatArray
@@ -142,6 +150,7 @@ class Boresight:
     source: str
     n: int = 0
     spread_rad: float = float("nan")
+    weighting: str = ""
 
 
 @dataclass(frozen=True)
@@ -254,25 +263,61 @@ def rotation_mean(C: FloatArray) -> FloatArray:
     return np.asarray(U @ D @ Vt, dtype=np.float64)
 
 
-def estimate_boresight(C_nb: FloatArray, C_nr: FloatArray) -> Boresight:
+def euler_cov_body(euler_rad: FloatArray, sigma_rad: FloatArray) -> FloatArray:
+    """(N, 3, 3) covariance of the body-frame attitude error of (N, 3) roll, pitch, yaw
+    with independent 1σ ``sigma_rad`` (N, 3).
+
+    A 3-2-1 Euler error δe turns the attitude by ``δψ_n = J δe`` in NED, with
+    ``J = [C_z(ψ) C_y(θ) x̂, C_z(ψ) ŷ, ẑ]``; in the body frame ``ε_b = C_bn δψ_n``.
+    """
+    r, p, y = euler_rad[:, 0], euler_rad[:, 1], euler_rad[:, 2]
+    cy, sy, cp, sp = np.cos(y), np.sin(y), np.cos(p), np.sin(p)
+    zero, one = np.zeros_like(y), np.ones_like(y)
+    J = np.stack([np.stack([cy * cp, sy * cp, -sp], axis=1),
+                  np.stack([-sy, cy, zero], axis=1),
+                  np.stack([zero, zero, one], axis=1)], axis=2)  # columns: roll, pitch, yaw
+    Jb = np.einsum("nji,njk->nik", _C(np.column_stack([r, p, y])), J)  # C_bn J
+    return np.asarray(np.einsum("nij,nj,nkj->nik", Jb, sigma_rad ** 2, Jb), dtype=np.float64)
+
+
+def _rotvec(C: FloatArray) -> FloatArray:
+    return np.asarray(rotvec_from_quat(quat_from_C(C)), dtype=np.float64)
+
+
+def estimate_boresight(C_nb: FloatArray, C_nr: FloatArray,
+                       cov_b: FloatArray | None = None) -> Boresight:
     """The constant ``C_br`` with ``C_nr ≈ C_nb C_br`` from (N, 3, 3) pairs.
 
-    Rotation average of ``C_nbᵀ C_nr``; then once more without the pairs more than
-    five RMS spreads from the first estimate (outliers such as a diverged epoch).
-    Raises DataError when no pair is given.
+    Each pair gives ``R = C_nbᵀ C_nr = exp([ε×]) C_br`` with ε the body-frame attitude
+    error of the pair.  Without ``cov_b``: the rotation average (chordal L2 mean) of the
+    R.  With ``cov_b`` (N, 3, 3), the covariance of ε (the solution's and the
+    reference's 1σ, :func:`euler_cov_body`): the weighted least-squares rotation,
+    ``min Σ εᵀ cov⁻¹ ε`` by Gauss-Newton from the mean — epochs where the solution says
+    its attitude is poor (levelling, heading not yet observed) weigh little.  Then once
+    more without the pairs more than five RMS spreads from the first estimate (outliers
+    such as a diverged epoch).  Raises DataError when no pair is given.
     """
     if len(C_nb) == 0:
         raise DataError("no epoch with both attitudes to estimate the boresight from")
     R = np.einsum("nji,njk->nik", C_nb, C_nr)
+    W = None if cov_b is None else np.linalg.inv(cov_b)
     keep = np.ones(len(R), bool)
     for _ in range(2):
         C = rotation_mean(R[keep])
-        ang = np.linalg.norm(rotvec_from_quat(quat_from_C(np.einsum("ij,njk->nik", C.T, R))),
-                             axis=1)
+        if W is not None:
+            info = W[keep].sum(axis=0)
+            for _ in range(8):
+                eps = _rotvec(np.einsum("nij,kj->nik", R[keep], C))  # R Cᵀ = exp([ε×])
+                d = np.linalg.solve(info, np.einsum("nij,nj->i", W[keep], eps))
+                C = np.asarray(C_from_rotvec(d), dtype=np.float64) @ C
+                if float(np.linalg.norm(d)) < 1e-12:
+                    break
+        ang = np.linalg.norm(_rotvec(np.einsum("nij,kj->nik", R, C)), axis=1)
         rms = float(np.sqrt(np.mean(ang[keep] ** 2)))
         keep = ang <= max(5.0 * rms, 1e-9)
     r, p, y = euler_from_C(C)
-    return Boresight(C, (float(r), float(p), float(y)), "estimated", int(keep.sum()), rms)
+    return Boresight(C, (float(r), float(p), float(y)), "estimated", int(keep.sum()), rms,
+                     "unweighted" if W is None else "1σ")
 
 
 def given_boresight(euler_rad: Sequence[float] | None, source: str = "given") -> Boresight:
@@ -486,6 +531,7 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
 
     # attitude of the body from the reference (boresight applied later) or the solution
     e_sol = _cols(s, EULER)
+    sd_sol = _cols(s, ATT_SIGMA)
     if not bracket(t_ref, t, cfg.max_gap_s, cfg.tolerance_s)[2].any():
         span = (f"{t.min():.3f} .. {t.max():.3f}" if len(t) else "empty")
         rspan = (f"{t_ref.min():.3f} .. {t_ref.max():.3f}" if len(t_ref) else "empty")
@@ -501,7 +547,13 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
         both = np.isfinite(rf.euler).all(axis=1) & np.isfinite(e_sol).all(axis=1)
         if not both.any():  # the notes below say which of the two lacks attitude
             return given_boresight(None, "not estimated")
-        return estimate_boresight(_C(e_sol[both]), _C(rf.euler[both]))
+        with_sd = both & (np.isfinite(sd_sol) & (sd_sol > 0)).all(axis=1)
+        if not with_sd.any():
+            return estimate_boresight(_C(e_sol[both]), _C(rf.euler[both]))
+        # weighted by the 1σ of both (the reference's taken about the solution's angles)
+        cov = (euler_cov_body(e_sol[with_sd], sd_sol[with_sd])
+               + euler_cov_body(e_sol[with_sd], np.nan_to_num(rf.att_sd[with_sd])))
+        return estimate_boresight(_C(e_sol[with_sd]), _C(rf.euler[with_sd]), cov)
 
     def sol_transport(rf: _Ref) -> _Ref:
         """A reference without attitude carried with the solution's attitude."""
@@ -532,6 +584,12 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     rf = sol_transport(rf0)
     C_nb_ref = (_C(rf.euler) @ bs.C_br.T) if np.isfinite(rf.euler).any() else None
     err = _raw_errors(s, rf, C_nb_ref)
+    if bs.source == "estimated":
+        how = ("each epoch weighted by the attitude 1σ" if bs.weighting == "1σ"
+               else "the solution has no attitude 1σ: every epoch weighs the same")
+        notes.append(f"boresight estimated ({how}); it takes in any constant attitude "
+                     "error of the solution, for a MEMS IMU also the tilt of its sensing "
+                     "axes against its case (datasheet axis misalignment)")
     if not (ref_att and sol_att):
         who = "reference" if not ref_att else "solution"
         extra = " (no boresight estimated)" if cfg.boresight == "estimate" else ""

@@ -132,6 +132,7 @@ def comparison_json(c: Comparison, names: Sequence[str] | None = None) -> dict[s
                  "source": al.boresight.source}
             if al.boresight.source == "estimated":
                 b["epochs"] = al.boresight.n
+                b["weighting"] = al.boresight.weighting
                 b["spread_deg"] = float(np.degrees(al.boresight.spread_rad))
             d["boresight"] = b
         d.update(sc.stats)

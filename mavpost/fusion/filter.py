@@ -32,7 +32,9 @@ along the GNSS velocity, and the position is reset to the GNSS one.  Without a s
 period (a log that begins in the air) the filter starts at the first epoch above that
 speed: yaw = course over ground, pitch = flight-path angle, roll from the coordinated
 turn (tan φ = V χ̇ / g).  ``heading_valid`` in the solution and
-``t_heading_valid_gps_s`` in its config say when the heading became valid.
+``t_heading_valid_gps_s`` in its config say when the heading became valid; while the
+filter coasts before then, the horizontal position and velocity are NaN (they follow a
+guessed heading).
 
 **Outages** (``outages``, seconds from the log start) withhold all GNSS aiding inside
 the intervals; the solution's ``aiding`` column is 0 there.
@@ -554,6 +556,12 @@ def _solution(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatArray,
                             float(np.asarray(t)[min(max(heading_row - i_start, 0),
                                                     t.size - 1)]))] = 1
     yaw = np.where(heading_valid == 1, y, np.nan)
+    # coasting with the heading unknown: the horizontal velocity and position point along
+    # a guessed heading, not north/east; none is given rather than a wrong one
+    unknown = (heading_valid == 0) & np.maximum.accumulate(aiding[i_start:][ok] == 0)
+    for c in (0, 1, 3, 4):
+        nav[unknown, c] = np.nan
+        sig[unknown, c] = np.nan
     # σ of the Euler angles from δψ (NED): roll/pitch/yaw ≈ rotated tilt errors
     cy, sy = np.cos(y), np.sin(y)
     s_n, s_e, s_d = sig[:, 6], sig[:, 7], sig[:, 8]

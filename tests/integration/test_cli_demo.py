@@ -55,5 +55,5 @@ def test_demo_writes_solutions_comparison_and_report(tmp_path: Path) -> None:
 def test_demo_names_the_estimators_it_knows(tmp_path: Path) -> None:
     res = CliRunner().invoke(cli, ["demo", str(tmp_path / "d"), "--estimator", "kalman"])
     assert res.exit_code == 2
-    assert "unknown estimator kalman: choose from tdcp17, tdcp20, gnss" in res.output
+    assert "unknown estimator kalman: choose from tdcp17, tdcp20, smoother, gnss" in res.output
     assert not (tmp_path / "d").exists()

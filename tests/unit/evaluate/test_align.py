@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mavpost.errors import ConfigError, DataError
-from mavpost.evaluate.align import AlignConfig, align, estimate_boresight
-from mavpost.geo.rotations import C_from_euler, C_from_rotvec, euler_from_C
+from mavpost.evaluate.align import AlignConfig, align, estimate_boresight, euler_cov_body
+from mavpost.geo.rotations import C_from_euler, C_from_rotvec, euler_from_C, rotvec_from_C
 from mavpost.geo.time import utc_from_gps
 from mavpost.geo.wgs84 import meridian_radius, transverse_radius
 from mavpost.log import NavSolution
@@ -173,3 +173,48 @@ def test_matching_tolerance_and_gaps() -> None:
         AlignConfig(boresight="guess")
     with pytest.raises(ConfigError):
         AlignConfig(time_offset="later")
+
+
+def test_body_frame_attitude_covariance_matches_finite_differences() -> None:
+    """euler_cov_body: the body-frame rotation ε (C(e + δe) = C(e) exp([ε×])) of a
+    3-2-1 Euler error δe, against finite differences, per axis and at a steep attitude."""
+    e = np.array([[0.9, -0.6, 2.5], [-0.2, 1.2, -3.0]])
+    h = 1e-6
+    for k in range(3):
+        sd = np.zeros((2, 3))
+        sd[:, k] = 1.0
+        cov = euler_cov_body(e, sd)  # = j jᵀ for the column j of axis k
+        de = np.zeros(3)
+        de[k] = h
+        C0 = C_from_euler(e[:, 0], e[:, 1], e[:, 2])
+        C1 = C_from_euler(e[:, 0] + de[0], e[:, 1] + de[1], e[:, 2] + de[2])
+        j = rotvec_from_C(np.einsum("nji,njk->nik", C0, C1)) / h
+        np.testing.assert_allclose(cov, np.einsum("ni,nj->nij", j, j), atol=1e-8)
+
+
+def test_weighted_boresight_discounts_epochs_the_solution_says_are_poor() -> None:
+    """A filter-like solution: 60 s of levelling with a 1.5° tilt error that it reports
+    with a 1° 1σ, then 540 s with zero-mean 0.15° errors reported as 0.15°.  The 1σ
+    weighting recovers the boresight to well under 0.05°; the plain rotation average is
+    pulled by the levelling error (~0.15°)."""
+    rng = np.random.default_rng(11)
+    t = T0 + np.arange(0.0, 600.0, 0.1)
+    b = np.radians([0.1, -0.1, 0.3])
+    ref = circle(t, name="ref", C_br=C_from_euler(*b))
+    sol = circle(t)
+    e = sol.table[["roll_rad", "pitch_rad", "yaw_rad"]].to_numpy()
+    lev = (t - T0) < 60.0
+    err = rng.normal(0.0, np.radians(0.15), (len(t), 3))
+    err[lev] = np.radians([1.5, -1.5, 0.0]) + rng.normal(0.0, np.radians(0.05), (lev.sum(), 3))
+    e = e + err
+    sd = np.where(lev[:, None], np.radians(1.0), np.radians(0.15)) * np.ones((1, 3))
+    sol.table[["roll_rad", "pitch_rad", "yaw_rad"]] = e
+    sol.table[["roll_sigma_rad", "pitch_sigma_rad", "yaw_sigma_rad"]] = sd
+    w = align(sol, ref, AlignConfig(boresight="estimate")).boresight
+    assert w.weighting == "1σ"
+    assert np.max(np.abs(np.degrees(np.subtract(w.euler_rad, b)))) < 0.01
+    plain = NavSolution(sol.table.drop(columns=["roll_sigma_rad", "pitch_sigma_rad",
+                                                "yaw_sigma_rad"]), "sol", {})
+    u = align(plain, ref, AlignConfig(boresight="estimate")).boresight
+    assert u.weighting == "unweighted"
+    assert np.max(np.abs(np.degrees(np.subtract(u.euler_rad, b)))) > 0.1
