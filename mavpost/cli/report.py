@@ -32,16 +32,21 @@ def report() -> None:
 @alignment_options
 @click.option("--name", "names", multiple=True,
               help="Name of a solution (once per solution, in order).")
+@click.option("--plan-replay", "replays", multiple=True,
+              type=click.Path(exists=True, dir_okay=False),
+              help="A planner replay to include: the JSON of 'mavpost plan replay --json' "
+              "(may be repeated).")
 @click.option("--title", default="mavpost report", show_default=True, help="Page title.")
 def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
                 logs: tuple[str, ...], boresight: str, time_offset: str, ref_time: str,
                 lever_arm: str | None, ref_lever_arm: str, max_gap_s: float,
-                names: tuple[str, ...], title: str) -> None:
+                names: tuple[str, ...], replays: tuple[str, ...], title: str) -> None:
     """A self-contained HTML report of SOLUTION files (one file, figures embedded, opens
     offline): summary and configuration, the comparison with the reference (Table 1 and
     Figures 4–6 of the source paper), position and velocity errors, ground track, sky
     plot and measurement use, innovations (from a filter's SOLUTION.measurements.csv beside
-    its solution), estimated biases.  Sections whose data the inputs lack say so."""
+    its solution), estimated biases, planner replays (--plan-replay).  Sections whose data
+    the inputs lack say so."""
     import pandas as pd
 
     from mavpost.evaluate.reference import read_reference
@@ -49,9 +54,17 @@ def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
     from mavpost.fusion.output import measurements_path
     from mavpost.reports.assemble import report_inputs
     from mavpost.reports.html import write_html
+    from mavpost.reports.replays import read_replay_json
 
-    out = check_output_file(output, what="-o", inputs=[*solutions, *logs,
+    out = check_output_file(output, what="-o", inputs=[*solutions, *logs, *replays,
                                                        *([reference] if reference else [])])
+    plans = [read_replay_json(p) for p in replays]
+    by_name = {}
+    for rep in plans:
+        key, k = rep.name, 2
+        while key in by_name:
+            key, k = f"{rep.name} ({k})", k + 1
+        by_name[key] = rep
     log, la = log_lever_arm(logs)
     cfg = make_align_config(boresight, time_offset, ref_time, lever_arm, ref_lever_arm,
                             max_gap_s, la)
@@ -66,8 +79,10 @@ def report_html(solutions: tuple[str, ...], output: str, reference: str | None,
     options = {"solutions": list(solutions), "reference": reference, "log": list(logs),
                "boresight": boresight, "time_offset": time_offset, "reference_time": ref_time,
                "lever_arm": lever_arm or (list(la) if la else None),
-               "reference_lever_arm": ref_lever_arm, "max_gap_s": max_gap_s}
+               "reference_lever_arm": ref_lever_arm, "max_gap_s": max_gap_s,
+               "plan_replays": list(replays)}
     inp = report_inputs(sols, names=labels, reference=ref, log=log, align_config=cfg,
-                        options=options, title=title, measurements=measurements)
+                        options=options, title=title, measurements=measurements,
+                        planner_replays=by_name)
     write_html(out, inp)
     click.echo(f"wrote {Path(out)}")

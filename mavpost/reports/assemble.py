@@ -16,6 +16,7 @@ from mavpost.evaluate.compare import compare
 from mavpost.evaluate.gnss_use import gnss_use
 from mavpost.log import FlightLog, NavSolution
 from mavpost.reports.html import ReportInputs
+from mavpost.reports.replays import PlannerReplay
 
 
 def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | None = None,
@@ -23,12 +24,14 @@ def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | No
                   align_config: AlignConfig | None = None,
                   measurements: Mapping[str, pd.DataFrame] | None = None,
                   options: Mapping[str, Any] | None = None,
+                  planner_replays: Mapping[str, PlannerReplay] | None = None,
                   title: str = "mavpost report") -> ReportInputs:
     """Compare (when a reference is given), work out the GNSS measurement use (when a log
     with observations and ephemerides is given) and gather everything for
     :func:`~mavpost.reports.html.render_html`.  ``measurements``: per solution name, a
     filter's measurement records (``t_gps_s, sat, kind, used, reason, slip, innovation,
-    innovation_var``), for its innovations and per-satellite use.
+    innovation_var``), for its innovations and per-satellite use; ``planner_replays``:
+    replays (:func:`~mavpost.reports.replays.read_replay_json`) by name.
 
     Raises:
         DataError: a solution does not overlap the reference (see
@@ -52,6 +55,7 @@ def report_inputs(solutions: Sequence[NavSolution], *, names: Sequence[str] | No
                         innovations={k: innovations_table(m) for k, m in meas.items()},
                         measurement_use={k: measurement_use(m) for k, m in meas.items()},
                         options=dict(options or {}),
+                        planner_replays=dict(planner_replays or {}),
                         title=title)
 
 

@@ -37,6 +37,7 @@ from mavpost.fileio import atomic_output, jsonable
 from mavpost.geo.frames import ned_from_ecef
 from mavpost.log import FlightLog, NavSolution
 from mavpost.reports import figures
+from mavpost.reports.replays import PlannerReplay, replay_figure, summary_rows
 
 MAX_POINTS = 4000
 """Samples per line in a time-series figure (longer series are thinned evenly)."""
@@ -79,7 +80,8 @@ class ReportInputs:
             (the filter's innovations), when the estimator gave them.
         measurement_use: per solution name, per satellite ``sat, offered, used,
             rejected, slips`` of a filter's GNSS measurements.
-        planner_replays: per replay name, a figure of it, when present.
+        planner_replays: per replay name, a planner replay (the JSON of
+            ``mavpost plan replay --json``, :mod:`mavpost.reports.replays`), when given.
         options: the options of the command, echoed in the summary.
         title: the page title.
     """
@@ -93,7 +95,7 @@ class ReportInputs:
     gnss_note: str = ""
     innovations: Mapping[str, Any] = field(default_factory=dict)
     measurement_use: Mapping[str, Any] = field(default_factory=dict)
-    planner_replays: Mapping[str, Figure] = field(default_factory=dict)
+    planner_replays: Mapping[str, PlannerReplay] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     title: str = "mavpost report"
 
@@ -416,9 +418,29 @@ def _states(inp: ReportInputs) -> str:
 
 def _planning(inp: ReportInputs) -> str:
     if not inp.planner_replays:
-        return _note("No planner replay in the inputs.")
-    return "".join(_img(f, f"fig-planning-{k}", f"Planner replay: {n}")
-                   for k, (n, f) in enumerate(inp.planner_replays.items()))
+        return _note("No planner replay given (--plan-replay, the JSON of "
+                     "'mavpost plan replay --json').")
+    parts = []
+    for k, (name, rep) in enumerate(inp.planner_replays.items()):
+        d = rep.doc
+        cyc = rep.summary.get("cycles")
+        cyc = cyc if isinstance(cyc, Mapping) else {}
+        facts = (f"From {_e(rep.source)}: {_e(d.get('kind', '?'))} replay, "
+                 f"poses: {_e(d.get('pose_source', '?'))}; frame: {_e(d.get('frame', '?'))}; "
+                 f"scans {_e(d.get('n_scans', '?'))}, planning cycles "
+                 f"{_e(cyc.get('planning_cycles', '?'))}, with a goal "
+                 f"{_e(cyc.get('with_goal', '?'))}, straight path blocked "
+                 f"{_e(cyc.get('straight_path_blocked', '?'))}.")
+        rows = [[_e(x) for x in r] for r in summary_rows(rep)]
+        parts.append(f"<h3>{_e(name)}</h3><p>{facts}</p>")
+        parts.append(_table(["planner", "runs", "successes", "planning time [s]<br>"
+                             "median / p90 / max", "time to first [s]<br>median / p90 / max",
+                             "path length [m]<br>median / p90 / max",
+                             "smallest clearance [m]<br>min / median"], rows)
+                     if rows else _note("The replay holds no planner statistics."))
+        parts.append(_img(replay_figure(rep), f"fig-planning-{k}",
+                          f"Planner replay {name}: planned paths and clearances"))
+    return "".join(parts)
 
 
 _BUILDERS: dict[str, Callable[[ReportInputs], str]] = {

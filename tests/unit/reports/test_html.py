@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.figure import Figure
 
 from mavpost.evaluate.align import AlignConfig
 from mavpost.evaluate.gnss_use import GnssUse
@@ -17,6 +16,7 @@ from mavpost.geo.rotations import C_from_euler
 from mavpost.log import FlightLog, Metadata
 from mavpost.reports.assemble import report_inputs
 from mavpost.reports.html import SECTIONS, ReportInputs, render_html, write_html
+from mavpost.reports.replays import PlannerReplay, read_replay_json
 from tests.unit.evaluate.flights import T0, circle
 from tests.unit.reports.chromium import load_page
 
@@ -65,10 +65,30 @@ def _inputs() -> ReportInputs:
     use = GnssUse(sky, per, ep, np.full(len(ep), 6))
     innov = pd.DataFrame({"t_gps_s": t, "kind": "pseudorange", "value": rng.normal(0, 1, n),
                           "sigma": 1.0, "unit": "m"})
-    plan = Figure(figsize=(4, 3))
-    plan.add_subplot().plot([0, 1], [0, 1])
     return ReportInputs(**{**inp.__dict__, "gnss": use, "innovations": {"ins": innov},
-                           "planner_replays": {"replay": plan}})
+                           "planner_replays": {EVIL: PlannerReplay(EVIL, EVIL_IMG,
+                                                                   replay_doc(EVIL))}})
+
+
+def replay_doc(evil: str) -> dict:
+    """A replay JSON as ``mavpost plan replay --json`` writes it, with a hostile planner
+    name and pose source."""
+    rec = {"planner": "rrt-connect", "status": "success", "min_clearance_sensed_m": 0.8,
+           "min_clearance_true_m": None}
+    cycles = [{"scan": k, "t_gps_s": T0 + 2.0 * k, "start_m": [float(k), 0.0],
+               "goal_m": [k + 5.0, 3.0], "straight_path_blocked": k % 2 == 0,
+               "records": [rec, {**rec, "planner": evil, "min_clearance_sensed_m": 1.1}],
+               "paths_seed0": {"rrt-connect": [[k, 0.0], [k + 2.0, 2.5], [k + 5.0, 3.0]],
+                               evil: [[k, 0.0], [k + 5.0, 3.0]]}} for k in range(4)]
+    stats = {"min": 0.8, "median": 0.9, "p90": 1.0, "max": 1.1, "n": 4}
+    planners = {name: {"runs": 4, "successes": 4, "success_share": 1.0, "time_s": stats,
+                       "time_first_s": stats, "length_m": stats,
+                       "min_clearance_sensed_m": stats} for name in ("rrt-connect", evil)}
+    return {"what": "mavpost plan replay", "kind": "ground", "frame": evil,
+            "pose_source": evil, "truth_world": None, "n_scans": 40,
+            "summary": {"planners": planners, "cycles": {"planning_cycles": 4, "with_goal": 4,
+                                                         "straight_path_blocked": 2}},
+            "cycles": cycles}
 
 
 @pytest.fixture(scope="module")
@@ -191,3 +211,28 @@ def test_a_filters_records_give_innovations_and_per_satellite_use() -> None:
                                    "rejected": [0, n], "slips": [0, 1]}
     text = render_html(report_inputs([ins], measurements={"ins": m}))
     assert 'id="fig-filter-use-0"' in text and 'id="fig-innovations-0-0"' in text
+
+
+def test_a_planner_replay_json_goes_into_the_report(tmp_path: Path) -> None:
+    """The JSON of ``plan replay --json``: read back, its statistics in a table and its
+    paths and clearances drawn; a file that is not a replay is one error naming it."""
+    import json
+
+    from mavpost.errors import FormatError
+
+    path = tmp_path / "intel.json"
+    path.write_text(json.dumps(replay_doc("apf")))
+    rep = read_replay_json(path)
+    assert rep.name == "intel" and rep.summary["cycles"]["with_goal"] == 4
+    t = T0 + np.arange(0.0, 30.0, 0.25)
+    text = render_html(report_inputs([circle(t, name="ins")], planner_replays={"intel": rep}))
+    assert 'id="fig-planning-0"' in text and "<h3>intel</h3>" in text
+    assert "<td>rrt-connect</td><td>4</td><td>4 (100 %)</td><td>0.9 / 1 / 1.1</td>" in text
+    assert "straight path blocked 2" in text
+    bad = tmp_path / "other.json"
+    bad.write_text(json.dumps({"solutions": []}))
+    with pytest.raises(FormatError, match="not a planner replay"):
+        read_replay_json(bad)
+    bad.write_text("{")
+    with pytest.raises(FormatError, match="not JSON"):
+        read_replay_json(bad)
