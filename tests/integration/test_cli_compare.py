@@ -93,3 +93,23 @@ def test_report_html_writes_one_file(files: dict[str, Path], tmp_path: Path) -> 
     text = out.read_text()
     assert '<table class="table1">' in text and 'id="fig-cumulative-frequency"' in text
     assert [p.name for p in tmp_path.iterdir()] == ["r.html"]
+
+
+def test_report_html_embeds_planner_replays(files: dict[str, Path], tmp_path: Path) -> None:
+    from tests.unit.reports.test_html import replay_doc
+
+    rep = tmp_path / "intel_replay.json"
+    rep.write_text(json.dumps(replay_doc("rrt")))
+    out = tmp_path / "r.html"
+    res = CliRunner().invoke(cli, ["report", "html", str(files["kf20"]), "--plan-replay",
+                                   str(rep), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    assert "<h3>intel_replay</h3>" in text and 'id="fig-planning-0"' in text
+    bad = tmp_path / "not_a_replay.json"
+    bad.write_text("[]")
+    res = CliRunner().invoke(cli, ["report", "html", str(files["kf20"]), "--plan-replay",
+                                   str(bad), "-o", str(tmp_path / "x.html")])
+    assert res.exit_code == 2 and "not_a_replay.json" in res.output
+    assert "not a planner replay" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "x.html").exists()
