@@ -4,7 +4,8 @@ and how long comparison, report and demo take.
 * Sample flight: the simulation's truth (read here, never by processing) against the
   flight's reference system: the boresight estimate against the simulated one, the
   reference's noise as 1σ, and a known time offset put on the truth and estimated back.
-* Walk (real data): the GNSS-only solution against the receiver's RTK .pos.
+* Walk (real data): the GNSS-only solution against the receiver's RTK .pos, and the
+  tightly-coupled one when the consumer-MEMS profile (examples/mems_icm20948.toml) is there.
 * The demo's Table 1 (the filters against the reference).
 * Timings: ``compare`` of truth vs reference (8201 epochs against 41001 samples), the
   HTML report of the GNSS-only solution, the whole demo — taken on a machine shared with
@@ -39,7 +40,8 @@ from mavpost.reports.assemble import report_inputs
 from mavpost.reports.html import render_html
 from mavpost.sample_data import sample_data_dir
 
-WALK = Path(__file__).resolve().parents[2] / "shared" / "data" / "gnss_imu_walk_0827"
+ROOT = Path(__file__).resolve().parents[1]
+WALK = ROOT.parent / "shared" / "data" / "gnss_imu_walk_0827"
 START, END = "<!-- evaluate:start -->", "<!-- evaluate:end -->"
 
 
@@ -81,6 +83,24 @@ def sample_flight() -> dict[str, Any]:
             "t_compare_s": t_cmp}
 
 
+def walk_tightly_coupled(tmp: Path) -> NavSolution | None:
+    """The walk's tightly-coupled (tdcp20) solution by the command the README gives
+    (needs the consumer-MEMS profile examples/mems_icm20948.toml; None without it)."""
+    import subprocess
+
+    from mavpost.formats.solution_csv import read_solution_csv
+
+    prof = ROOT / "examples" / "mems_icm20948.toml"
+    if not prof.exists():
+        return None
+    out = tmp / "walk_tdcp20.csv"
+    subprocess.run([sys.executable, "-m", "mavpost", "process", "log",
+                    str(WALK / "gnss_1730.ubx"), str(WALK / "imu_1730.csv"),
+                    "--imu-mapping", str(ROOT / "examples" / "walk_0827_imu.toml"),
+                    "--config", str(prof), "-o", str(out), "--no-progress"], check=True)
+    return read_solution_csv(out)
+
+
 def walk() -> dict[str, Any] | None:
     if not (WALK / "gnss_1730.ubx").exists():
         return None
@@ -90,6 +110,16 @@ def walk() -> dict[str, Any] | None:
     sol = gnss_solution(log, GnssConfig(spp=SppConfig(systems=("G", "E"), iono="none")))
     ref = read_reference(WALK / "gnss_1730_sf.pos")
     out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as d:
+        tc = walk_tightly_coupled(Path(d))
+    if tc is not None:
+        c = compare([tc], ref, AlignConfig(ref_lever_arm_b_m="antenna"))
+        s = c.solutions[0]
+        out["tdcp20"] = {"h_p50_m": s.stats["position_m"]["horizontal"]["p50"],
+                         "h_rms_m": s.stats["position_m"]["horizontal"]["rms"],
+                         "v_rms_mps": [s.stats["velocity_mps"][k]["rms"]
+                                       for k in ("north", "east", "down")],
+                         "n": s.aligned.n_matched, "notes": list(s.aligned.notes)}
     for key, off in (("no_offset", "none"), ("offset", "estimate")):
         c = compare([sol], ref, AlignConfig(time_offset=off, ref_lever_arm_b_m="antenna"))
         s = c.solutions[0]
@@ -170,6 +200,17 @@ def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, Any]) -
             "the offset estimated the velocity agreement improves accordingly.",
             "",
         ]
+        if "tdcp20" in wk:
+            tc = wk["tdcp20"]
+            lines += [
+                "The walk's tightly-coupled solution (tdcp20 with the consumer-MEMS profile "
+                "`examples/mems_icm20948.toml`, the command of the README) against the same "
+                f"`.pos` (no time offset; {tc['n']} epochs compared; position and velocity "
+                f"only): horizontal p50 {tc['h_p50_m']:.2f} m, RMS {tc['h_rms_m']:.2f} m; "
+                "velocity RMS N / E / D " + " / ".join(f"{x:.3f}" for x in tc["v_rms_mps"])
+                + " m/s.  Notes: " + "; ".join(tc["notes"]) + ".",
+                "",
+            ]
     lines += [
         "### The demo's Table 1 (`mavpost demo`, boresight estimated)",
         "",
@@ -186,7 +227,7 @@ def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, Any]) -
         f"report of the GNSS-only solution: inputs (comparison, GNSS use by SPP) "
         f"{tm['report_inputs_s']:.2f}, HTML rendering {tm['render_html_s']:.2f} "
         f"({tm['html_mb']:.1f} MB); "
-        f"whole demo (two filters, GNSS-only, report of {tm['demo_html_mb']:.1f} MB): "
+        f"whole demo (two filters, smoother, report of {tm['demo_html_mb']:.1f} MB): "
         f"{tm['demo_s']:.1f}.",
         END,
     ]
