@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from mavpost.cli.main import cli
@@ -57,3 +58,23 @@ def test_demo_names_the_estimators_it_knows(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "unknown estimator kalman: choose from tdcp17, tdcp20, smoother, gnss" in res.output
     assert not (tmp_path / "d").exists()
+
+
+def test_the_sample_flight_is_found_where_pip_installs_it(tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plain (not editable) install has no source tree beside the package: the sample
+    flight is then under <prefix>/share/mavpost/sample_data (pyproject data-files)."""
+    import sys
+
+    import mavpost.sample_data as sd
+    from mavpost.errors import DataError
+
+    monkeypatch.delenv("MAVPOST_SAMPLE_DATA", raising=False)
+    monkeypatch.setattr(sd, "__file__", str(tmp_path / "site" / "mavpost" / "sample_data.py"))
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "venv"))
+    with pytest.raises(DataError, match="share/mavpost/sample_data"):
+        sd.sample_data_dir()
+    inst = tmp_path / "venv" / "share" / "mavpost" / "sample_data"
+    inst.mkdir(parents=True)
+    (inst / "flight.mcap").write_bytes(b"")
+    assert sd.sample_data_dir() == inst
