@@ -52,7 +52,12 @@ from mavpost.fusion.smoother.graph import (
     preintegrate,
     priors,
 )
-from mavpost.fusion.smoother.measurements import GnssRows, LocalFrame, gnss_rows
+from mavpost.fusion.smoother.measurements import (
+    GnssRows,
+    LocalFrame,
+    gnss_rows,
+    slow_error_covariance,
+)
 from mavpost.fusion.smoother.seed import Seed, seed_biases, seed_from_filter, seed_from_gnss
 from mavpost.fusion.smoother.solution import measurement_records, solution_table
 from mavpost.geo.rotations import C_from_euler
@@ -220,8 +225,8 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
     times["gnss_rows"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
-    params = gravity_params(seed, frame, noise)
     seg = imu_segments(log.imu, rows.t_epoch_gps_s)
+    params = gravity_params(seed, frame, noise, seg)
     n_ep = rows.t_epoch_gps_s.size
     b_seed = seed_biases(seed)
     pims = preintegrate(seg, n_ep, params,
@@ -375,15 +380,21 @@ def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
     C_nb = C_nw @ st.C_wb
     v_n = np.einsum("eij,ej->ei", C_nw, st.v_w)
     cov_p = cov_v = cov_a = bias_sd = None
+    lin = prob.gnss(st)
+    prob.weights(lin)
+    pr, td = rows.pr, rows.tdcp
     if marg is not None:
+        # the slowly varying range errors the graph took as white (consider covariance)
+        slow_n = slow_error_covariance(pr, n_ep, r_e, prob.pr_w / pr.sigma_m**2)
+        C_bn = np.swapaxes(C_nb, 1, 2)
+        pose = marg.pose.copy()
+        pose[:, 3:, 3:] += C_bn @ slow_n @ C_nb
+        marg = dataclasses.replace(marg, pose=pose)
         rot = C_nb
         cov_a = rot @ marg.pose[:, :3, :3] @ np.swapaxes(rot, 1, 2)
         cov_p = rot @ marg.pose[:, 3:, 3:] @ np.swapaxes(rot, 1, 2)
         cov_v = C_nw @ marg.vel @ np.swapaxes(C_nw, 1, 2)
         bias_sd = np.sqrt(np.diagonal(marg.bias, axis1=1, axis2=2))
-    lin = prob.gnss(st)
-    prob.weights(lin)
-    pr, td = rows.pr, rows.tdcp
     used_pr = np.bincount(pr.ep[prob.pr_w > 0], minlength=n_ep)
     config: dict[str, Any] = {
         "filter": "gtsam", "point": "imu", "smoother": dataclasses.asdict(cfg),

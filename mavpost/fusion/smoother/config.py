@@ -18,6 +18,15 @@ IMU (continuous-time densities, as gtsam's preintegration wants them):
   size k·ΔT a 1σ excursion, so the temperature drift of an uncalibrated MEMS IMU is
   followed without extra drift states (see the package docstring for the measurement
   that supports this choice);
+* scale factor and axis misalignment (``imu.gyro_scale_factor_pct``,
+  ``imu.gyro_misalignment_deg``, ``imu.acc_scale_factor_pct``,
+  ``imu.acc_misalignment_deg``): an error δω = (S + M) ω, constant for the flight, that
+  the IMU factor cannot hold as a state.  It acts as a bias that changes whenever the
+  rate (specific force) changes: from one epoch interval to the next by (S + M) Δω,
+  with per-axis variance σ_s² Δω_i² + σ_m² Σ_{j≠i} Δω_j².  That variance is added to the
+  interval's bias random walk (:func:`~mavpost.fusion.smoother.graph.rate_change_variance`);
+  in a 60° turn (40 °/s, 2 g) the 0.2 % / 0.1° of the sample flight's datasheet are
+  0.08 °/s and 6 mg, eight and twelve times its in-run bias instability;
 * turn-on bias ``imu.gyro_bias_dps``, ``imu.acc_bias_mg``: 1σ of the bias prior.
 
 GNSS: code white noise at zenith ``gnss.code_sigma_zenith_m`` (σ = a / sin el, with the
@@ -51,6 +60,10 @@ DEFAULT_SPECS: dict[str, float] = {
     "imu.acc_bias_mg": 20.0,
     "imu.gyro_temp_coeff_dps_per_degc": 0.0,
     "imu.acc_temp_coeff_mg_per_degc": 0.0,
+    "imu.gyro_scale_factor_pct": 0.0,
+    "imu.acc_scale_factor_pct": 0.0,
+    "imu.gyro_misalignment_deg": 0.0,
+    "imu.acc_misalignment_deg": 0.0,
     "gnss.code_sigma_zenith_m": 1.0,
     "gnss.phase_sigma_m": 0.003,
     "clock.h0": 2e-19,
@@ -58,7 +71,8 @@ DEFAULT_SPECS: dict[str, float] = {
     "clock.freq_offset_max": 1e-7,
 }
 """Figures of a generic MEMS IMU, L1 receiver and TCXO, used for a key the log lacks
-(a figure the datasheet does not give is 0 for the temperature coefficients)."""
+(a figure the datasheet does not give is 0 for the temperature coefficients, scale
+factors and misalignments)."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +91,8 @@ class NoiseFigures:
         clock_sf: clock phase noise density c²·h0/2, m²/s.
         clock_sg: clock frequency noise density c²·2π²·h₋₂, m²/s³.
         clock_drift_sigma_mps: 1σ of the clock drift prior, m/s.
+        gyro_scale_factor, acc_scale_factor: 1σ scale-factor errors (fractions).
+        gyro_misalignment_rad, acc_misalignment_rad: 1σ axis misalignments, rad.
         specs: the datasheet figures used (key → value), echoed into the solution.
     """
 
@@ -91,6 +107,10 @@ class NoiseFigures:
     clock_sf: float
     clock_sg: float
     clock_drift_sigma_mps: float
+    gyro_scale_factor: float = 0.0
+    acc_scale_factor: float = 0.0
+    gyro_misalignment_rad: float = 0.0
+    acc_misalignment_rad: float = 0.0
     specs: Mapping[str, float] = field(default_factory=dict)
 
 
@@ -140,6 +160,10 @@ def noise_figures(sensor_specs: Mapping[str, float], temp_span_degc: float = 0.0
         clock_sf=c * c * specs["clock.h0"] / 2.0,
         clock_sg=c * c * 2.0 * math.pi**2 * specs["clock.h_minus2"],
         clock_drift_sigma_mps=c * specs["clock.freq_offset_max"],
+        gyro_scale_factor=specs["imu.gyro_scale_factor_pct"] / 100.0,
+        acc_scale_factor=specs["imu.acc_scale_factor_pct"] / 100.0,
+        gyro_misalignment_rad=specs["imu.gyro_misalignment_deg"] * d2r,
+        acc_misalignment_rad=specs["imu.acc_misalignment_deg"] * d2r,
         specs=specs,
     )
 

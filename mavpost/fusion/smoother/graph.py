@@ -85,19 +85,25 @@ def S(j: int) -> int:
 
 
 def imu_params(noise: NoiseFigures, gravity_w: FloatArray, omega_ie_w: FloatArray,
-               integration_sigma_m: float = 1e-6) -> gtsam.PreintegrationCombinedParams:
+               integration_sigma_m: float = 1e-6, extra_gyro_rw_psd: FloatArray | None = None,
+               extra_acc_rw_psd: FloatArray | None = None
+               ) -> gtsam.PreintegrationCombinedParams:
     """Preintegration parameters: gravity vector and Earth rate in w, datasheet noise.
 
     ``integration_sigma_m`` stands for the discretisation error of the preintegration
     (m/√s), which ideal data show to be far below every sensor error (see the tests).
+    ``extra_gyro_rw_psd``, ``extra_acc_rw_psd``: (3,) per-axis bias random-walk density
+    added for this interval ((rad/s)²/s, (m/s²)²/s; see :func:`rate_change_variance`).
     """
     p = gtsam.PreintegrationCombinedParams(np.asarray(gravity_w, dtype=np.float64))
     eye = np.eye(3)
+    xg = np.zeros(3) if extra_gyro_rw_psd is None else np.asarray(extra_gyro_rw_psd)
+    xa = np.zeros(3) if extra_acc_rw_psd is None else np.asarray(extra_acc_rw_psd)
     p.setGyroscopeCovariance(noise.gyro_psd * eye)
     p.setAccelerometerCovariance(noise.acc_psd * eye)
     p.setIntegrationCovariance(integration_sigma_m**2 * eye)
-    p.setBiasOmegaCovariance(noise.gyro_bias_rw_psd * eye)
-    p.setBiasAccCovariance(noise.acc_bias_rw_psd * eye)
+    p.setBiasOmegaCovariance(np.diag(noise.gyro_bias_rw_psd + xg))
+    p.setBiasAccCovariance(np.diag(noise.acc_bias_rw_psd + xa))
     p.setOmegaCoriolis(np.asarray(omega_ie_w, dtype=np.float64))
     return p
 
@@ -547,18 +553,58 @@ def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows
     return g
 
 
-def gravity_params(seed: Seed, frame: LocalFrame, noise: NoiseFigures
+def rate_change_variance(seg: ImuSegments, n_epoch: int, scale_factor: float,
+                         misalignment_rad: float, which: str) -> FloatArray:
+    """(E−1, 3) variance of the bias-equivalent change of a scale-factor and misalignment
+    error from the previous epoch interval to each interval, per axis.
+
+    An error (S + M) x of the measured rate x (``which`` = ``"gyro"``) or specific force
+    (``"acc"``), S diagonal with 1σ ``scale_factor``, M the off-diagonal misalignment with
+    1σ ``misalignment_rad`` per element, changes by (S + M) Δx when the interval mean of x
+    changes by Δx: per axis σ_s² Δx_i² + σ_m² Σ_{j≠i} Δx_j².  The first interval gets 0
+    (its bias prior holds the turn-on part).
+    """
+    x = seg.omega_ib_b if which == "gyro" else seg.f_ib_b
+    n = max(n_epoch - 1, 0)
+    k = seg.interval - 1
+    w = seg.dt_s
+    tot = np.bincount(k, weights=w, minlength=n)[:n]
+    mean = np.stack([np.bincount(k, weights=w * x[:, i], minlength=n)[:n] for i in range(3)],
+                    axis=1) / np.maximum(tot, 1e-12)[:, None]
+    dx2 = np.zeros((n, 3))
+    dx2[1:] = np.diff(mean, axis=0) ** 2
+    return (scale_factor**2 * dx2
+            + misalignment_rad**2 * (dx2.sum(axis=1, keepdims=True) - dx2))
+
+
+def gravity_params(seed: Seed, frame: LocalFrame, noise: NoiseFigures,
+                   seg: ImuSegments | None = None
                    ) -> list[gtsam.PreintegrationCombinedParams]:
-    """One parameter set per interval: gravity at the interval's mid seed position."""
+    """One parameter set per interval: gravity at the interval's mid seed position, and
+    (with the IMU segments ``seg``) the bias random walk of the scale-factor and
+    misalignment errors as the rates change (:func:`rate_change_variance`)."""
     r_mid = 0.5 * (seed.r_eb_e[1:] + seed.r_eb_e[:-1])
     g_w = np.asarray(gravity_e(r_mid)).reshape(-1, 3) @ frame.C_we.T
     w_w = frame.C_we @ omega_ie_e()
-    return [imu_params(noise, g, w_w) for g in g_w]
+    n = len(g_w)
+    xg = xa = np.zeros((n, 3))
+    if seg is not None:
+        dt = np.maximum(np.diff(seed.t_gps_s), 1e-6)[:, None]
+        xg = rate_change_variance(seg, n + 1, noise.gyro_scale_factor,
+                                  noise.gyro_misalignment_rad, "gyro") / dt
+        xa = rate_change_variance(seg, n + 1, noise.acc_scale_factor,
+                                  noise.acc_misalignment_rad, "acc") / dt
+    return [imu_params(noise, g, w_w, extra_gyro_rw_psd=xg[i], extra_acc_rw_psd=xa[i])
+            for i, g in enumerate(g_w)]
 
 
 @dataclass(frozen=True, eq=False)
 class Marginal:
-    """Marginal covariances per epoch (body tangent of the pose, w velocity, bias, clock)."""
+    """Marginal covariances per epoch (body tangent of the pose, w velocity, bias, clock).
+
+    In a smoother's result the translation block of ``pose`` also holds the consider
+    covariance of the slowly varying range errors
+    (:func:`~mavpost.fusion.smoother.measurements.slow_error_covariance`)."""
 
     pose: FloatArray   # (E, 6, 6)
     vel: FloatArray    # (E, 3, 3)

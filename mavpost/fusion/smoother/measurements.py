@@ -308,3 +308,54 @@ def tdcp_model(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, p_w: FloatAr
                                 rows.ddelay_m)
     return (z_hat - rows.z_m, _pose_jacobian(frame, g0, C_wb[e0], l_ba_b),
             _pose_jacobian(frame, g1, C_wb[e1], l_ba_b))
+
+
+def slow_error_covariance(rows: PseudorangeRows, n_epoch: int, r_ant_e_m: FloatArray,
+                          weight: FloatArray) -> FloatArray:
+    """(E, 3, 3) NED covariance of the position error that the slowly varying range errors
+    leave, where the graph has no range-bias state for them.
+
+    Without range-bias states the graph takes every pseudorange error as white, so over a
+    flight it averages the broadcast orbit/clock and residual atmosphere errors (τ of
+    tens of minutes to hours, each satellite's nearly constant over the flight) as if
+    independent, and its marginal position 1σ shrinks far below their effect.  That effect
+    is added back as a consider covariance: per epoch, the weighted least-squares response
+    G = (Hᵀ W H)⁻¹ Hᵀ W of position and clock to the epoch's pseudoranges (H rows
+    [−u_n, 1], u_n the line of sight in NED; W the graph's weights) applied to the rows'
+    slow 1σ (``bias_sigma_m``, independent per satellite): G diag(σ²) Gᵀ.  Epochs with
+    fewer than four weighted pseudoranges take the nearest epoch's.
+
+    Args:
+        rows: the pseudorange rows; n_epoch: E; r_ant_e_m: (E, 3) ECEF antenna (or IMU)
+            positions; weight: (N,) robust weight / σ² of each row (0: not used).
+    """
+    out = np.zeros((n_epoch, 3, 3))
+    use = (weight > 0) & (rows.bias_id < 0) & np.isfinite(weight)
+    if not use.any():
+        return out
+    ep = rows.ep[use]
+    r = r_ant_e_m[ep]
+    los = rows.rs_e_m[use] - r
+    u_e = los / np.linalg.norm(los, axis=1, keepdims=True)
+    lat, lon, _ = lla_from_ecef(r)
+    u_n = np.einsum("nij,nj->ni", np.asarray(C_ne(lat, lon)), u_e)
+    h = np.concatenate([-u_n, np.ones((u_n.shape[0], 1))], axis=1)        # (M, 4)
+    w = weight[use]
+    normal = np.zeros((n_epoch, 4, 4))
+    np.add.at(normal, ep, w[:, None, None] * h[:, :, None] * h[:, None, :])
+    count = np.bincount(ep, minlength=n_epoch)
+    full = (count >= 4) & (np.linalg.matrix_rank(normal) == 4)
+    if not full.any():
+        return out
+    ninv = np.zeros_like(normal)
+    ninv[full] = np.linalg.inv(normal[full])
+    g = np.einsum("nij,nj->ni", ninv[ep], h) * w[:, None]                 # (M, 4)
+    s2 = rows.bias_sigma_m[use] ** 2
+    cov4 = np.zeros((n_epoch, 4, 4))
+    np.add.at(cov4, ep, s2[:, None, None] * g[:, :, None] * g[:, None, :])
+    good = np.flatnonzero(full)
+    near = good[np.clip(np.searchsorted(good, np.arange(n_epoch)), 0, good.size - 1)]
+    prev = good[np.clip(np.searchsorted(good, np.arange(n_epoch)) - 1, 0, good.size - 1)]
+    idx = np.where(np.abs(prev - np.arange(n_epoch)) < np.abs(near - np.arange(n_epoch)),
+                   prev, near)
+    return cov4[idx][:, :3, :3]
