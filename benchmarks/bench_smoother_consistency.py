@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 import tempfile
 import time
@@ -128,7 +129,13 @@ def main() -> None:
         d = flight(seed, a.profile, cache)
         log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
         truth = np.load(d / "truth.npz")
-        fres = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+        kept = d / "filter_tdcp20.pkl"   # the seed, kept beside a cached flight
+        if a.cache is not None and kept.exists():
+            fres = pickle.loads(kept.read_bytes())
+        else:
+            fres = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+            if a.cache is not None:
+                kept.write_bytes(pickle.dumps(fres))
         c0 = time.process_time()
         res = run_smoother(log, SmootherConfig(), filter_result=fres)
         out, per = evaluate(res, truth)

@@ -212,6 +212,8 @@ class SmootherConfig:
         elev_mask_deg: elevation mask for the GNSS factors.
         use_tdcp: add time-differenced carrier-phase factors.
         use_pseudorange: add pseudorange factors.
+        phase_windup: the TDCP model includes the carrier-phase wind-up of the antenna
+            turning with the airframe (2 cm/s of range rate in a 60° turn).
         range_bias_block_s: the slowly varying part of each satellite's range error
             (orbit/clock, residual ionosphere and troposphere) is one bias per
             satellite over blocks of this length, with the GNSS layer's σ as prior;
@@ -235,6 +237,7 @@ class SmootherConfig:
     elev_mask_deg: float = 10.0
     use_tdcp: bool = True
     use_pseudorange: bool = True
+    phase_windup: bool = True
     range_bias_block_s: float = 0.0
     marginals: bool = True
     seed: str = "filter"

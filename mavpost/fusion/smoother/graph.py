@@ -297,7 +297,7 @@ class Problem:
                                        st.rbias, self.l_ba_b)
         if len(r.tdcp):
             td_r, td_h0, td_h1 = tdcp_model(r.tdcp, self.frame, st.C_wb, st.p_w, st.clk[:, 0],
-                                            self.l_ba_b)
+                                            self.l_ba_b, windup=self.cfg.phase_windup)
         else:
             td_r, td_h0, td_h1 = np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6))
         if not self.cfg.use_pseudorange:

@@ -20,8 +20,9 @@ Time-differenced carrier phase over the interval k−1 → k (no slip on either 
     e = ρ(r_s,k, r_a,k) − ρ(r_s,k−1, r_a,k−1) + b_k − b_{k−1} − z,
     z = λ(Φ_k − Φ_{k−1}) + c(δt_s,k − δt_s,k−1) + (I_k − I_{k−1}) − (T_k − T_{k−1})
 
-σ = √2 × the datasheet phase noise.  Jacobians w.r.t. the pose tangent of gtsam's
-Pose3 (rotation δθ then translation δt, both in the body frame: C ← C Exp(δθ),
+plus the change of the carrier-phase wind-up of the antenna turning with the airframe
+(:func:`tdcp_windup_m`); σ = √2 × the datasheet phase noise.  Jacobians w.r.t. the pose
+tangent of gtsam's Pose3 (rotation δθ then translation δt, both in the body frame: C ← C Exp(δθ),
 p ← p + C δt): ∂r_a/∂δθ = −C_ew C [l×], ∂r_a/∂δt = C_ew C; ∂ρ/∂r_a from
 :func:`mavpost.gnss.spp.design_matrix` (line of sight and Sagnac gradient).
 
@@ -49,10 +50,13 @@ import pandas as pd
 from mavpost.errors import DataError
 from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.rotations import skew
+from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.corrected import code_sigma_m, corrected_observations
+from mavpost.gnss.ephemeris import F_L1_HZ
 from mavpost.gnss.models import pseudorange_kernel, tdcp_kernel
 from mavpost.gnss.slips import detect_clock_jumps, detect_slips, repair_clock_jumps
+from mavpost.gnss.windup import C_BA_UP, windup_cycles
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -293,19 +297,39 @@ def pseudorange_model(rows: PseudorangeRows, frame: LocalFrame, C_wb: FloatArray
     return z_hat - rows.z_m, _pose_jacobian(frame, g, C_wb[e], l_ba_b)
 
 
+def tdcp_windup_m(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, r_a0_e: FloatArray,
+                  r_a1_e: FloatArray) -> FloatArray:
+    """(M,) change of the carrier-phase wind-up over each TDCP interval, λ(w₁ − w₀), m.
+
+    The antenna (boresight −z_b, :data:`~mavpost.gnss.windup.C_BA_UP`) turns with the
+    airframe: in a 60° turn about 0.11 cycle per second, a range-rate error of ~2 cm/s
+    if left out (:mod:`mavpost.gnss.windup`).  Evaluated at the graph's attitudes; its
+    derivative with respect to the attitude (λ/2π per radian about the boresight,
+    ≈ 3 cm/rad) is left out of the Jacobian: at the solution's 0.1° it is < 0.1 mm.
+    """
+    C_ea = frame.C_we.T @ C_wb @ C_BA_UP
+    w0 = windup_cycles(r_a0_e, C_ea[rows.ep0], rows.rs0_e_m, rows.t_gps_s)
+    w1 = windup_cycles(r_a1_e, C_ea[rows.ep1], rows.rs1_e_m, rows.t_gps_s, previous_cyc=w0)
+    return np.asarray((w1 - w0) * (C_MPS / F_L1_HZ))
+
+
 def tdcp_model(rows: TdcpRows, frame: LocalFrame, C_wb: FloatArray, p_w: FloatArray,
-               clk_m: FloatArray, l_ba_b: FloatArray
+               clk_m: FloatArray, l_ba_b: FloatArray, windup: bool = True
                ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Residuals (M,) and Jacobians (M, 6) w.r.t. the poses at the interval's start and end.
 
-    The Jacobians w.r.t. the clock biases are −1 (start) and +1 (end).
+    The Jacobians w.r.t. the clock biases are −1 (start) and +1 (end).  ``windup``: the
+    model includes the phase wind-up change (:func:`tdcp_windup_m`).
     """
     e0, e1 = rows.ep0, rows.ep1
     r_a0 = np.ascontiguousarray(antenna_e(frame, C_wb[e0], p_w[e0], l_ba_b))
     r_a1 = np.ascontiguousarray(antenna_e(frame, C_wb[e1], p_w[e1], l_ba_b))
     dclk = np.ascontiguousarray(clk_m[e1] - clk_m[e0])
+    dd = rows.ddelay_m
+    if windup and len(rows):
+        dd = dd + tdcp_windup_m(rows, frame, C_wb, r_a0, r_a1)
     z_hat, g0, g1 = tdcp_kernel(r_a0, r_a1, dclk, rows.rs0_e_m, rows.rs1_e_m, rows.ddts_m,
-                                rows.ddelay_m)
+                                np.ascontiguousarray(dd))
     return (z_hat - rows.z_m, _pose_jacobian(frame, g0, C_wb[e0], l_ba_b),
             _pose_jacobian(frame, g1, C_wb[e1], l_ba_b))
 

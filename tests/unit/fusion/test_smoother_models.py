@@ -133,7 +133,7 @@ def test_gnss_model_jacobians_match_finite_differences() -> None:
     td = TdcpRows(ep0=np.array([0, 1]), ep1=np.array([1, 2]), sat=np.array(["G01"] * 2),
                   t_gps_s=np.zeros(2), rs0_e_m=rs[:2], rs1_e_m=rs[2:4] + 10.0, z_m=np.zeros(2),
                   ddts_m=np.ones(2), ddelay_m=np.ones(2), sigma_m=np.ones(2))
-    _, h0, h1 = tdcp_model(td, frame, C, p, clk, l_ba)
+    _, h0, h1 = tdcp_model(td, frame, C, p, clk, l_ba, windup=False)
     eps = 3e-3  # central: truncation ≈ eps²/6·|l| ≈ 1e-6, rounding of ρ (4e-9 m) / 2eps ≈ 1e-6
 
     def shifted(ep: int, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,10 +152,14 @@ def test_gnss_model_jacobians_match_finite_differences() -> None:
                    - pseudorange_model(pr, frame, Cm, pm, clk, bias, l_ba)[0]) / (2 * eps)
             ana = np.where(pr.ep == ep, h[:, i], 0.0)
             np.testing.assert_allclose(num, ana, atol=1e-5, err_msg=f"pr i={i} ep={ep}")
-            num_t = (tdcp_model(td, frame, Cp, pp, clk, l_ba)[0]
-                     - tdcp_model(td, frame, Cm, pm, clk, l_ba)[0]) / (2 * eps)
+            num_t = (tdcp_model(td, frame, Cp, pp, clk, l_ba, windup=False)[0]
+                     - tdcp_model(td, frame, Cm, pm, clk, l_ba, windup=False)[0]) / (2 * eps)
             ana_t = np.where(td.ep0 == ep, h0[:, i], 0.0) + np.where(td.ep1 == ep, h1[:, i], 0.0)
             np.testing.assert_allclose(num_t, ana_t, atol=1e-5, err_msg=f"td i={i} ep={ep}")
+            # the wind-up left out of the Jacobian: at most λ/2π per radian (documented)
+            num_w = (tdcp_model(td, frame, Cp, pp, clk, l_ba)[0]
+                     - tdcp_model(td, frame, Cm, pm, clk, l_ba)[0]) / (2 * eps)
+            assert np.all(np.abs(num_w - num_t) <= 299792458.0 / 1575.42e6 / (2 * np.pi) + 1e-6)
     # clock and range bias enter with unit coefficients
     r_c = pseudorange_model(pr, frame, C, p, clk + 1.0, bias, l_ba)[0]
     np.testing.assert_allclose(r_c - r0, 1.0, atol=1e-6)
@@ -170,3 +174,28 @@ def test_robust_weights_down_weight_and_reject() -> None:
     assert rho[0] == pytest.approx(0.125) and rho[3] == pytest.approx(2.5 * 6 - 0.5 * 6.25)
     wc, _ = robust_weights(r, "cauchy", 2.5, 6.0)
     assert 0 < wc[2] < wc[1] < wc[0] <= 1 and wc[3] == 0.0
+
+
+def test_tdcp_windup_agrees_with_the_simulators_model() -> None:
+    """The smoother's wind-up change over a yaw turn of the airframe against the
+    simulator's independent wind-up model (same physics, other code)."""
+    from mavpost.fusion.smoother.measurements import tdcp_windup_m
+    from mavpost.sim.windup import phase_windup_cyc
+
+    lat, lon = math.radians(52.3), math.radians(10.5)
+    frame = LocalFrame.at(ecef_from_lla(lat, lon, 90.0))
+    n = 12
+    yaw = np.radians(np.arange(n) * 15.0)
+    C_nb = C_from_euler(np.full(n, 0.3), np.zeros(n), yaw)   # banked, turning
+    up = np.asarray(C_ne(lat, lon)).T @ np.array([0.3, 0.5, -1.0])
+    rs = np.broadcast_to(frame.r0_e_m + 2.2e7 * up / np.linalg.norm(up), (n, 3))
+    r_a = np.broadcast_to(frame.r0_e_m, (n, 3))
+    t = 1.4e9 + 0.25 * np.arange(n)
+    td = TdcpRows(ep0=np.arange(n - 1), ep1=np.arange(1, n), sat=np.array(["G01"] * (n - 1)),
+                  t_gps_s=t[1:], rs0_e_m=rs[:-1], rs1_e_m=rs[1:], z_m=np.zeros(n - 1),
+                  ddts_m=np.zeros(n - 1), ddelay_m=np.zeros(n - 1), sigma_m=np.ones(n - 1))
+    ours = tdcp_windup_m(td, frame, C_nb, r_a[:-1], r_a[1:])  # w = n at the origin
+    sim = phase_windup_cyc(rs[:, None, :], r_a, t, C_nb, np.full(n, lat), np.full(n, lon))[:, 0]
+    lam = 299792458.0 / 1575.42e6
+    np.testing.assert_allclose(ours, lam * np.diff(sim), atol=1e-6)
+    assert np.all(np.abs(ours) > 1e-3)  # 15° of turn is ~1/24 cycle (8 mm)
