@@ -120,7 +120,15 @@ def main() -> None:
                     help="folder to keep the simulated flights in (default: a temporary one)")
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--save-npz", type=Path, default=None)
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="write the section from this script's saved output (stdout)")
+    ap.add_argument("--baseline-json", type=Path, default=None,
+                    help="with --from-json: another run's output, shown as 'before'")
     a = ap.parse_args()
+    if a.from_json:
+        base = _last_json(a.baseline_json) if a.baseline_json else None
+        write_text(_last_json(a.from_json), base)
+        return
     tmp = tempfile.TemporaryDirectory()
     cache = a.cache or Path(tmp.name)
     runs, per_all = {}, {}
@@ -158,7 +166,20 @@ def main() -> None:
         write_text(summary)
 
 
-def write_text(s: dict) -> None:
+def _last_json(path: Path) -> dict:
+    """The summary (the last, indented JSON document) of a saved run; a run that was cut
+    short: its per-seed lines, pooled here."""
+    text = path.read_text()
+    if "\n{\n" in text:
+        return dict(json.loads(text[text.rindex("\n{\n") + 1:]))
+    runs = {}
+    for line in text.splitlines():
+        if line.startswith('{"'):
+            runs.update(json.loads(line))
+    return {"runs": runs}
+
+
+def write_text(s: dict, base: dict | None = None) -> None:
     rows = []
     for seed, r in s["runs"].items():
         rows.append(f"| {seed} | {r['epochs']} | " + " | ".join(
@@ -187,9 +208,21 @@ velocity {p['vel']['in_band_pct']} % (mean {p['vel']['nees_mean']}), position
 {p['pos']['in_band_pct']} % (mean {p['pos']['nees_mean']}); worst seed: attitude
 {p['att']['worst_seed_in_band_pct']} %, velocity {p['vel']['worst_seed_in_band_pct']} %,
 position {p['pos']['worst_seed_in_band_pct']} %.  Wall time of the whole run {s['wall_s']} s.
+{_before(base)}
 <!-- smoother-consistency:end -->
 """
     write_section("<!-- smoother-consistency:start -->", "<!-- smoother-consistency:end -->", text)
+
+
+def _before(base: dict | None) -> str:
+    if not base:
+        return ""
+    parts = []
+    for seed, r in base["runs"].items():
+        parts.append(f"seed {seed}: " + " / ".join(
+            f"{r[n]['in_band_pct']} %" for n in ("att", "vel", "pos")))
+    return ("\nBefore (the smoother of the previous day, same flights and script; "
+            "attitude / velocity / position in band): " + "; ".join(parts) + ".\n")
 
 
 if __name__ == "__main__":
