@@ -168,12 +168,18 @@ def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: flo
                 source="gnss (SPP + TDCP velocity), levelling, course over ground")
 
 
+GAP_S = 0.6
+"""A graph epoch farther than this from every filter update (s) takes the filter's
+predicted state at that time."""
+
+
 def seed_from_filter(result: FilterResultLike, t_gps_s: FloatArray) -> Seed:
     """A seed at the epochs ``t_gps_s`` from a forward filter's result.
 
     The states after each epoch's update (``result.epochs.imu_index`` rows of the
     solution, at the IMU sample at or just before the epoch) are moved to the epoch
-    tag with their velocity; yaw is held at its first valid value before the heading
+    tag with their velocity (in a gap of the filter's updates — an outage — its
+    predicted states at the epochs instead); yaw is held at its first valid value before the heading
     is known.  The initial attitude 1σ is the filter's at the first epoch.
 
     Args:
@@ -184,6 +190,16 @@ def seed_from_filter(result: FilterResultLike, t_gps_s: FloatArray) -> Seed:
     """
     tab = result.solution.table
     idx = result.epochs["imu_index"].to_numpy(dtype=np.int64)
+    # graph epochs in a GNSS gap of the filter (an outage): its predicted states there,
+    # not an interpolation across the gap (a circle flown in 30 s is no straight line)
+    t_all = tab["t_gps_s"].to_numpy(dtype=np.float64)
+    t_up = t_all[idx]
+    near = np.clip(np.searchsorted(t_up, t_gps_s), 1, max(len(t_up) - 1, 1))
+    gap = np.minimum(np.abs(t_up[near - 1] - t_gps_s), np.abs(t_up[np.minimum(
+        near, len(t_up) - 1)] - t_gps_s)) > GAP_S
+    if gap.any():
+        extra = np.clip(np.searchsorted(t_all, t_gps_s[gap] + 1e-6) - 1, 0, len(t_all) - 1)
+        idx = np.unique(np.concatenate([idx, extra]))
     sub = tab.iloc[idx]
     ts = sub["t_gps_s"].to_numpy(dtype=np.float64)
     yaw = sub["yaw_rad"].to_numpy(dtype=np.float64)
