@@ -11,7 +11,9 @@ every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
   (:mod:`.config`).
 * The solver: Levenberg-Marquardt over the whole flight driven from Python (gtsam
   linearises its own factors and solves the damped sparse system), seeded by
-  :mod:`.seed`; marginal covariances give the 1σ; ``solver="window"`` smooths long
+  :mod:`.seed`; marginal covariances give the 1σ (the position's with the consider
+  covariance of the slowly varying range errors that the graph takes as white:
+  :func:`.measurements.slow_error_covariance`); ``solver="window"`` smooths long
   flights in overlapping windows, each held at its start by the previous window's
   marginals, so memory is bounded by the window.
 * Gyro drift: the bias random walk of the IMU factor, with a density that includes the
