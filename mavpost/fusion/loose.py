@@ -75,7 +75,7 @@ from mavpost.fusion.closedloop import (
     solution_table,
 )
 from mavpost.fusion.config import FilterConfig
-from mavpost.fusion.filter import FilterResult
+from mavpost.fusion.filter import COV_DT_S, FilterResult
 from mavpost.fusion.measurements import antenna_rows, velocity_rows
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
 from mavpost.geo.frames import C_ne as C_ne_of
@@ -440,7 +440,8 @@ def run_loose(log: FlightLog, config: FilterConfig,
     t_heading = al.t_heading_gps_s
     N = t_imu.size
     out_nav = np.full((N, sd.NX), np.nan)
-    out_sig = np.full((N, n), np.nan)
+    out_sig = np.full((N, n), np.nan)  # variances while running (the propagation's)
+    phi = np.eye(n)  # the propagation's transition, not accumulated here
     out_sens = np.full((N, 11), np.nan)
     aiding_flag = np.ones(N, dtype=np.int8)
     recs = Records()
@@ -465,7 +466,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
         if i1 > i_cur:
             t_nav = em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, i1, t_nav,
                                  rows_f, cols_f, n, qd, yaw_free, k_sf, out_nav, out_sig,
-                                 out_sens)
+                                 out_sens, phi, False, COV_DT_S)
             i_cur = i1
         if progress is not None and e % 200 == 0:
             progress(e / K)
@@ -556,7 +557,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
         if i_cur > 0:
             out_nav[i_cur - 1] = x_nav
             out_sens[i_cur - 1] = sens
-            out_sig[i_cur - 1] = np.sqrt(np.maximum(np.diag(P)[:n], 0.0))
+            out_sig[i_cur - 1] = np.diag(P)[:n]
         e_prev = e
         v_prev = x_nav[3:6].copy()
         ep_t.append(t_e)
@@ -564,9 +565,10 @@ def run_loose(log: FlightLog, config: FilterConfig,
         ep_n.append(n_used)
     if i_cur < N:
         em.propagate(x_nav, sens, P, t_imu, w_imu, f_imu, i_cur, N, t_nav, rows_f, cols_f,
-                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens)
+                     n, qd, yaw_free, k_sf, out_nav, out_sig, out_sens, phi, False, COV_DT_S)
     if progress is not None:
         progress(1.0)
+    out_sig = np.sqrt(np.maximum(out_sig, 0.0), out=out_sig)  # variances → 1σ
     sol = solution_table(t_imu, out_nav, out_sig, out_sens, aiding_flag, layout,
                          al.i_start, t_heading, clock=False)
     echo = {"filter": "loose", "point": "imu", "states": n - 2,

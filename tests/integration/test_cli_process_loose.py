@@ -89,7 +89,8 @@ def test_px4_ulog_at_rest(tmp_path: Path) -> None:
 
 def test_px4_accuracy_fields_become_the_sigma() -> None:
     """The tagged ULog logs eph/epv (1.7 m … 98 m while the fix is poor): they are the
-    position σ; the ArduPilot GPS message has none, so the documented defaults apply."""
+    position σ; the ArduPilot log's receiver accuracies come from its UBX3 messages; a
+    receiver solution without accuracy fields gets the documented defaults."""
     cfg = load_config("loose", None, PROFILE)
     px4 = open_log([shared_data("px4_ulog_pyulog/sample_logging_tagged_and_default_params.ulg")])
     fx = receiver_fixes(px4, cfg)
@@ -99,6 +100,12 @@ def test_px4_accuracy_fields_become_the_sigma() -> None:
     np.testing.assert_allclose(fx.pos_sigma_m[:, 0], h_acc, rtol=1e-12)
     ap = open_log([shared_data("ardupilot_erle_flights/arducopter_218.BIN")])
     fa = receiver_fixes(ap, cfg)
+    assert ap.receiver_pvt is not None and fa.sigma_from == "the receiver's accuracy fields"
+    np.testing.assert_allclose(fa.pos_sigma_m[:, 0], ap.receiver_pvt["h_acc_m"].to_numpy(),
+                               rtol=1e-12)
+    bare = ap.receiver_pvt.drop(columns=[c for c in ("h_acc_m", "v_acc_m", "vel_acc_mps")
+                                         if c in ap.receiver_pvt.columns])
+    fa = receiver_fixes(ap.replace(receiver_pvt=bare), cfg)
     assert fa.sigma_from.startswith("defaults")
     assert np.all(fa.pos_sigma_m == np.asarray(DEFAULT_POS_SIGMA_M))
     assert np.all(np.isfinite(fa.v_n_mps))
