@@ -88,6 +88,28 @@ def _cast(hits: np.ndarray, free: np.ndarray, shadow: np.ndarray, x0: float, y0:
                 _mark(shadow, i, j)
 
 
+@njit(cache=True)
+def bilinear(f: np.ndarray, x0: float, y0: float, cell: float, xs: np.ndarray,
+             ys: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """(N,) bilinear interpolation of the cell-centred field ``f`` (nx, ny) of a grid with
+    corner (x0, y0) and cell size ``cell`` at the points (xs, ys); points off the grid take
+    the value at its nearest edge."""
+    nx, ny = f.shape
+    out = np.empty(xs.size)
+    for k in range(xs.size):
+        u = min(max((xs[k] - x0) / cell - 0.5, 0.0), nx - 1.0)
+        v = min(max((ys[k] - y0) / cell - 0.5, 0.0), ny - 1.0)
+        i = min(int(np.floor(u)), max(nx - 2, 0))
+        j = min(int(np.floor(v)), max(ny - 2, 0))
+        fu = u - i
+        fv = v - j
+        i1 = min(i + 1, nx - 1)
+        j1 = min(j + 1, ny - 1)
+        out[k] = ((1 - fu) * (1 - fv) * f[i, j] + fu * (1 - fv) * f[i1, j]
+                  + (1 - fu) * fv * f[i, j1] + fu * fv * f[i1, j1])
+    return out
+
+
 @dataclass(frozen=True)
 class GridSpec:
     """Where a grid lies: the corner (x0, y0) of cell (0, 0), the cell size and the shape."""
@@ -207,14 +229,40 @@ class EvidenceGrid:
         lo = np.asarray(lo, dtype=np.float64)[:2] - pad_m
         hi = np.asarray(hi, dtype=np.float64)[:2] + pad_m
         s = self.spec
+        i0, i1, j0, j1 = self.window(lo, hi)
+        blk = self.blocked_window(i0, i1, j0, j1)
+        sub = GridSpec(s.x0_m + i0 * s.cell_m, s.y0_m + j0 * s.cell_m, s.cell_m,
+                       i1 - i0, j1 - j0)
+        return GridWorld.from_blocked(blk, sub, dim)
+
+    def window(self, lo_xy: npt.ArrayLike, hi_xy: npt.ArrayLike) -> tuple[int, int, int, int]:
+        """Index bounds (i0, i1, j0, j1) (end exclusive, at least one cell) of the cells
+        covering the box [lo, hi] (x, y), clipped to the grid."""
+        lo = np.asarray(lo_xy, dtype=np.float64)
+        hi = np.asarray(hi_xy, dtype=np.float64)
+        s = self.spec
         i0 = int(np.clip(np.floor((lo[0] - s.x0_m) / s.cell_m), 0, s.nx - 1))
         i1 = int(np.clip(np.ceil((hi[0] - s.x0_m) / s.cell_m) + 1, i0 + 1, s.nx))
         j0 = int(np.clip(np.floor((lo[1] - s.y0_m) / s.cell_m), 0, s.ny - 1))
         j1 = int(np.clip(np.ceil((hi[1] - s.y0_m) / s.cell_m) + 1, j0 + 1, s.ny))
-        blk = self.blocked()[i0:i1, j0:j1]
-        sub = GridSpec(s.x0_m + i0 * s.cell_m, s.y0_m + j0 * s.cell_m, s.cell_m,
-                       i1 - i0, j1 - j0)
-        return GridWorld.from_blocked(blk, sub, dim)
+        return i0, i1, j0, j1
+
+    def blocked_window(self, i0: int, i1: int, j0: int, j1: int) -> npt.NDArray[np.bool_]:
+        """The :meth:`blocked` cells of an index window only (no full-grid pass)."""
+        h = self.hits[i0:i1, j0:j1]
+        return np.asarray((h >= self.min_hits) | ((self.shadow[i0:i1, j0:j1] > 0)
+                                                  & (self.free[i0:i1, j0:j1] == 0)))
+
+    def blocked_near(self, xy: npt.ArrayLike, radius_m: float) -> bool:
+        """Whether a blocked cell lies within ``radius_m`` (in cells, rounded up) of the
+        point, or the point is off the grid."""
+        p = np.asarray(xy, dtype=np.float64)[:2]
+        i, j = self.spec.index(p[None])
+        if not (0 <= i[0] < self.spec.nx and 0 <= j[0] < self.spec.ny):
+            return True
+        rr = int(np.ceil(radius_m / self.spec.cell_m))
+        return bool(self.blocked_window(max(int(i[0]) - rr, 0), int(i[0]) + rr + 1,
+                                        max(int(j[0]) - rr, 0), int(j[0]) + rr + 1).any())
 
 
 class GridWorld:
@@ -249,18 +297,8 @@ class GridWorld:
 
     def _interp(self, f: FloatArray, xy: FloatArray) -> FloatArray:
         s = self.spec
-        u = (xy[:, 0] - s.x0_m) / s.cell_m - 0.5
-        v = (xy[:, 1] - s.y0_m) / s.cell_m - 0.5
-        u = np.clip(u, 0.0, s.nx - 1.0)
-        v = np.clip(v, 0.0, s.ny - 1.0)
-        i = np.minimum(np.floor(u).astype(np.int64), max(s.nx - 2, 0))
-        j = np.minimum(np.floor(v).astype(np.int64), max(s.ny - 2, 0))
-        fu = u - i
-        fv = v - j
-        i1 = np.minimum(i + 1, s.nx - 1)
-        j1 = np.minimum(j + 1, s.ny - 1)
-        return np.asarray((1 - fu) * (1 - fv) * f[i, j] + fu * (1 - fv) * f[i1, j]
-                          + (1 - fu) * fv * f[i, j1] + fu * fv * f[i1, j1])
+        return bilinear(f, s.x0_m, s.y0_m, s.cell_m, np.ascontiguousarray(xy[:, 0]),
+                        np.ascontiguousarray(xy[:, 1]))
 
     def clearance(self, p: FloatArray, t: FloatArray | None = None) -> FloatArray:
         """See :class:`mavpost.planning.world.World` (z and t are ignored)."""

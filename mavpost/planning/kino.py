@@ -9,8 +9,9 @@ the bank limit, checked at the largest speed of the step), |ḣ| ≤ ḣ_max (γ
     ẋ = V cos γ cos ψ,   ẏ = V cos γ sin ψ,   ż = −V sin γ (z down; 2-D: no z, γ = 0),
     ψ̇ = ω,   V̇ = a,
 
-integrated with the trapezoidal rule on sub-steps no longer than the checker's resolution,
-and every sub-step point is checked (dense collision checks along each arc).  The step
+integrated with the trapezoidal rule on sub-steps no longer than the checker's resolution
+(a compiled loop, numba), and every sub-step point is checked (dense collision checks along
+each arc).  The step
 δt shrinks near obstacles (Choset et al.; the paper's "variable time δt"):
 δt = clip((clearance − r_safe)/V, δt_min, δt_max) at the node being extended.
 
@@ -24,11 +25,13 @@ search.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from mavpost.planning.base import (
     FAILED,
@@ -61,6 +64,47 @@ class Arcs:
     accel: FloatArray
 
 
+@njit(cache=True)
+def _integrate(pos: np.ndarray, psi: float, speed: float, om: np.ndarray, cl: np.ndarray,
+               ac: np.ndarray, tau: np.ndarray, v_lo: float, v_hi: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """The trapezoidal integration of :func:`propagate`, compiled: (C, P, dim) positions
+    and (C, P) headings, flight-path angles and speeds."""
+    nc = om.size
+    npt_ = tau.size
+    dim = pos.size
+    p = np.empty((nc, npt_, dim))
+    ps = np.empty((nc, npt_))
+    gam = np.empty((nc, npt_))
+    v = np.empty((nc, npt_))
+    for c in range(nc):
+        prev = np.zeros(3)
+        for k in range(npt_):
+            vk = min(max(speed + ac[c] * tau[k], v_lo), v_hi)
+            pk = psi + om[c] * tau[k]
+            gk = np.arcsin(min(max(cl[c] / vk, -1.0), 1.0))
+            vh = vk * np.cos(gk)
+            cur0 = vh * np.cos(pk)
+            cur1 = vh * np.sin(pk)
+            cur2 = -vk * np.sin(gk)
+            v[c, k] = vk
+            ps[c, k] = pk
+            gam[c, k] = gk
+            if k == 0:
+                for d in range(dim):
+                    p[c, 0, d] = pos[d]
+            else:
+                h = 0.5 * (tau[k] - tau[k - 1])
+                p[c, k, 0] = p[c, k - 1, 0] + h * (prev[0] + cur0)
+                p[c, k, 1] = p[c, k - 1, 1] + h * (prev[1] + cur1)
+                if dim == 3:
+                    p[c, k, 2] = p[c, k - 1, 2] + h * (prev[2] + cur2)
+            prev[0] = cur0
+            prev[1] = cur1
+            prev[2] = cur2
+    return p, ps, gam, v
+
+
 def propagate(pos: FloatArray, psi: float, speed: float, omega: npt.ArrayLike,
               climb: npt.ArrayLike, accel: npt.ArrayLike, dt: float, limits: VehicleLimits,
               max_ds_m: float) -> Arcs:
@@ -79,16 +123,10 @@ def propagate(pos: FloatArray, psi: float, speed: float, omega: npt.ArrayLike,
     cl = np.atleast_1d(np.asarray(climb, dtype=np.float64)) * (1.0 if dim == 3 else 0.0)
     ac = np.atleast_1d(np.asarray(accel, dtype=np.float64))
     n = max(2, int(np.ceil(dt * limits.speed_range_mps[1] / max_ds_m)))
-    tau = np.linspace(0.0, dt, n + 1)
-    v = np.clip(speed + ac[:, None] * tau[None], *limits.speed_range_mps)
-    ps = psi + om[:, None] * tau[None]
-    gam = np.arcsin(np.clip(cl[:, None] / v, -1.0, 1.0))
-    vh = v * np.cos(gam)
-    comps = [vh * np.cos(ps), vh * np.sin(ps)] + ([-v * np.sin(gam)] if dim == 3 else [])
-    vel = np.stack(comps, axis=-1)                                  # (C, P, dim)
-    inc = 0.5 * (vel[:, 1:] + vel[:, :-1]) * (dt / n)
-    p = np.concatenate([np.broadcast_to(pos, (len(om), 1, dim)),
-                        pos + np.cumsum(inc, axis=1)], axis=1)
+    tau = np.arange(n + 1, dtype=np.float64) * (dt / n)
+    p, ps, gam, v = _integrate(np.asarray(pos, dtype=np.float64), float(psi), float(speed),
+                               om, cl, ac, tau, float(limits.speed_range_mps[0]),
+                               float(limits.speed_range_mps[1]))
     return Arcs(p, ps, gam, v, tau, om, cl, ac)
 
 
@@ -131,24 +169,25 @@ class KinoRRT:
     name: str = "kino-rrt"
 
     def _controls(self, rng: np.random.Generator, x: FloatArray, psi: float, speed: float,
-                  target: FloatArray, dt: float) -> list[tuple[float, float, float]]:
+                  target: FloatArray, dt: float) -> FloatArray:
+        """(1 + n_controls, 3) controls (ω, ḣ, a): one steering towards the target, then
+        uniform random ones within the limits."""
         lim = self.limits
-        w_max = float(lim.max_turn_rate_rps(min(speed + lim.max_accel_mps2 * dt,
-                                                lim.speed_range_mps[1])))
-        out = []
+        v_hi = min(speed + lim.max_accel_mps2 * dt, lim.speed_range_mps[1])
+        w_max = G_MPS2 * math.tan(lim.max_bank_rad) / v_hi
+        out = np.empty((1 + self.n_controls, 3))
         d = target - x
-        want = float(np.arctan2(d[1], d[0]))
-        dpsi = float(np.angle(np.exp(1j * (want - psi))))
+        want = math.atan2(float(d[1]), float(d[0]))
+        dpsi = (want - psi + math.pi) % (2.0 * math.pi) - math.pi
         climb = 0.0
         if len(x) == 3:
-            climb = float(np.clip(-d[2] / max(dt, 1e-6), -lim.max_climb_mps, lim.max_climb_mps))
+            climb = min(max(-float(d[2]) / max(dt, 1e-6), -lim.max_climb_mps),
+                        lim.max_climb_mps)
         dv = (lim.speed_mps - speed) / max(dt, 1e-6)
-        out.append((float(np.clip(dpsi / max(dt, 1e-6), -w_max, w_max)), climb,
-                    float(np.clip(dv, -lim.max_accel_mps2, lim.max_accel_mps2))))
-        for _ in range(self.n_controls):
-            out.append((float(rng.uniform(-w_max, w_max)),
-                        float(rng.uniform(-lim.max_climb_mps, lim.max_climb_mps)),
-                        float(rng.uniform(-lim.max_accel_mps2, lim.max_accel_mps2))))
+        out[0] = (min(max(dpsi / max(dt, 1e-6), -w_max), w_max), climb,
+                  min(max(dv, -lim.max_accel_mps2), lim.max_accel_mps2))
+        hi = np.array([w_max, lim.max_climb_mps, lim.max_accel_mps2])
+        out[1:] = (2.0 * rng.random((self.n_controls, 3)) - 1.0) * hi
         return out
 
     def plan(self, problem: Problem, rng: np.random.Generator) -> PlanResult:
@@ -178,7 +217,7 @@ class KinoRRT:
             x = tree.x[i]
             c = float(ck.world.clearance(x[None])[0])
             dt = float(np.clip((c - ck.r_safe_m) / max(spd[i], 1e-3), *self.dt_range_s))
-            u = np.asarray(self._controls(rng, x, float(psi[i]), float(spd[i]), target, dt))
+            u = self._controls(rng, x, float(psi[i]), float(spd[i]), target, dt)
             arcs_i = propagate(x, float(psi[i]), float(spd[i]), u[:, 0], u[:, 1], u[:, 2], dt,
                                lim, ck.resolution_m)
             m = len(arcs_i.tau) - 1

@@ -4,7 +4,8 @@ Every scan (in order) is ray-cast into the evidence grid and fed to the moving-o
 tracker (:mod:`mavpost.planning.grid`, :mod:`mavpost.planning.tracking`).  Every
 ``every``-th scan is a *planning cycle*: from the vehicle's state at that scan, each
 planner plans to the cycle's goal in the world sensed so far (the static distance field
-plus the tracked obstacles swept over ``horizon_s``), once per seed.
+plus the tracked moving obstacles: swept over ``horizon_s`` for the geometric planners and
+the potential field, predicted in time for the kinodynamic planner), once per seed.
 
 Goals (``goal`` in :class:`ReplayConfig`):
 
@@ -12,14 +13,10 @@ Goals (``goal`` in :class:`ReplayConfig`):
   (x, y[, z]) in the planning frame) that is farther than ``beyond_m / 2``;
 * a fixed point (x, y[, z]);
 * ``"beyond"`` (the default when the log has no waypoints): a goal placed *beyond a
-  detected obstacle*.  The cycle's scan is split into clusters of returns; cluster
-  number (cycle index mod number of clusters) among those nearer than
-  ``goal_max_range_m`` is taken (so that every obstacle in view gets its turn), and the
-  goal is put on the ray of its middle beam, ``beyond_m`` behind the return (pushed
-  further, up to three times, while that point is blocked), at the height of the ray
-  but no lower than ``min_alt_m``.  The straight path to such a goal crosses the
-  obstacle, so the planners have to work.  A goal is kept for ``goal_hold_s`` while no
-  new obstacle is in view and it still lies ahead.
+  detected obstacle* of the map sensed so far (:mod:`mavpost.planning.goals`): each cycle
+  takes the detected obstacle within ``goal_max_range_m`` targeted least often so far and
+  puts the goal ``beyond_m`` past its far side on the line from the vehicle through it, so
+  that the straight path crosses it and the planners have to work.
 
 Per cycle the replay records whether the straight line start → goal was blocked in the
 sensed world, and per planner and seed: status, planning time, time to the first
@@ -28,6 +25,12 @@ and — where a truth world is given — to the *true* obstacles (checked every 
 the moving obstacle at the time the vehicle would be there at its speed), the turn rate
 and bank along the path (kinodynamic: of its controls; geometric: what the polyline's
 corners would need), climb, and whether the potential field was trapped.
+
+Where a truth world is given, the replay also says which *true* obstacles each cycle's
+straight line was blocked by (for checking only: the sensed cells the line passes within
+the safety radius of are labelled by the true obstacle they lie on, and a tracked moving
+obstacle by the true moving one it follows), so that "obstacles planned around" counts the
+true obstacles a successful path had to go around, per obstacle and planner.
 """
 
 from __future__ import annotations
@@ -50,12 +53,13 @@ from mavpost.planning.base import (
     path_length,
     polyline_turns,
 )
+from mavpost.planning.goals import GoalPick, MapGoals
 from mavpost.planning.grid import EvidenceGrid, GridSpec
 from mavpost.planning.kino import KinoRRT
 from mavpost.planning.rrt import RRT, RRTConnect
 from mavpost.planning.scans import ScanBeams
 from mavpost.planning.tracking import Tracker, TrackerConfig, split_clusters
-from mavpost.planning.truth import TruthWorld
+from mavpost.planning.truth import TruthLabeller, TruthWorld
 from mavpost.planning.world import Checker, World, path_clearance, stack_worlds
 
 FloatArray = npt.NDArray[np.float64]
@@ -81,7 +85,6 @@ class ReplayConfig:
         free_band_m: 3-D beams mark free only within this height of the laser.
         beyond_m: how far behind a return a goal is placed.
         goal_max_range_m: returns farther than this are not used for goals.
-        goal_hold_s: how long a goal is kept when nothing new is in view.
         box_margin_m: the planning box is the start-goal box grown by this.
         min_alt_m, alt_band_m: 3-D box: z within ±alt_band of start and goal, and at
             least ``min_alt_m`` above the frame's origin (the take-off point).
@@ -93,6 +96,10 @@ class ReplayConfig:
             fixed wing at 25 m/s in the air, a robot at 0.5 m/s on the ground).
         max_iter: sampling budget of the RRT family (kinodynamic: 3/5 of it).
         apf_rho0_m: potential field influence distance (None: 3 safety radii).
+        moving_in_time: the kinodynamic planner, which carries time in its state, checks
+            its arcs against the moving obstacles predicted to the time it would be there;
+            False: it sees the swept capsules, as the geometric planners always do
+            (:mod:`mavpost.planning.tracking`).
     """
 
     planners: tuple[str, ...] = PLANNER_NAMES
@@ -108,7 +115,6 @@ class ReplayConfig:
     free_band_m: float | None = None
     beyond_m: float | None = None
     goal_max_range_m: float | None = None
-    goal_hold_s: float | None = None
     box_margin_m: float | None = None
     min_alt_m: float = 20.0
     alt_band_m: float = 40.0
@@ -118,6 +124,7 @@ class ReplayConfig:
     limits: VehicleLimits | None = None
     max_iter: int = 5000
     apf_rho0_m: float | None = None
+    moving_in_time: bool = True
 
     def __post_init__(self) -> None:
         bad = [p for p in self.planners if p not in PLANNER_NAMES]
@@ -131,12 +138,12 @@ PRESETS: dict[str, dict[str, float]] = {
     # a small fixed-wing (2 m span) with a long-range laser at 10 Hz
     "air": {"vehicle_radius_m": 1.0, "margin_m": 4.0, "cell_m": 2.0, "shadow_m": 60.0,
             "free_band_m": 20.0, "beyond_m": 100.0, "goal_max_range_m": 400.0,
-            "goal_hold_s": 5.0, "box_margin_m": 150.0, "horizon_s": 30.0,
+            "box_margin_m": 150.0, "horizon_s": 30.0,
             "min_speed_mps": 15.0},
     # an indoor robot (~0.5 m wide) with a planar laser
     "ground": {"vehicle_radius_m": 0.3, "margin_m": 0.1, "cell_m": 0.1, "shadow_m": 0.3,
                "free_band_m": float("inf"), "beyond_m": 1.5, "goal_max_range_m": 8.0,
-               "goal_hold_s": 5.0, "box_margin_m": 3.0, "horizon_s": 10.0,
+               "box_margin_m": 3.0, "horizon_s": 10.0,
                "min_speed_mps": 0.3},
 }
 
@@ -173,7 +180,11 @@ def make_planner(name: str, cfg: ReplayConfig, limits: VehicleLimits) -> Planner
 
 @dataclass(frozen=True)
 class Cycle:
-    """One planning cycle: its scan, state, goal and the planners' records."""
+    """One planning cycle: its scan, state, goal and the planners' records.
+
+    ``goal_obstacle`` is the true obstacle the goal's target lies on and ``blocking`` the
+    true obstacles the straight line start → goal is blocked by in the sensed map (both
+    from the truth world, for checking; None and () without one)."""
 
     scan: int
     t_gps_s: float
@@ -184,6 +195,7 @@ class Cycle:
     goal_obstacle: int | None
     records: tuple[dict[str, Any], ...]
     paths: Mapping[str, FloatArray]
+    blocking: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -202,6 +214,8 @@ class PlanReplay:
         truth: the truth world used for checking (None: none given).
         truth_track_m: the vehicle track in the truth frame (3-D) or None.
         obstacle_kinds: labels of the truth obstacles.
+        detected_obstacles: ids of the true obstacles the final map or a moving track
+            holds (labelled from the truth world, for checking).
     """
 
     config: ReplayConfig
@@ -218,6 +232,7 @@ class PlanReplay:
     tracks: tuple[dict[str, Any], ...]
     truth_path: str | None
     obstacle_kinds: tuple[str, ...] = ()
+    detected_obstacles: tuple[int, ...] = ()
 
     def records(self) -> list[dict[str, Any]]:
         """Every planner record of every cycle (one per planner and seed)."""
@@ -268,35 +283,57 @@ def summarise(rep: PlanReplay) -> dict[str, Any]:
             d["limit_violations"] = sum(bool(r["limit_violation"]) for r in ok)
         out["planners"][name] = d
     blocked = [c for c in rep.cycles if c.blocked_straight]
-    solved_around: set[int] = set()
-    seen: set[int] = set()
-    for c in rep.cycles:
-        if c.goal_obstacle is None:
-            continue
-        seen.add(c.goal_obstacle)
-        if c.blocked_straight and any(r["status"] == SUCCESS for r in c.records):
-            solved_around.add(c.goal_obstacle)
     out["cycles"] = {"planning_cycles": rep.n_cycles_total, "with_goal": len(rep.cycles),
                      "straight_path_blocked": len(blocked)}
     if rep.truth_path is not None:
-        out["obstacles"] = {"in_truth_world": len(rep.obstacle_kinds),
-                            "goal_targets": sorted(seen),
-                            "planned_around": sorted(solved_around),
-                            "n_planned_around": len(solved_around)}
+        out["obstacles"] = obstacle_counts(rep)
     out["moving_tracks"] = sorted({int(t["id"]) for t in rep.tracks if t["status"] == "moving"})
     return out
+
+
+def obstacle_counts(rep: PlanReplay) -> dict[str, Any]:
+    """Per true obstacle: how many cycles had their straight line blocked by it, in how many
+    of those a planner found a path (it was *planned around*: every success is checked
+    against the truth world, see ``true_collision``), and per planner the successful runs
+    of those cycles; also how often it was the goal's target.  Needs a truth world."""
+    per: dict[int, dict[str, Any]] = {}
+    for i, kind in enumerate(rep.obstacle_kinds):
+        per[i] = {"kind": kind, "detected": i in rep.detected_obstacles, "goal_target": 0,
+                  "cycles_blocking": 0, "cycles_planned_around": 0,
+                  "successes": {n: 0 for n in rep.config.planners}}
+    for c in rep.cycles:
+        if c.goal_obstacle is not None and c.goal_obstacle in per:
+            per[c.goal_obstacle]["goal_target"] += 1
+        ok = [r for r in c.records if r["status"] == SUCCESS]
+        for i in c.blocking:
+            if i not in per:
+                continue
+            per[i]["cycles_blocking"] += 1
+            if ok:
+                per[i]["cycles_planned_around"] += 1
+            for r in ok:
+                per[i]["successes"][r["planner"]] += 1
+    around = sorted(i for i, d in per.items() if d["cycles_planned_around"] > 0)
+    return {"in_truth_world": len(rep.obstacle_kinds),
+            "detected": list(rep.detected_obstacles),
+            "n_detected": len(rep.detected_obstacles),
+            "goal_targets": sorted(i for i, d in per.items() if d["goal_target"] > 0),
+            "planned_around": around, "n_planned_around": len(around),
+            "per_obstacle": {str(i): d for i, d in per.items()}}
 
 
 class _Goals:
     """The goal rule of a replay (see module docstring)."""
 
-    def __init__(self, cfg: ReplayConfig, beams: ScanBeams, waypoints: FloatArray | None) -> None:
+    def __init__(self, cfg: ReplayConfig, beams: ScanBeams, waypoints: FloatArray | None,
+                 r_safe_m: float) -> None:
         self.cfg = cfg
         self.beams = beams
         self.wp = waypoints
         self.wp_i = 0
-        self.held: tuple[FloatArray, float, str, FloatArray | None] | None = None
         self.fixed: FloatArray | None = None
+        self.map_goals = MapGoals(float(cfg.beyond_m or 0), float(cfg.goal_max_range_m or 0),
+                                  2.0 * r_safe_m, r_safe_m, cfg.min_alt_m)
         g = cfg.goal
         if not isinstance(g, str):
             v = np.asarray(g, dtype=np.float64)
@@ -312,14 +349,14 @@ class _Goals:
         else:
             self.mode = "beyond"
 
-    def pick(self, k: int, n_cycle: int, clusters: list[npt.NDArray[np.int64]],
-             blocked_at: Any) -> tuple[FloatArray, str, FloatArray | None] | None:
-        """(goal, how it was chosen, the return it lies behind) for scan k, or None."""
+    def pick(self, k: int, grid: EvidenceGrid, moving: list[tuple[int, FloatArray, float]],
+             blocked_at: Any) -> GoalPick | None:
+        """The goal of the cycle at scan k, or None."""
         b, cfg = self.beams, self.cfg
         pos = b.pos_m[k]
         if self.mode == "fixed":
             assert self.fixed is not None
-            return self.fixed, "given goal", None
+            return GoalPick(self.fixed, "given goal", None, None, 0)
         if self.mode == "waypoints":
             assert self.wp is not None
             while self.wp_i < len(self.wp) and float(np.linalg.norm(
@@ -327,29 +364,8 @@ class _Goals:
                 self.wp_i += 1
             if self.wp_i >= len(self.wp):
                 return None
-            return self.wp[self.wp_i][:b.dim], f"waypoint {self.wp_i}", None
-        r = b.range_m[k]
-        near = [c for c in clusters if float(np.median(r[c])) <= float(cfg.goal_max_range_m or 0)]
-        t = float(b.t_gps_s[k])
-        if near:
-            cl = near[n_cycle % len(near)]
-            j = int(cl[len(cl) // 2])
-            hit = b.origin_m[k] + r[j] * b.dir_m[k, j]
-            for push in range(4):
-                g = b.origin_m[k] + (r[j] + float(cfg.beyond_m or 0) * (1 + 0.5 * push)) \
-                    * b.dir_m[k, j]
-                if b.dim == 3:
-                    g[2] = min(g[2], -cfg.min_alt_m)
-                if not blocked_at(g):
-                    self.held = (g, t, f"beyond the return of beam {j} of scan {k}", hit)
-                    return g, self.held[2], hit
-        if self.held is not None:
-            g, t_set, how, hit = self.held
-            ahead = float(np.dot(g[:2] - pos[:2], b.vel_mps[k, :2])) > 0
-            far = float(np.linalg.norm(g - pos)) > float(cfg.beyond_m or 0) / 2
-            if t - t_set <= float(cfg.goal_hold_s or 0) and ahead and far:
-                return g, how + " (held)", hit
-        return None
+            return GoalPick(self.wp[self.wp_i][:b.dim], f"waypoint {self.wp_i}", None, None, 0)
+        return self.map_goals.pick(grid, pos, moving, blocked_at)
 
 
 def _kind(beams: ScanBeams) -> str:
@@ -398,7 +414,9 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
                                     max_radius_m=20.0 if kind == "air" else 1.5))
     assert cfg.limits is not None
     planners = {n: make_planner(n, cfg, cfg.limits) for n in cfg.planners}
-    goals = _Goals(cfg, beams, waypoints)
+    goals = _Goals(cfg, beams, waypoints, r_safe)
+    labeller = None if truth is None else TruthLabeller(truth, beams, r_safe,
+                                                        float(cfg.cell_m or 1))
     cycles: list[Cycle] = []
     n_total = 0
     n = len(beams)
@@ -421,36 +439,38 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
         start = beams.pos_m[k].copy()
         if dim == 3 and -start[2] < cfg.min_alt_m:
             continue
-        blk = grid.blocked()
 
-        def blocked_at(g: FloatArray, blk: npt.NDArray[np.bool_] = blk) -> bool:
-            i, j = spec.index(g[None, :2])
-            inside = 0 <= i[0] < spec.nx and 0 <= j[0] < spec.ny
-            if not inside:
-                return True
-            rr = int(np.ceil(r_safe / spec.cell_m))
-            win = blk[max(i[0] - rr, 0):i[0] + rr + 1, max(j[0] - rr, 0):j[0] + rr + 1]
-            return bool(win.any())
+        def blocked_at(g: FloatArray) -> bool:
+            return grid.blocked_near(g, r_safe)
 
-        picked = goals.pick(k, n_total - 1, clusters, blocked_at)
+        active = tracker.active()
+        moving = [(a.id, a.centre_m + a.velocity_mps * (float(beams.t_gps_s[k]) - a.t_gps_s),
+                   a.radius_m) for a in active if a.status == "moving"]
+        picked = goals.pick(k, grid, moving, blocked_at)
         if picked is None:
             continue
-        goal, how, hit = picked
+        goal, how = picked.goal_m, picked.how
         lo, hi = _box(start, goal, cfg, dim)
         rho0 = cfg.apf_rho0_m or 3.0 * r_safe
         static_world = grid.world(lo, hi, dim, pad_m=rho0 + r_safe)
         speed = cfg.speed_mps or max(float(np.linalg.norm(beams.vel_mps[k])),
                                      float(cfg.min_speed_mps or 0))
-        swept = tracker.swept_world(float(beams.t_gps_s[k]), float(cfg.horizon_s or 0), dim)
-        parts: list[World] = [static_world] + ([swept] if swept else [])
+        moving_w = tracker.moving_world(float(beams.t_gps_s[k]), float(cfg.horizon_s or 0),
+                                        dim)
+        swept = None if moving_w is None else moving_w.swept()
+        mw: World | None = moving_w if cfg.moving_in_time else swept
+        parts: list[World] = [static_world] + ([mw] if mw is not None else [])
         world: World = stack_worlds(dim, parts)
         straight = Checker(world, r_safe, lo, hi)
         blocked_line = not straight.edge_free(start, goal)
         goal_obstacle = None
-        if truth is not None and hit is not None:
-            ce = truth.world.clearance_each(truth.from_ecef(beams.to_ecef(hit[None])),
-                                            np.array([beams.t_gps_s[k]]))
-            goal_obstacle = int(np.argmin(ce[0]))
+        blocking: tuple[int, ...] = ()
+        if labeller is not None:
+            t_k = float(beams.t_gps_s[k])
+            if picked.aim_m is not None:
+                goal_obstacle = labeller.label_target(picked, start, active, t_k)
+            if blocked_line:
+                blocking = labeller.blocking(grid, start, goal, active, swept, t_k)
         heading = float(beams.heading_rad[k])
         vel = beams.vel_mps[k]
         gamma = float(np.arctan2(-vel[2], np.hypot(vel[0], vel[1]))) if dim == 3 else 0.0
@@ -468,14 +488,19 @@ def replay(beams: ScanBeams, cfg: ReplayConfig, truth: TruthWorld | None = None,
                 if s == 0 and res.success:
                     paths[name] = res.samples if res.samples is not None else res.path
         cycles.append(Cycle(k, float(beams.t_gps_s[k]), start, goal, how, blocked_line,
-                            goal_obstacle, tuple(records), paths))
+                            goal_obstacle, tuple(records), paths, blocking))
     hist = tuple({"t_gps_s": h.t_gps_s, "id": h.id, "centre_m": h.centre_m.tolist(),
                   "velocity_mps": h.velocity_mps.tolist(), "radius_m": h.radius_m,
                   "status": h.status, "n_seen": h.n_seen} for h in tracker.history)
+    occupied = grid.occupied()
+    detected: tuple[int, ...] = ()
+    if labeller is not None:
+        z_mid = float(np.median(beams.pos_m[:, -1]))
+        detected = labeller.detected(occupied, spec, z_mid, float(beams.t_gps_s[-1]), hist)
     return PlanReplay(cfg, kind, beams.frame, beams.pose_source, n, tuple(cycles), n_total,
-                      spec, grid.occupied(), grid.blocked(), beams.pos_m.copy(), hist,
+                      spec, occupied, grid.blocked(), beams.pos_m.copy(), hist,
                       None if truth is None else truth.path,
-                      () if truth is None else truth.kinds)
+                      () if truth is None else truth.kinds, detected)
 
 
 def _box(start: FloatArray, goal: FloatArray, cfg: ReplayConfig,
@@ -555,6 +580,7 @@ def replay_json(rep: PlanReplay, include_paths: bool = True) -> dict[str, Any]:
             {"scan": c.scan, "t_gps_s": c.t_gps_s, "start_m": c.start_m.tolist(),
              "goal_m": c.goal_m.tolist(), "goal_source": c.goal_source,
              "straight_path_blocked": c.blocked_straight, "goal_obstacle": c.goal_obstacle,
+             "blocking_obstacles": list(c.blocking),
              "records": list(c.records),
              **({"paths_seed0": {k: v.tolist() for k, v in c.paths.items()}}
                 if include_paths else {})}

@@ -13,21 +13,27 @@ quantisation could fake is *moving* (:meth:`Tracker._classify`); any other is *s
 and its returns go into the static map from then on.  A track not seen for
 ``max_age_s`` is dropped.
 
-The planners see each moving track as a capsule: the segment swept by its centre from
-now to now + horizon at its estimated velocity, with the radius estimated from the
-cluster's extent (see :meth:`Tracker.update`) plus ``radius_pad_m`` — replanning at every
-scan against the predicted positions.
+The planners see the moving tracks through :class:`MovingObstacles`
+(:meth:`Tracker.moving_world`), replanning at every cycle against the predicted positions:
+
+* a planner that plans in time (the kinodynamic RRT: each node carries its time, and every
+  check along an arc asks for the obstacles at the time the vehicle is there) sees each
+  track as a sphere (3-D) or disc (2-D) moving at its estimated velocity from its latest
+  position, its radius the one estimated from the cluster's extent (see
+  :meth:`Tracker.update`) plus ``radius_pad_m``, grown by ``growth_mps`` per second of
+  prediction for the velocity's error;
+* a geometric planner (no time) sees each track as the capsule its centre sweeps from now
+  to now + horizon, at the radius grown to the horizon: wherever it may be in that time.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
-from mavpost.planning.world import AnalyticWorld
+from mavpost.planning.world import AnalyticWorld, numeric_gradient
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -39,17 +45,11 @@ def split_clusters(points: FloatArray, ok: npt.NDArray[np.bool_], ranges: FloatA
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return []
-    out: list[npt.NDArray[np.int64]] = []
-    cur = [int(idx[0])]
-    for a, b in itertools.pairwise(idx):
-        gap = max(gap_min_m, gap_beams * float(ranges[b]) * dalpha_rad)
-        if b - a <= 2 and float(np.linalg.norm(points[b] - points[a])) <= gap:
-            cur.append(int(b))
-        else:
-            out.append(np.array(cur, dtype=np.int64))
-            cur = [int(b)]
-    out.append(np.array(cur, dtype=np.int64))
-    return out
+    a, b = idx[:-1], idx[1:]
+    gap = np.maximum(gap_min_m, gap_beams * np.asarray(ranges, dtype=np.float64)[b] * dalpha_rad)
+    step = np.linalg.norm(points[b] - points[a], axis=1)
+    cut = np.flatnonzero(~((b - a <= 2) & (step <= gap))) + 1
+    return [np.asarray(c, dtype=np.int64) for c in np.split(idx, cut)]
 
 
 @dataclass
@@ -105,6 +105,7 @@ class TrackerConfig:
     max_age_s: float = 3.0
     prior_free_share: float = 0.5
     radius_pad_m: float = 2.0
+    growth_mps: float = 0.3
     dalpha_rad: float = float(np.deg2rad(1.0))
     max_radius_m: float = 20.0
 
@@ -200,16 +201,66 @@ class Tracker:
         """The tracks that are not static (moving and tentative)."""
         return [self.state(tr) for tr in self.tracks if tr.status != "static"]
 
-    def swept_world(self, t0: float, horizon_s: float, dim: int) -> AnalyticWorld | None:
-        """Capsules swept by the active tracks from t0 to t0 + horizon (None if none)."""
+    def moving_world(self, t0: float, horizon_s: float, dim: int) -> MovingObstacles | None:
+        """The active tracks (in :meth:`active` order) predicted from t0 (None if none)."""
         act = self.active()
         if not act:
             return None
-        caps = np.empty((len(act), 2, dim))
-        rad = np.empty(len(act))
-        for k, s in enumerate(act):
-            a = s.centre_m + s.velocity_mps * (t0 - s.t_gps_s)
-            caps[k, 0] = a
-            caps[k, 1] = a + s.velocity_mps * horizon_s
-            rad[k] = s.radius_m + self.cfg.radius_pad_m
-        return AnalyticWorld(dim=dim, capsules=caps, capsule_radius_m=rad)
+        c = np.array([s.centre_m + s.velocity_mps * (t0 - s.t_gps_s) for s in act])
+        v = np.array([s.velocity_mps for s in act])
+        r = np.array([s.radius_m + self.cfg.radius_pad_m for s in act])
+        return MovingObstacles(dim, c.reshape(len(act), dim), v.reshape(len(act), dim), r,
+                               float(t0), float(horizon_s), self.cfg.growth_mps)
+
+    def swept_world(self, t0: float, horizon_s: float, dim: int) -> AnalyticWorld | None:
+        """Capsules swept by the active tracks from t0 to t0 + horizon (None if none)."""
+        w = self.moving_world(t0, horizon_s, dim)
+        return None if w is None else w.swept()
+
+
+@dataclass(frozen=True)
+class MovingObstacles:
+    """Tracked moving obstacles as a world (see module docstring).
+
+    Attributes:
+        dim: 2 or 3.
+        centre_m: (K, dim) centres at ``t0_s``; velocity_mps (K, dim); radius_m (K,)
+            (padded) at ``t0_s``.
+        t0_s: the prediction's start (GPS s).
+        horizon_s: how far ahead the capsules of time-less queries reach.
+        growth_mps: radius growth per second of prediction.
+    """
+
+    dim: int
+    centre_m: FloatArray
+    velocity_mps: FloatArray
+    radius_m: FloatArray
+    t0_s: float
+    horizon_s: float
+    growth_mps: float = 0.3
+
+    def swept(self) -> AnalyticWorld:
+        """The capsules swept over the horizon (what a time-less query sees)."""
+        caps = np.stack([self.centre_m, self.centre_m + self.velocity_mps * self.horizon_s],
+                        axis=1)
+        return AnalyticWorld(dim=self.dim, capsules=caps, capsule_radius_m=self.radius_m
+                             + self.growth_mps * self.horizon_s)
+
+    def clearance_each(self, p: FloatArray, t: FloatArray | None = None) -> FloatArray:
+        """(N, K) clearance to each obstacle: at the times ``t`` (N,), or swept when None."""
+        p = np.atleast_2d(np.asarray(p, dtype=np.float64))
+        if t is None:
+            return self.swept().clearance_each(p)
+        dt = np.maximum(np.asarray(t, dtype=np.float64).reshape(-1) - self.t0_s, 0.0)
+        c = self.centre_m[None] + dt[:, None, None] * self.velocity_mps[None]
+        d = np.linalg.norm(p[:, None, :] - c, axis=-1)
+        return np.asarray(d - self.radius_m[None] - self.growth_mps * dt[:, None])
+
+    def clearance(self, p: FloatArray, t: FloatArray | None = None) -> FloatArray:
+        """See :class:`mavpost.planning.world.World`."""
+        c = self.clearance_each(p, t)
+        return np.asarray(c.min(axis=1)) if c.shape[1] else np.full(len(c), np.inf)
+
+    def gradient(self, p: FloatArray, t: FloatArray | None = None) -> FloatArray:
+        """See :class:`mavpost.planning.world.World` (central differences)."""
+        return numeric_gradient(self, p, t)

@@ -24,6 +24,7 @@ flights).  Times are GPS seconds.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -252,9 +253,10 @@ class Checker:
 
     def edge_points(self, a: FloatArray, b: FloatArray) -> FloatArray:
         """(K, dim) points from a to b (both included) at most ``resolution_m`` apart."""
-        n = max(1, int(np.ceil(float(np.linalg.norm(b - a)) / self.resolution_m)))
-        s = np.linspace(0.0, 1.0, n + 1)[:, None]
-        return np.asarray(a[None] + s * (b - a)[None])
+        d = b - a
+        n = max(1, math.ceil(math.sqrt(float(d @ d)) / self.resolution_m))
+        s = np.arange(n + 1, dtype=np.float64)[:, None] * (1.0 / n)
+        return np.asarray(a[None] + s * d[None])
 
     def edge_free(self, a: FloatArray, b: FloatArray) -> bool:
         """Whether the straight edge a→b is valid at every check point."""

@@ -9,6 +9,7 @@ from mavpost.planning.apf import PotentialField
 from mavpost.planning.base import STUCK, SUCCESS, Problem, VehicleLimits, polyline_turns
 from mavpost.planning.kino import KinoRRT, propagate
 from mavpost.planning.rrt import RRT, LinearScanRRT, RRTConnect, Tree
+from mavpost.planning.tracking import MovingObstacles
 from mavpost.planning.world import Checker, path_clearance, u_trap
 
 R_SAFE = 1.0
@@ -123,3 +124,40 @@ def test_polyline_turns() -> None:
     om, bank = polyline_turns(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]), 10.0)
     np.testing.assert_allclose(om, [np.pi / 2 * 10.0 / 10.0])
     np.testing.assert_allclose(bank, np.arctan(om * 10.0 / 9.80665))
+
+
+def test_moving_obstacles_in_time_and_swept() -> None:
+    mo = MovingObstacles(2, np.array([[0.0, 0.0]]), np.array([[2.0, 0.0]]), np.array([1.0]),
+                         t0_s=10.0, horizon_s=5.0, growth_mps=0.2)
+    p = np.array([[6.0, 3.0]])
+    # at t = 13 s the centre is at (6, 0), radius 1 + 0.6
+    np.testing.assert_allclose(mo.clearance(p, np.array([13.0])), [3.0 - 1.6])
+    # without a time: the capsule from (0, 0) to (10, 0), radius grown to the horizon
+    np.testing.assert_allclose(mo.clearance(p), [3.0 - 2.0])
+
+
+def test_kinodynamic_plan_in_time_passes_a_moving_obstacle() -> None:
+    # a disc of radius 3 m crosses the straight line start → goal at 4 m/s: the swept
+    # capsule walls off the whole width of the box, so only a plan in time can pass
+    # (where the disc is not at the time the vehicle is there)
+    t0 = 100.0
+    mo = MovingObstacles(2, np.array([[40.0, -30.0]]), np.array([[0.0, 4.0]]),
+                         np.array([3.0]), t0_s=t0, horizon_s=30.0, growth_mps=0.1)
+    lo, hi = np.array([-10.0, -30.0]), np.array([90.0, 30.0])
+    start, goal = np.array([0.0, 0.0]), np.array([80.0, 0.0])
+    lim = VehicleLimits(speed_mps=5.0, speed_range_mps=(4.0, 6.0),
+                        max_bank_rad=np.deg2rad(40), max_climb_mps=0.0, max_accel_mps2=0.5)
+    swept = Checker(mo, R_SAFE, lo, hi)
+    assert not swept.edge_free(start, goal)
+    assert RRTConnect(max_iter=500).plan(Problem(swept, start, goal, 1.5),
+                                         np.random.default_rng(0)).status != SUCCESS
+    ck = Checker(mo, R_SAFE, lo, hi)
+    prob = Problem(ck, start, goal, goal_tol_m=1.5, t0_s=t0, heading_rad=0.0, speed_mps=5.0)
+    res = KinoRRT(limits=lim, dt_range_s=(0.5, 2.0), max_iter=3000).plan(
+        prob, np.random.default_rng(2))
+    assert res.success, res.status
+    assert res.samples is not None and res.sample_t_s is not None
+    # the true disc (no growth) at the times the vehicle is at each sample
+    true = MovingObstacles(2, mo.centre_m, mo.velocity_mps, mo.radius_m, t0, 30.0, 0.0)
+    c = true.clearance(res.samples, res.sample_t_s)
+    assert float(c.min()) >= 0.75 * R_SAFE
