@@ -3,7 +3,10 @@ and 3-D worlds, against OMPL (PyPI ``ompl``, optional: geometric RRT and RRTConn
 Python validity checker on the same world) and against a plain-Python linear-scan RRT; and
 the planning replay of the bundled sample flight (success, true clearance, limits).
 
-    python benchmarks/bench_planning.py [--runs 20] [--replay] [--write]
+    python benchmarks/bench_planning.py [--runs 20] [--write]
+    python benchmarks/bench_planning.py --replay [--every 100] [--planners apf,rrt-goal]
+        [--seeds 20] [--json A.json]
+    python benchmarks/bench_planning.py --compose A.json B.json [--write]
 
 Timings are taken on a shared machine under load from other jobs: compare the ratios
 within one run, not the absolute figures across runs.
@@ -12,9 +15,11 @@ within one run, not the absolute figures across runs.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,6 +32,8 @@ from mavpost.planning.world import AnalyticWorld, Checker
 R_SAFE = 1.5
 START = "<!-- bench_planning start -->"
 END = "<!-- bench_planning end -->"
+REPLAY_START = "<!-- bench_planning replay start -->"
+REPLAY_END = "<!-- bench_planning replay end -->"
 
 
 def forest(dim: int) -> tuple[AnalyticWorld, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -128,7 +135,9 @@ def speed(runs: int) -> list[str]:
     return rows
 
 
-def replay_rows(every: int, groups: list[tuple[tuple[str, ...], int]]) -> list[str]:
+def replay_run(every: int, planners: tuple[str, ...], seeds: int, seed: int,
+               json_out: str | None) -> dict[str, Any]:
+    """The full sample-flight replay of some planners; its summary (and where it ran)."""
     from mavpost.formats.registry import open_log
     from mavpost.planning.replay import ReplayConfig, replay
     from mavpost.planning.scans import scan_beams
@@ -138,31 +147,61 @@ def replay_rows(every: int, groups: list[tuple[tuple[str, ...], int]]) -> list[s
     d = sample_data_dir()
     beams = scan_beams(open_log([d / "flight.mcap"]))
     truth = truth_world(d / "truth.json")
-    rows = ["| planner | seeds | runs | success | time to first median / p90 / max [s] | "
-            "checks median | true min clearance [m] | true collisions | trapped / limit "
-            "violations |", "|---|---|---|---|---|---|---|---|---|"]
-    extra = []
-    for planners, seeds in groups:
-        t = time.perf_counter()
-        rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, every=every), truth)
-        el = time.perf_counter() - t
-        s = rep.summary()
+    t = time.perf_counter()
+    rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, seed=seed, every=every),
+                 truth)
+    doc = {"machine": machine(), "every": every, "seeds": seeds, "seed": seed,
+           "planners": list(planners), "elapsed_s": time.perf_counter() - t,
+           "command": " ".join(sys.argv), "summary": rep.summary()}
+    if json_out:
+        with open(json_out, "w") as f:
+            json.dump(doc, f, indent=1)
+    return doc
+
+
+def compose(docs: list[dict[str, Any]]) -> list[str]:
+    """RESULTS.md lines for replays run by :func:`replay_run`."""
+    rows = [REPLAY_START, "### Sample-flight replay (bench_planning.py --replay)", ""]
+    for doc in docs:
+        s = doc["summary"]
+        c, o = s["cycles"], s.get("obstacles", {})
+        rows += [f"`{doc['command']}` — {doc['machine']}; {doc['elapsed_s']:.0f} s.", "",
+                 f"Planning cycles {c['planning_cycles']} (every {doc['every']} scans), "
+                 f"{c['with_goal']} with a goal, straight path blocked in "
+                 f"{c['straight_path_blocked']}; {doc['seeds']} seeds per cycle.  True "
+                 f"obstacles detected {o.get('n_detected')} of {o.get('in_truth_world')}, "
+                 f"planned around {o.get('n_planned_around')} "
+                 f"({', '.join(str(i) for i in o.get('planned_around', []))}).", "",
+                 "| planner | runs | success | time to first median / p90 / max [s] | "
+                 "checks median / p90 / max | length median [m] | true min clearance [m] | "
+                 "moving obstacle min clearance [m] | true collisions | trapped / limit "
+                 "violations |", "|---|---|---|---|---|---|---|---|---|---|"]
         for name, p in s["planners"].items():
-            tf = p["time_first_s"]
+            tf, ck = p["time_first_s"], p["checks"]
             ct = p.get("min_clearance_true_m", {})
+            cm = p.get("min_clearance_moving_true_m", {})
             other = p.get("trapped", p.get("limit_violations", "–"))
-            rows.append(f"| {name} | {seeds} | {p['runs']} | {p['successes']} | "
-                        f"{_f(tf['median'])} / {_f(tf['p90'])} / {_f(tf['max'])} | "
-                        f"{_f(p['checks']['median'])} | {_f(ct.get('min'))} | "
+            rows.append(f"| {name} | {p['runs']} | {p['successes']} "
+                        f"({100 * (p['success_share'] or 0):.0f} %) | {_f(tf['median'])} / "
+                        f"{_f(tf['p90'])} / {_f(tf['max'])} | {_f(ck['median'])} / "
+                        f"{_f(ck['p90'])} / {_f(ck['max'])} | {_f(p['length_m']['median'])} | "
+                        f"{_f(ct.get('min'))} | {_f(cm.get('min'))} | "
                         f"{p.get('true_collisions')} | {other} |")
-            print(rows[-1], flush=True)
-        o = s.get("obstacles", {})
-        extra.append(f"planners {', '.join(planners)}: {el:.0f} s; cycles "
-                     f"{s['cycles']}; obstacles planned around {o.get('n_planned_around')} of "
-                     f"{o.get('in_truth_world')} ({o.get('planned_around')}); moving tracks "
-                     f"{s['moving_tracks']}")
-        print(extra[-1], flush=True)
-    return rows + [""] + [f"- {e}" for e in extra]
+        per = o.get("per_obstacle", {})
+        if per:
+            names = list(s["planners"])
+            rows += ["", "Per true obstacle (labelled from the truth world, for checking): "
+                     "cycles whose straight line it blocked, of those the cycles with a "
+                     "path found, and the successful runs per planner:", "",
+                     "| id | kind | detected | cycles blocking | planned around | "
+                     + " | ".join(names) + " |", "|---|---|---|---|---|" + "---|" * len(names)]
+            for i, d in per.items():
+                rows.append(f"| {i} | {d['kind']} | {'yes' if d['detected'] else 'no'} | "
+                            f"{d['cycles_blocking']} | {d['cycles_planned_around']} | "
+                            + " | ".join(str(d["successes"][n]) for n in names) + " |")
+        rows.append("")
+    rows.append(REPLAY_END)
+    return rows
 
 
 def _f(v: Any) -> str:
@@ -172,13 +211,29 @@ def _f(v: Any) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=20)
-    ap.add_argument("--replay", action="store_true")
-    ap.add_argument("--every", type=int, default=40)
     ap.add_argument("--write", action="store_true")
-    ap.add_argument("--replay-only", action="store_true", help="skip the speed table")
-    ap.add_argument("--planners", default="", help="replay only these (comma-separated)")
+    ap.add_argument("--replay", action="store_true",
+                    help="replay the whole sample flight instead of the speed table")
+    ap.add_argument("--every", type=int, default=100)
+    ap.add_argument("--planners", default="apf,rrt,rrt-goal,rrt-connect,kino-rrt",
+                    help="planners of the replay (comma-separated)")
     ap.add_argument("--seeds", type=int, default=20, help="seeds of the replay")
+    ap.add_argument("--seed", type=int, default=0, help="base seed of the replay")
+    ap.add_argument("--json", default=None, help="write the replay's summary here")
+    ap.add_argument("--compose", nargs="+", default=None,
+                    help="write the replay section of RESULTS.md from these --json files")
     a = ap.parse_args()
+    if a.compose:
+        docs = [json.loads(Path(p).read_text()) for p in a.compose]
+        text = "\n".join(compose(docs))
+        print(text)
+        if a.write:
+            write_section(REPLAY_START, REPLAY_END, text)
+        return
+    if a.replay:
+        doc = replay_run(a.every, tuple(a.planners.split(",")), a.seeds, a.seed, a.json)
+        print("\n".join(compose([doc])))
+        return
     lines = [START, "## Planning (bench_planning.py)", "",
              f"Machine: {machine()} — shared with other jobs, so compare within a row.", "",
              f"Time to a first solution, median over {a.runs} seeds, on fixed forests of 60 "
@@ -186,15 +241,7 @@ def main() -> None:
              f"{R_SAFE} m, edges checked every {R_SAFE / 2} m, the same step for all "
              "(OMPL: setRange, state-validity resolution set to the same spacing, "
              "goal bias 0.05, a Python validity callback on the same world):", ""]
-    if not a.replay_only:
-        lines += speed(a.runs)
-    if a.replay or a.replay_only:
-        lines += ["", f"Sample-flight replay (`--every {a.every}`, goals beyond detected "
-                  "obstacles, reference poses, true world for checking only):", ""]
-        groups: list[tuple[tuple[str, ...], int]] = (
-            [(tuple(a.planners.split(",")), a.seeds)] if a.planners else
-            [(("apf", "rrt-goal", "rrt-connect"), a.seeds), (("rrt", "kino-rrt"), 2)])
-        lines += replay_rows(a.every, groups)
+    lines += speed(a.runs)
     lines.append(END)
     text = "\n".join(lines)
     print(text)

@@ -275,6 +275,8 @@ def summarise(rep: PlanReplay) -> dict[str, Any]:
         }
         if rep.truth_path is not None:
             d["min_clearance_true_m"] = _stats([r["min_clearance_true_m"] for r in ok])
+            d["min_clearance_moving_true_m"] = _stats(
+                [r["min_clearance_moving_true_m"] for r in ok])
             d["true_collisions"] = sum(bool(r["true_collision"]) for r in ok)
         if name == "apf":
             d["trapped"] = sum(bool(r["trapped"]) for r in rs)
@@ -522,7 +524,8 @@ def _record(res: PlanResult, k: int, seed: int, beams: ScanBeams, world: World,
         "scan": k, "seed": seed, "planner": res.planner, "status": res.status,
         "time_s": res.time_s, "time_first_s": res.time_first_s, "checks": res.n_checks,
         "nodes": res.n_nodes, "trapped": res.trapped, "length_m": None,
-        "min_clearance_sensed_m": None, "min_clearance_true_m": None, "true_collision": None,
+        "min_clearance_sensed_m": None, "min_clearance_true_m": None,
+        "min_clearance_moving_true_m": None, "true_collision": None,
         "max_turn_rate_dps": None, "max_bank_deg": None, "max_climb_mps": None,
         "limit_violation": None,
     }
@@ -541,6 +544,10 @@ def _record(res: PlanResult, k: int, seed: int, beams: ScanBeams, world: World,
         p_w = truth.from_ecef(beams.to_ecef(dense))
         c = path_clearance(truth.world, p_w, 0.5, times)[1]
         rec["min_clearance_true_m"] = float(c.min())
+        mov = truth.moving_only()
+        if mov is not None:
+            rec["min_clearance_moving_true_m"] = float(
+                path_clearance(mov, p_w, 0.5, times)[1].min())
         rec["true_collision"] = bool(c.min() < float(cfg.vehicle_radius_m or 0))
     if res.controls:
         om = np.abs(res.controls["turn_rate_rps"])

@@ -39,6 +39,14 @@ class TruthWorld:
     kinds: tuple[str, ...]
     path: str
 
+    def moving_only(self) -> AnalyticWorld | None:
+        """The moving obstacles alone (None when there are none)."""
+        w = self.world
+        if w.sph_p0_m is None or len(w.sph_radius_m) == 0:
+            return None
+        return AnalyticWorld(dim=w.dim, sph_p0_m=w.sph_p0_m, sph_v_mps=w.sph_v_mps,
+                             sph_radius_m=w.sph_radius_m, sph_t_ref_s=w.sph_t_ref_s)
+
     def from_ecef(self, r_e_m: FloatArray) -> FloatArray:
         """(N, 3) positions in w of ECEF points."""
         lat0, lon0, h0 = self.origin_lla
