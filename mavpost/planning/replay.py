@@ -583,6 +583,7 @@ def replay_json(rep: PlanReplay, include_paths: bool = True) -> dict[str, Any]:
         "truth_world": rep.truth_path,
         "n_scans": rep.n_scans,
         "summary": rep.summary(),
+        "map": map_json(rep),
         "cycles": [
             {"scan": c.scan, "t_gps_s": c.t_gps_s, "start_m": c.start_m.tolist(),
              "goal_m": c.goal_m.tolist(), "goal_source": c.goal_source,
@@ -595,3 +596,18 @@ def replay_json(rep: PlanReplay, include_paths: bool = True) -> dict[str, Any]:
     }
     return out
 
+
+
+def map_json(rep: PlanReplay, max_cells: int = 20000, max_track: int = 2000) -> dict[str, Any]:
+    """The final map as plain JSON: occupied cell centres (at most ``max_cells``, evenly
+    thinned), the cell size, the vehicle's track (at most ``max_track`` points) and the axes
+    (``north_up``: x north, y east)."""
+    s = rep.map_spec
+    ii, jj = np.nonzero(rep.occupied)
+    step = max(1, int(np.ceil(len(ii) / max_cells)))
+    xy = np.stack([s.x0_m + (ii[::step] + 0.5) * s.cell_m,
+                   s.y0_m + (jj[::step] + 0.5) * s.cell_m], axis=1)
+    tstep = max(1, int(np.ceil(len(rep.track_m) / max_track)))
+    return {"cell_m": s.cell_m, "occupied_xy_m": np.round(xy, 2).tolist(),
+            "thinned_by": step, "track_m": np.round(rep.track_m[::tstep], 2).tolist(),
+            "north_up": rep.kind == "air"}

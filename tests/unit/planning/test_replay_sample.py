@@ -3,13 +3,18 @@ moving obstacle, determinism.  A few cycles only (full replays are in benchmarks
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from mavpost.fileio import jsonable
 from mavpost.formats.registry import open_log
-from mavpost.planning.replay import ReplayConfig, replay
+from mavpost.planning.replay import PlanReplay, ReplayConfig, replay, replay_json
 from mavpost.planning.scans import ScanBeams, scan_beams
 from mavpost.planning.truth import TruthWorld, truth_world
+from mavpost.reports.planning import replay_figure_from_json, write_replay_html
 from mavpost.sample_data import sample_data_dir
 
 TIMING = ("time_s", "time_first_s")
@@ -45,10 +50,16 @@ def _check_records(rep: object, truth: TruthWorld) -> None:
             assert r["limit_violation"] is False
 
 
+@pytest.fixture(scope="module")
+def small(flight: tuple[ScanBeams, TruthWorld], window: ScanBeams) -> PlanReplay:
+    return replay(window, ReplayConfig(every=20, max_cycles=2, seeds=1, max_iter=2000),
+                  flight[1])
+
+
 def test_replay_paths_are_clear_of_the_true_world(flight: tuple[ScanBeams, TruthWorld],
-                                                  window: ScanBeams) -> None:
+                                                  small: PlanReplay) -> None:
     truth = flight[1]
-    rep = replay(window, ReplayConfig(every=20, max_cycles=2, seeds=1, max_iter=2000), truth)
+    rep = small
     assert len(rep.cycles) == 2
     assert "log's reference channel" in rep.pose_source
     s = rep.summary()
@@ -61,6 +72,25 @@ def test_replay_paths_are_clear_of_the_true_world(flight: tuple[ScanBeams, Truth
     # obstacle (the reference pose, mounting and lever arm put it there)
     c = rep.cycles[0]
     assert c.goal_obstacle is not None
+    # the straight line was blocked by the obstacle the goal was placed behind
+    assert c.blocked_straight and c.goal_obstacle in c.blocking
+    o = s["obstacles"]
+    assert c.goal_obstacle in o["planned_around"] and c.goal_obstacle in o["detected"]
+    d = o["per_obstacle"][str(c.goal_obstacle)]
+    assert d["cycles_planned_around"] >= 1 and d["successes"]["rrt-connect"] >= 1
+
+
+def test_replay_json_figure_and_page(small: PlanReplay, tmp_path: Path) -> None:
+    doc = json.loads(json.dumps(jsonable(replay_json(small), "replay", default=str)))
+    assert doc["map"]["occupied_xy_m"] and doc["map"]["north_up"]
+    for name, p in doc["summary"]["planners"].items():
+        assert set(p["time_first_s"]) >= {"median", "p90", "max"}, name
+    fig = replay_figure_from_json(doc)
+    assert len(fig.axes) == 3                       # map, success share, times (twin)
+    out = tmp_path / "r.html"
+    write_replay_html(small, out, ["flight.mcap"])
+    page = out.read_text()
+    assert "planned around" in page and "cycles blocking" in page and "<svg" in page
 
 
 def test_same_seed_same_replay(flight: tuple[ScanBeams, TruthWorld], window: ScanBeams) -> None:
