@@ -136,7 +136,7 @@ def speed(runs: int) -> list[str]:
 
 
 def replay_run(every: int, planners: tuple[str, ...], seeds: int, seed: int,
-               json_out: str | None) -> dict[str, Any]:
+               json_out: str | None, max_cycles: int | None = None) -> dict[str, Any]:
     """The full sample-flight replay of some planners; its summary (and where it ran)."""
     from mavpost.formats.registry import open_log
     from mavpost.planning.replay import ReplayConfig, replay
@@ -148,8 +148,8 @@ def replay_run(every: int, planners: tuple[str, ...], seeds: int, seed: int,
     beams = scan_beams(open_log([d / "flight.mcap"]))
     truth = truth_world(d / "truth.json")
     t = time.perf_counter()
-    rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, seed=seed, every=every),
-                 truth)
+    rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, seed=seed, every=every,
+                                     max_cycles=max_cycles), truth)
     doc = {"machine": machine(), "every": every, "seeds": seeds, "seed": seed,
            "planners": list(planners), "elapsed_s": time.perf_counter() - t,
            "command": " ".join(sys.argv), "summary": rep.summary()}
@@ -220,6 +220,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20, help="seeds of the replay")
     ap.add_argument("--seed", type=int, default=0, help="base seed of the replay")
     ap.add_argument("--json", default=None, help="write the replay's summary here")
+    ap.add_argument("--max-cycles", type=int, default=None,
+                    help="stop the replay after this many cycles with a goal")
     ap.add_argument("--compose", nargs="+", default=None,
                     help="write the replay section of RESULTS.md from these --json files")
     a = ap.parse_args()
@@ -231,7 +233,8 @@ def main() -> None:
             write_section(REPLAY_START, REPLAY_END, text)
         return
     if a.replay:
-        doc = replay_run(a.every, tuple(a.planners.split(",")), a.seeds, a.seed, a.json)
+        doc = replay_run(a.every, tuple(a.planners.split(",")), a.seeds, a.seed, a.json,
+                         a.max_cycles)
         print("\n".join(compose([doc])))
         return
     lines = [START, "## Planning (bench_planning.py)", "",

@@ -123,7 +123,8 @@ def plan_replay(logs: tuple[str, ...], solution_path: str | None, planner: str, 
     if "obstacles" in s:
         o = s["obstacles"]
         click.echo(f"obstacles planned around: {o['n_planned_around']} of "
-                   f"{o['in_truth_world']} in the truth world")
+                   f"{o['in_truth_world']} in the truth world ({o['n_detected']} detected); "
+                   f"ids {', '.join(str(i) for i in o['planned_around']) or 'none'}")
     for name, d in s["planners"].items():
         t = d["time_first_s"]
         line = (f"{name:12s} success {d['successes']}/{d['runs']}"
