@@ -163,8 +163,9 @@ class MapGoals:
             u = u / nu
             far = float(np.max((c.cells_m - xy0) @ u)) + cell
             for push in range(4):
+                past = self.beyond_m * (1 + 0.5 * push)
                 g = np.empty(dim)
-                g[:2] = xy0 + (far + self.beyond_m * (1 + 0.5 * push)) * u
+                g[:2] = xy0 + (far + past) * u
                 if dim == 3:
                     g[2] = min(float(pos_m[2]), -self.min_alt_m)
                 if blocked_at(g):   # type: ignore[operator]
@@ -182,7 +183,6 @@ class MapGoals:
                     key = f"cell {c.aim_m[0]:.0f},{c.aim_m[1]:.0f}"
                     what = (f"the detected obstacle of {len(c.cells_m)} cells at "
                             f"({c.aim_m[0]:.0f}, {c.aim_m[1]:.0f}) m")
-                how = (f"{far + self.beyond_m * (1 + 0.5 * push) - far:.0f} m beyond the far "
-                       f"side of {what}, targeted {n} times before")
+                how = f"{past:.0f} m beyond the far side of {what}, targeted {n} times before"
                 return GoalPick(g, how, c.aim_m.copy(), key, n)
         return None
