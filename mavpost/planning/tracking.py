@@ -9,8 +9,9 @@ there now that was not before.  Candidates are associated with the nearest track
 ``gate_m`` plus the track's predicted motion); a track's velocity is the least-squares
 slope of its last ``window`` centroids against time.  A track with at least ``min_hits``
 observations, a speed of at least ``min_speed_mps`` and a motion larger than beam
-quantisation could fake is *moving* (:meth:`Tracker._classify`); any other is *static*,
-and its returns go into the static map from then on.  A track not seen for
+quantisation could fake is *moving* (:meth:`Tracker._classify`) and stays so while its
+speed is at least half that; any other is *static*, and its returns go into the static map
+from then on.  A track not seen for
 ``max_age_s`` is dropped.
 
 The planners see the moving tracks through :class:`MovingObstacles`
@@ -166,7 +167,13 @@ class Tracker:
             tr.c.append(c)
             tr.radius_m = max(tr.radius_m, ext / 1.27)
             if len(tr.t) >= cfg.min_hits:
-                tr.status = self._classify(tr, origin)
+                new = self._classify(tr, origin)
+                # a track once moving stays moving while it keeps half the moving speed:
+                # the line-fit test flickers as the viewpoint changes, and a moving body
+                # put into the static map for a scan leaves the planners blind to it
+                keep = tr.status == "moving" and float(np.linalg.norm(
+                    tr.velocity(cfg.window))) >= 0.5 * cfg.min_speed_mps
+                tr.status = "moving" if keep else new
             if tr.status != "static":
                 static[cl] = False
             self.history.append(self.state(tr))

@@ -115,3 +115,23 @@ def test_tracker_tells_moving_from_static() -> None:
     np.testing.assert_allclose(st.velocity_mps, [0.0, 5.0], atol=1e-9)
     w = tr.swept_world(0.7, 2.0, 2)
     assert w is not None and w.clearance(np.array([[10.0, 13.5]]))[0] < 0
+
+
+def test_a_moving_track_stays_moving_through_a_bad_fit() -> None:
+    g = EvidenceGrid(GridSpec.covering([-50, -50], [50, 50], 1.0))
+    for y in np.arange(-20, 20, 0.5):
+        g.integrate(np.array([[-40.0, y]]), np.array([[1.0, 0.0]]), np.array([np.nan]), 80.0)
+    tr = Tracker(TrackerConfig(gap_min_m=1.0, min_hits=4, min_speed_mps=1.0))
+    ok = np.ones(3, dtype=bool)
+    for k in range(10):
+        t = 0.1 * k
+        y0 = 0.5 * t * 10 + (3.0 if k == 9 else 0.0)    # the last centroid jumps 3 m aside
+        x0 = 10.0 + (3.0 if k == 9 else 0.0)
+        blob = np.array([[x0, y0 - 1.0], [x0, y0 - 0.5], [x0, y0]])
+        cl = split_clusters(blob, ok, np.full(3, 50.0), 0.01, 1.0)
+        static = tr.update(t, blob, cl, g.prior_free(blob))
+        if k == 8:
+            assert tr.active()[0].status == "moving"
+    # the line fit alone would call it static now; it keeps moving, out of the static map
+    assert not static.any()
+    assert tr.active()[0].status == "moving"
