@@ -136,7 +136,8 @@ def speed(runs: int) -> list[str]:
 
 
 def replay_run(every: int, planners: tuple[str, ...], seeds: int, seed: int,
-               json_out: str | None, max_cycles: int | None = None) -> dict[str, Any]:
+               json_out: str | None, max_cycles: int | None = None,
+               scans: tuple[int, int] | None = None) -> dict[str, Any]:
     """The full sample-flight replay of some planners; its summary (and where it ran)."""
     from mavpost.formats.registry import open_log
     from mavpost.planning.replay import ReplayConfig, replay
@@ -146,6 +147,8 @@ def replay_run(every: int, planners: tuple[str, ...], seeds: int, seed: int,
 
     d = sample_data_dir()
     beams = scan_beams(open_log([d / "flight.mcap"]))
+    if scans is not None:
+        beams = beams.select(np.arange(scans[0], min(scans[1], len(beams))))
     truth = truth_world(d / "truth.json")
     t = time.perf_counter()
     rep = replay(beams, ReplayConfig(planners=planners, seeds=seeds, seed=seed, every=every,
@@ -220,6 +223,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20, help="seeds of the replay")
     ap.add_argument("--seed", type=int, default=0, help="base seed of the replay")
     ap.add_argument("--json", default=None, help="write the replay's summary here")
+    ap.add_argument("--scans", default=None,
+                    help="replay only the scans FIRST:LAST (a window of the flight)")
     ap.add_argument("--max-cycles", type=int, default=None,
                     help="stop the replay after this many cycles with a goal")
     ap.add_argument("--compose", nargs="+", default=None,
@@ -233,8 +238,9 @@ def main() -> None:
             write_section(REPLAY_START, REPLAY_END, text)
         return
     if a.replay:
+        win = tuple(int(v) for v in a.scans.split(":")) if a.scans else None
         doc = replay_run(a.every, tuple(a.planners.split(",")), a.seeds, a.seed, a.json,
-                         a.max_cycles)
+                         a.max_cycles, win)  # type: ignore[arg-type]
         print("\n".join(compose([doc])))
         return
     lines = [START, "## Planning (bench_planning.py)", "",

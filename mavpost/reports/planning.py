@@ -135,7 +135,7 @@ def replay_figure_from_json(doc: dict[str, Any], title: str = "") -> Figure:
 
     occ = m.get("occupied_xy_m") or []
     if occ:
-        ax.plot(*xy(occ), ",", color="k")
+        ax.plot(*xy(occ), "s", color="k", ms=1.2, mew=0, label="sensed obstacles")
     if m.get("track_m"):
         ax.plot(*xy(m["track_m"]), color="0.6", lw=0.6, label="track")
     done: set[str] = set()
@@ -167,6 +167,7 @@ def replay_figure_from_json(doc: dict[str, Any], title: str = "") -> Figure:
     tx.plot(x + 0.2, p90, "v", color="0.4", ms=4, label="p90")
     tx.set_ylabel("time to first solution [s]")
     tx.set_yscale("log")
+    tx.margins(y=0.25)
     tx.legend(fontsize=7, loc="upper right")
     bx.set_xticks(x, names, rotation=30, fontsize=8)
     runs = sum(planners[n]["runs"] for n in names)
