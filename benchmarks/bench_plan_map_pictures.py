@@ -1,7 +1,7 @@
 """Render the maps the planning replay builds from real planar laser logs to PNG, to compare
 them by eye with the pictures in the data folders (walls, corridors, rooms).
 
-    python benchmarks/plan_map_pictures.py OUT_DIR [LOG ...]
+    python benchmarks/bench_plan_map_pictures.py OUT_DIR [LOG ...]
 
 Default logs: the CARMEN Intel and Freiburg 079 logs in the shared data.  Each map is the
 evidence grid of every scan (the ground preset: 0.1 m cells) from the poses logged with the
