@@ -139,7 +139,8 @@ def solution_table(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatA
         t: (N,) sample times; nav: (N, NX) strapdown states; sig: (N, n) 1σ of the
             error states; sens: (N, 11) sensor states; aiding: (N,) 1 where GNSS aided.
         t_heading_gps_s: from when the heading is valid (NaN: never); yaw and its σ are
-            NaN before.
+            NaN before, and so are the horizontal position and velocity (with their σ)
+            once the filter has coasted without aiding before that time.
         clock: False for a variant without receiver clock states (no clk columns).
     Rows never reached by the filter (NaN state) are left out.
     """
@@ -149,6 +150,12 @@ def solution_table(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatA
     r, p, y = euler_from_quat(nav[:, 6:10])
     heading_valid = ((t >= t_heading_gps_s) if math.isfinite(t_heading_gps_s)
                      else np.zeros(t.size, dtype=bool)).astype(np.int8)
+    # coasting with the heading unknown: the horizontal velocity and position point along
+    # a guessed heading, not north/east; none is given rather than a wrong one
+    unknown = (heading_valid == 0) & np.maximum.accumulate(aiding[i_start:][ok] == 0)
+    for c in (0, 1, 3, 4):
+        nav[unknown, c] = np.nan
+        sig[unknown, c] = np.nan
     # σ of the Euler angles from δψ (NED): roll/pitch ≈ the tilt errors rotated by yaw
     cy, sy = np.cos(y), np.sin(y)
     s_n, s_e, s_d = sig[:, 6], sig[:, 7], sig[:, 8]

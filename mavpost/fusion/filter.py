@@ -64,6 +64,7 @@ from scipy.special import chdtri
 
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
+from mavpost.fusion.closedloop import solution_table
 from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.gnss_input import model_config, prepare_gnss
 from mavpost.fusion.kalman import USED, sequential_updates
@@ -74,7 +75,6 @@ from mavpost.geo.frames import lla_from_ecef
 from mavpost.geo.rotations import (
     C_from_euler,
     C_from_quat,
-    euler_from_quat,
     quat_from_C,
 )
 from mavpost.geo.wgs84 import A_M, C_MPS, E2
@@ -84,7 +84,7 @@ from mavpost.gnss.spp import SppConfig, spp_log
 from mavpost.gnss.tdcp import velocity_tdcp
 from mavpost.ins import strapdown as sd
 from mavpost.ins.alignment import level
-from mavpost.log import IMU_ACC, IMU_GYRO, NAV_SOLUTION, FlightLog, NavSolution
+from mavpost.log import IMU_ACC, IMU_GYRO, FlightLog, NavSolution
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -865,54 +865,10 @@ def run_aided_epochs(e0: int, e1: int, t_ep: FloatArray, withheld: npt.NDArray[n
 def _solution(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatArray,
               aiding: npt.NDArray[np.int8], layout: StateLayout, i_start: int,
               heading_row: int) -> pd.DataFrame:
-    nav, sig, sens = nav[i_start:], sig[i_start:], sens[i_start:]
-    t = t[i_start:]
-    ok = np.isfinite(nav[:, 0])
-    nav, sig, sens, t = nav[ok], sig[ok], sens[ok], t[ok]
-    q = nav[:, 6:10]
-    r, p, y = euler_from_quat(q)
-    heading_valid = np.zeros(t.size, dtype=np.int8)
-    if heading_row >= 0:
-        heading_valid[t >= (t[0] if heading_row <= i_start else
-                            float(np.asarray(t)[min(max(heading_row - i_start, 0),
-                                                    t.size - 1)]))] = 1
-    yaw = np.where(heading_valid == 1, y, np.nan)
-    # coasting with the heading unknown: the horizontal velocity and position point along
-    # a guessed heading, not north/east; none is given rather than a wrong one
-    unknown = (heading_valid == 0) & np.maximum.accumulate(aiding[i_start:][ok] == 0)
-    for c in (0, 1, 3, 4):
-        nav[unknown, c] = np.nan
-        sig[unknown, c] = np.nan
-    # σ of the Euler angles from δψ (NED): roll/pitch/yaw ≈ rotated tilt errors
-    cy, sy = np.cos(y), np.sin(y)
-    s_n, s_e, s_d = sig[:, 6], sig[:, 7], sig[:, 8]
-    s_roll = np.sqrt((cy * s_n) ** 2 + (sy * s_e) ** 2)
-    s_pitch = np.sqrt((sy * s_n) ** 2 + (cy * s_e) ** 2)
-    cols: dict[str, Any] = {
-        "t_gps_s": t, "lat_rad": nav[:, 0], "lon_rad": nav[:, 1], "h_m": nav[:, 2],
-        "vn_mps": nav[:, 3], "ve_mps": nav[:, 4], "vd_mps": nav[:, 5],
-        "roll_rad": r, "pitch_rad": p, "yaw_rad": yaw,
-        "pn_sigma_m": sig[:, 0], "pe_sigma_m": sig[:, 1], "pd_sigma_m": sig[:, 2],
-        "vn_sigma_mps": sig[:, 3], "ve_sigma_mps": sig[:, 4], "vd_sigma_mps": sig[:, 5],
-        "roll_sigma_rad": s_roll, "pitch_sigma_rad": s_pitch,
-        "yaw_sigma_rad": np.where(heading_valid == 1, s_d, np.nan),
-    }
-    for i, a in enumerate("xyz"):
-        cols[f"bg_{a}_rps"] = sens[:, i]
-    for i, a in enumerate("xyz"):
-        cols[f"ba_{a}_mps2"] = sens[:, 3 + i]
-    cols["clk_m"] = sens[:, 6]
-    cols["clk_drift_mps"] = sens[:, 7]
-    if layout.gyro_drift:
-        for i, a in enumerate("xyz"):
-            cols[f"gdrift_{a}_rps2"] = sens[:, 8 + i]
-    for i, a in enumerate("xyz"):
-        cols[f"bg_{a}_sigma_rps"] = sig[:, 9 + i]
-    for i, a in enumerate("xyz"):
-        cols[f"ba_{a}_sigma_mps2"] = sig[:, 12 + i]
-    cols["heading_valid"] = heading_valid
-    cols["aiding"] = aiding[i_start:][ok]
-    return NAV_SOLUTION.make(cols)
+    """The solution table (:func:`mavpost.fusion.closedloop.solution_table`), the heading
+    valid from sample ``heading_row`` on (−1: never)."""
+    t_heading = math.nan if heading_row < 0 else float(t[max(heading_row, i_start)])
+    return solution_table(t, nav, sig, sens, aiding, layout, i_start, t_heading)
 
 
 __all__ = ["FilterResult", "parse_outage", "resample", "run_filter"]
