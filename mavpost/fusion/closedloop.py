@@ -12,7 +12,9 @@ the same three steps around the compiled propagation
 * :class:`Records` — the per-measurement records (used or rejected and why, innovation
   and its variance);
 * :func:`solution_table` — the stored per-sample states as a
-  :data:`~mavpost.log.NAV_SOLUTION` table with 1σ and the sensor states.
+  :data:`~mavpost.log.NAV_SOLUTION` table with 1σ and the sensor states;
+* :func:`process_noise`, :func:`heating_rate_degc_per_s`, :func:`rate_noise` — the
+  noise of the error states from the datasheet figures.
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.kalman import innovation_variance, joseph_update
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, VEL, StateLayout
 from mavpost.geo.rotations import euler_from_quat, quat_correct
-from mavpost.geo.wgs84 import meridian_radius, transverse_radius
-from mavpost.log import NAV_SOLUTION
+from mavpost.geo.wgs84 import C_MPS, meridian_radius, transverse_radius
+from mavpost.log import NAV_SOLUTION, FlightLog
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -190,3 +193,64 @@ def solution_table(t: FloatArray, nav: FloatArray, sig: FloatArray, sens: FloatA
 
 __all__ = ["RECORD_COLUMNS", "GatedOutcome", "Records", "apply_correction", "gated_updates",
            "solution_table"]
+
+
+def process_noise(cfg: FilterConfig, layout: StateLayout, temp_rate: float, t_log_s: float,
+                  clock: bool = True) -> tuple[FloatArray, FloatArray]:
+    """(n,) noise PSDs of the error states and (n,) initial σ of the sensor states, from
+    the datasheet figures of ``cfg`` (:mod:`mavpost.fusion.config`); ``temp_rate`` the
+    IMU's heating rate, °C/s (:func:`heating_rate_degc_per_s`), ``t_log_s`` the log's
+    length; ``clock=False`` leaves the clock states without noise (a variant that does
+    not estimate them).
+
+    The gyro bias is where the variants differ (:mod:`mavpost.fusion.filter`, *17 and 20
+    states*):
+    with 17 states it is the datasheet's in-run bias instability seen as a random walk,
+    PSD 2σ_gm²/τ_gm, and nothing else; with 20 states the same walk plus the gyro
+    drift states, which start at σ = k_T Ṫ (temperature coefficient × the largest
+    logged heating rate) and walk with PSD (k_T Ṫ)²/T_log.  The accelerometer bias is
+    the same in both (2σ_gm²/τ_gm + (k_T,a Ṫ)² τ_gm, no drift states in either).
+    """
+    n = layout.n
+    qd = np.zeros(n)
+    qd[VEL] = cfg.acc_noise_mps2_rthz ** 2
+    qd[ATT] = cfg.gyro_noise_rps_rthz ** 2
+    rg = cfg.gyro_temp_coeff_rps_per_degc * temp_rate
+    ra = cfg.acc_temp_coeff_mps2_per_degc * temp_rate
+    qg = 2 * cfg.gyro_gm_sigma_rps ** 2 / cfg.gyro_gm_tau_s
+    qa = 2 * cfg.acc_gm_sigma_mps2 ** 2 / cfg.acc_gm_tau_s + ra ** 2 * cfg.acc_gm_tau_s
+    qd[BG] = qg
+    qd[BA] = qa
+    if clock:
+        qd[CLK] = C_MPS ** 2 * cfg.clock_h0 / 2
+        qd[DRIFT] = C_MPS ** 2 * 2 * math.pi ** 2 * cfg.clock_h_minus2
+    sig0 = np.zeros(n)
+    if layout.gyro_drift:
+        qd[GDRIFT] = rg ** 2 / max(t_log_s, 60.0)
+        sig0[GDRIFT] = rg
+    return qd, sig0
+
+
+def heating_rate_degc_per_s(log: FlightLog, cfg: FilterConfig) -> float:
+    """Largest heating rate of the IMU, °C/s, from the logged temperature (60 s means);
+    the profile's ``temp_rate_degc_per_s`` where the log has too little temperature."""
+    imu = log.imu
+    if imu is None or "temp_degc" not in imu.columns:
+        return cfg.temp_rate_degc_per_s
+    t = imu["t_gps_s"].to_numpy(np.float64)
+    T = imu["temp_degc"].to_numpy(np.float64)
+    ok = np.isfinite(T)
+    if ok.sum() < 100 or t[ok][-1] - t[ok][0] < 120:
+        return cfg.temp_rate_degc_per_s
+    edges = np.arange(t[ok][0], t[ok][-1], 60.0)
+    means = np.array([T[ok][(t[ok] >= a) & (t[ok] < a + 60)].mean() for a in edges])
+    return float(np.max(np.abs(np.diff(means))) / 60.0) if means.size > 1 else \
+        cfg.temp_rate_degc_per_s
+
+
+def rate_noise(cfg: FilterConfig) -> FloatArray:
+    """(2,) scale-factor and misalignment errors as rate-dependent white noise over
+    τ = 1 s: the attitude PSD grows by k[0] |ω̂|², the velocity PSD by k[1] (|f̂| − g)²
+    (:func:`mavpost.fusion.errormodel.propagate`)."""
+    return np.array([cfg.gyro_scale_factor ** 2 + cfg.gyro_misalignment_rad ** 2,
+                     cfg.acc_scale_factor ** 2 + cfg.gyro_misalignment_rad ** 2])

@@ -64,7 +64,12 @@ from scipy.special import chdtri
 
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
-from mavpost.fusion.closedloop import solution_table
+from mavpost.fusion.closedloop import (
+    heating_rate_degc_per_s,
+    process_noise,
+    rate_noise,
+    solution_table,
+)
 from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.gnss_input import model_config, prepare_gnss
 from mavpost.fusion.kalman import USED, sequential_updates
@@ -151,52 +156,6 @@ def _rz(a: float) -> FloatArray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _noise(cfg: FilterConfig, layout: StateLayout, temp_rate: float, t_log_s: float
-           ) -> tuple[FloatArray, FloatArray]:
-    """(n,) noise PSDs and (n,) initial σ of the sensor states.
-
-    The gyro bias is where the variants differ (module docstring, *17 and 20 states*):
-    with 17 states it is the datasheet's in-run bias instability seen as a random walk,
-    PSD 2σ_gm²/τ_gm, and nothing else; with 20 states the same walk plus the gyro
-    drift states, which start at σ = k_T Ṫ (temperature coefficient × the largest
-    logged heating rate) and walk with PSD (k_T Ṫ)²/T_log.  The accelerometer bias is
-    the same in both (2σ_gm²/τ_gm + (k_T,a Ṫ)² τ_gm, no drift states in either).
-    """
-    n = layout.n
-    qd = np.zeros(n)
-    qd[VEL] = cfg.acc_noise_mps2_rthz ** 2
-    qd[ATT] = cfg.gyro_noise_rps_rthz ** 2
-    rg = cfg.gyro_temp_coeff_rps_per_degc * temp_rate
-    ra = cfg.acc_temp_coeff_mps2_per_degc * temp_rate
-    qg = 2 * cfg.gyro_gm_sigma_rps ** 2 / cfg.gyro_gm_tau_s
-    qa = 2 * cfg.acc_gm_sigma_mps2 ** 2 / cfg.acc_gm_tau_s + ra ** 2 * cfg.acc_gm_tau_s
-    qd[BG] = qg
-    qd[BA] = qa
-    qd[CLK] = C_MPS ** 2 * cfg.clock_h0 / 2
-    qd[DRIFT] = C_MPS ** 2 * 2 * math.pi ** 2 * cfg.clock_h_minus2
-    sig0 = np.zeros(n)
-    if layout.gyro_drift:
-        qd[GDRIFT] = rg ** 2 / max(t_log_s, 60.0)
-        sig0[GDRIFT] = rg
-    return qd, sig0
-
-
-def _temp_rate(log: FlightLog, cfg: FilterConfig) -> float:
-    """Largest heating rate of the IMU, °C/s, from the logged temperature (60 s means)."""
-    imu = log.imu
-    if imu is None or "temp_degc" not in imu.columns:
-        return cfg.temp_rate_degc_per_s
-    t = imu["t_gps_s"].to_numpy(np.float64)
-    T = imu["temp_degc"].to_numpy(np.float64)
-    ok = np.isfinite(T)
-    if ok.sum() < 100 or t[ok][-1] - t[ok][0] < 120:
-        return cfg.temp_rate_degc_per_s
-    edges = np.arange(t[ok][0], t[ok][-1], 60.0)
-    means = np.array([T[ok][(t[ok] >= a) & (t[ok] < a + 60)].mean() for a in edges])
-    return float(np.max(np.abs(np.diff(means))) / 60.0) if means.size > 1 else \
-        cfg.temp_rate_degc_per_s
-
-
 @dataclass
 class _Gnss:
     """GNSS-only quantities used to initialise the filter."""
@@ -260,12 +219,10 @@ def run_filter(log: FlightLog, config: FilterConfig,
     t_ep_all = tab.t_epoch_s
     t0_log = min(float(t_imu[0]), float(t_ep_all[0]))
     out_windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
-    temp_rate = _temp_rate(log, config)
-    qd, sig_sens0 = _noise(config, layout, temp_rate, float(t_imu[-1] - t_imu[0]))
+    temp_rate = heating_rate_degc_per_s(log, config)
+    qd, sig_sens0 = process_noise(config, layout, temp_rate, float(t_imu[-1] - t_imu[0]))
     rows_f, cols_f = em.sparsity(layout)
-    # scale factor and misalignment as rate-dependent white noise over τ = 1 s
-    k_sf = np.array([config.gyro_scale_factor ** 2 + config.gyro_misalignment_rad ** 2,
-                     config.acc_scale_factor ** 2 + config.gyro_misalignment_rad ** 2])
+    k_sf = rate_noise(config)
     gate = float(chdtri(1.0, config.gate_probability))
     dt_ep = float(np.median(np.diff(t_ep_all))) if t_ep_all.size > 1 else 1.0
     infl = max(1.0, 2.0 * config.code_multipath_tau_s / dt_ep)

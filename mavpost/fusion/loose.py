@@ -72,6 +72,9 @@ from mavpost.fusion.closedloop import (
     Records,
     apply_correction,
     gated_updates,
+    heating_rate_degc_per_s,
+    process_noise,
+    rate_noise,
     solution_table,
 )
 from mavpost.fusion.config import FilterConfig
@@ -346,41 +349,6 @@ def _attitude_in_motion(imu: pd.DataFrame, fx: ReceiverFixes, v: FloatArray, k: 
     return np.asarray(rot.as_matrix(), dtype=np.float64)
 
 
-def _process_noise(config: FilterConfig, layout: StateLayout, log: FlightLog
-                   ) -> tuple[FloatArray, FloatArray]:
-    """(n,) PSDs of the error states, (n,) initial σ of the gyro drift, from the
-    datasheet figures (as :mod:`mavpost.fusion.config` describes); clock states 0."""
-    imu = log.imu
-    assert imu is not None
-    rate = config.temp_rate_degc_per_s
-    if "temp_degc" in imu.columns:
-        T = imu["temp_degc"].to_numpy(np.float64)
-        t = imu["t_gps_s"].to_numpy(np.float64)
-        ok = np.isfinite(T)
-        if ok.sum() >= 100 and t[ok][-1] - t[ok][0] >= 120.0:
-            edges = np.arange(t[ok][0], t[ok][-1] - 60.0, 60.0)
-            means = np.array([T[ok][(t[ok] >= a) & (t[ok] < a + 60.0)].mean() for a in edges])
-            if means.size > 1:
-                rate = float(np.max(np.abs(np.diff(means)))) / 60.0
-    n = layout.n
-    qd = np.zeros(n)
-    qd[VEL] = config.acc_noise_mps2_rthz ** 2
-    qd[ATT] = config.gyro_noise_rps_rthz ** 2
-    rg = config.gyro_temp_coeff_rps_per_degc * rate
-    ra = config.acc_temp_coeff_mps2_per_degc * rate
-    qg = 2 * config.gyro_gm_sigma_rps ** 2 / config.gyro_gm_tau_s
-    qd[BG] = qg if layout.gyro_drift else qg + rg ** 2 * config.gyro_gm_tau_s
-    qd[BA] = 2 * config.acc_gm_sigma_mps2 ** 2 / config.acc_gm_tau_s + ra ** 2 * config.acc_gm_tau_s
-    sig_d = np.zeros(n)
-    if layout.gyro_drift:
-        t_log = float(imu["t_gps_s"].iloc[-1] - imu["t_gps_s"].iloc[0])
-        qd[GDRIFT] = rg ** 2 / max(t_log, 60.0)
-        sig_d[GDRIFT] = rg
-    qd[CLK] = 0.0
-    qd[DRIFT] = 0.0
-    return qd, sig_d
-
-
 def run_loose(log: FlightLog, config: FilterConfig,
               outages: Sequence[tuple[float, float]] = (), aiding: str = "auto",
               progress: Callable[[float], None] | None = None) -> FilterResult:
@@ -416,11 +384,11 @@ def run_loose(log: FlightLog, config: FilterConfig,
         raise DataError(f"{fx.source}: no two solutions fall within the IMU's time span "
                         f"({t_imu[0]:.1f}–{t_imu[-1]:.1f} s GPS); are both on GPS time?")
     al = align_loose(imu, fx, config, lever, layout)
-    qd, sig_d = _process_noise(config, layout, log)
+    qd, sig_d = process_noise(config, layout, heating_rate_degc_per_s(log, config),
+                              float(t_imu[-1] - t_imu[0]), clock=False)
     al.sig0[GDRIFT] = sig_d[GDRIFT]
     rows_f, cols_f = em.sparsity(layout)
-    k_sf = np.array([config.gyro_scale_factor ** 2 + config.gyro_misalignment_rad ** 2,
-                     config.acc_scale_factor ** 2 + config.gyro_misalignment_rad ** 2])
+    k_sf = rate_noise(config)
     gate = float(chdtri(1.0, config.gate_probability))
     dt_fix = float(np.median(np.diff(fx.t_gps_s)))
     infl = max(1.0, 2.0 * config.code_multipath_tau_s / dt_fix)
