@@ -438,7 +438,7 @@ def _planning(inp: ReportInputs) -> str:
                              "path length [m]<br>median / p90 / max",
                              "smallest clearance [m]<br>min / median"], rows)
                      if rows else _note("The replay holds no planner statistics."))
-        parts.append(_img(replay_figure(rep), f"fig-planning-{k}",
+        parts.append(_img(replay_figure(rep.doc), f"fig-planning-{k}",
                           f"Planner replay {name}: planned paths and clearances"))
     return "".join(parts)
 

@@ -117,65 +117,6 @@ def clearance_figure(rep: PlanReplay) -> Figure:
     return fig
 
 
-def replay_figure_from_json(doc: dict[str, Any], title: str = "") -> Figure:
-    """A replay as one figure, from its JSON (``mavpost plan replay --json``, or
-    :func:`mavpost.planning.replay.replay_json`): left, the sensed map, the track, the goals
-    and the first seed's paths of the cycles whose straight path was blocked; right, per
-    planner the success share and the median and p90 time to a first solution."""
-    m = doc.get("map") or {}
-    north_up = bool(m.get("north_up", doc.get("kind") == "air"))
-    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
-    ax, bx = fig.subplots(1, 2, width_ratios=[1.6, 1.0])
-
-    def xy(p: Any) -> tuple[Any, Any]:
-        a = np.atleast_2d(np.asarray(p, dtype=np.float64))
-        if a.size == 0:
-            return np.zeros(0), np.zeros(0)
-        return (a[:, 1], a[:, 0]) if north_up else (a[:, 0], a[:, 1])
-
-    occ = m.get("occupied_xy_m") or []
-    if occ:
-        ax.plot(*xy(occ), "s", color="k", ms=1.2, mew=0, label="sensed obstacles")
-    if m.get("track_m"):
-        ax.plot(*xy(m["track_m"]), color="0.6", lw=0.6, label="track")
-    done: set[str] = set()
-    for c in doc.get("cycles", []):
-        if not c.get("straight_path_blocked"):
-            continue
-        for name, path in (c.get("paths_seed0") or {}).items():
-            ax.plot(*xy(path), color=COLOURS.get(name, "k"), lw=0.6,
-                    label=name if name not in done else None)
-            done.add(name)
-        ax.plot(*xy(c["goal_m"]), marker="x", color="k", ms=3, ls="none")
-    ax.set_xlabel("east [m]" if north_up else "x [m]")
-    ax.set_ylabel("north [m]" if north_up else "y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(title or "Sensed map, goals and planned paths (seed 0)", fontsize=9)
-    planners = doc.get("summary", {}).get("planners", {})
-    names = list(planners)
-    x = np.arange(len(names))
-    share = [100 * (planners[n]["success_share"] or 0) for n in names]
-    bx.bar(x - 0.2, share, 0.4, color=[COLOURS.get(n, "k") for n in names], alpha=0.5,
-           label="success [%]")
-    bx.set_ylabel("success [%]")
-    bx.set_ylim(0, 105)
-    tx = bx.twinx()
-    med = [planners[n]["time_first_s"]["median"] or np.nan for n in names]
-    p90 = [planners[n]["time_first_s"]["p90"] or np.nan for n in names]
-    tx.plot(x + 0.2, med, "o", color="k", ms=4, label="median")
-    tx.plot(x + 0.2, p90, "v", color="0.4", ms=4, label="p90")
-    tx.set_ylabel("time to first solution [s]")
-    tx.set_yscale("log")
-    tx.margins(y=0.25)
-    tx.legend(fontsize=7, loc="upper right")
-    bx.set_xticks(x, names, rotation=30, fontsize=8)
-    runs = sum(planners[n]["runs"] for n in names)
-    bx.set_title(f"{runs} runs, {doc.get('config', {}).get('seeds', '?')} seeds per cycle",
-                 fontsize=9)
-    return fig
-
-
 def _svg(fig: Figure) -> str:
     buf = io.StringIO()
     fig.savefig(buf, format="svg")

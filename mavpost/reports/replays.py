@@ -3,9 +3,10 @@ writes and draw it.
 
 The report embeds a replay from that JSON (its ``summary`` and ``cycles``), not from a
 :class:`~mavpost.planning.replay.PlanReplay`, so a replay run once (it can take minutes)
-goes into any number of reports.  The JSON carries no map, so the figure shows what it
-does carry: the seed-0 paths of the cycles whose straight path was blocked, with their
-starts and goals, and each successful path's smallest clearance against time.
+goes into any number of reports.  :func:`replay_figure` is the one figure of a replay
+JSON (the report's and any other caller's): the sensed map and track when the JSON has
+them, the seed-0 paths of the cycles whose straight path was blocked, with their starts
+and goals, and each successful path's smallest clearance against time.
 """
 
 from __future__ import annotations
@@ -87,26 +88,40 @@ def _num(v: Any) -> float:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else np.nan
 
 
-def replay_figure(rep: PlannerReplay, max_cycles: int = 40) -> Figure:
-    """Left: the seed-0 paths of up to ``max_cycles`` blocked cycles per planner, with
-    starts (o) and goals (x); north up for an aircraft (``kind == "air"``, x north, y
-    east).  Right: the smallest clearance of each successful path (true where the replay
-    had the truth world, else sensed) against time since the first cycle."""
-    doc = rep.doc
-    north_up = doc.get("kind") == "air"
-    cycles = [c for c in doc.get("cycles", []) if isinstance(c, Mapping)]
-    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
-    ax, bx = fig.subplots(1, 2, width_ratios=(1.2, 1.0))
+def replay_figure(doc: Mapping[str, Any], max_cycles: int = 40, title: str = "") -> Figure:
+    """A replay JSON (``mavpost plan replay --json``, or
+    :func:`mavpost.planning.replay.replay_json`) as one figure; malformed or missing parts
+    are left out, never an error.
+
+    Left: the sensed map and the track when the JSON has its ``map``, the seed-0 paths of
+    up to ``max_cycles`` blocked cycles per planner, with starts (o) and goals (x); north
+    up for an aircraft (``map.north_up``, else ``kind == "air"``: x north, y east).
+    Right: the smallest clearance of each successful path (true where the replay had the
+    truth world, else sensed) against time since the first cycle.
+    """
+    m = doc.get("map")
+    m = m if isinstance(m, Mapping) else {}
+    north_up = bool(m.get("north_up", doc.get("kind") == "air"))
+    raw = doc.get("cycles")
+    cycles = [c for c in (raw if isinstance(raw, list) else []) if isinstance(c, Mapping)]
+    fig = Figure(figsize=(10.5, 4.4), layout="constrained")
+    ax, bx = fig.subplots(1, 2, width_ratios=(1.3, 1.0))
 
     def xy(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (p[:, 1], p[:, 0]) if north_up else (p[:, 0], p[:, 1])
 
+    occ, track = _points(m.get("occupied_xy_m")), _points(m.get("track_m"))
+    if len(occ):
+        ax.plot(*xy(occ), "s", color="k", ms=1.2, mew=0, label="sensed obstacles")
+    if len(track):
+        ax.plot(*xy(track), color="0.6", lw=0.6, label="track")
     seen: set[str] = set()
     for c in [c for c in cycles if c.get("straight_path_blocked")][:max_cycles]:
-        for name, path in dict(c.get("paths_seed0") or {}).items():
+        paths = c.get("paths_seed0")
+        for name, path in (paths.items() if isinstance(paths, Mapping) else ()):
             pts = _points(path)
             if len(pts):
-                ax.plot(*xy(pts), color=COLOURS.get(str(name), "k"), lw=0.8,
+                ax.plot(*xy(pts), color=COLOURS.get(str(name), "k"), lw=0.7,
                         label=str(name) if str(name) not in seen else None)
                 seen.add(str(name))
         for key, mk in (("start_m", "o"), ("goal_m", "x")):
@@ -116,16 +131,18 @@ def replay_figure(rep: PlannerReplay, max_cycles: int = 40) -> Figure:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east [m]" if north_up else "x [m]")
     ax.set_ylabel("north [m]" if north_up else "y [m]")
-    ax.set_title("Planned paths (seed 0) of the blocked cycles", fontsize=9)
-    if seen:
-        ax.legend(fontsize=7)
+    ax.set_title(title or ("Sensed map, track, goals and planned paths (seed 0)" if len(occ)
+                           else "Planned paths (seed 0) of the blocked cycles"), fontsize=9)
+    if seen or len(occ) or len(track):
+        ax.legend(fontsize=7, loc="best")
     truth = doc.get("truth_world") is not None
     key = "min_clearance_true_m" if truth else "min_clearance_sensed_m"
     t0 = next((_num(c.get("t_gps_s")) for c in cycles), np.nan)
     by_planner: dict[str, list[tuple[float, float]]] = {}
     for c in cycles:
         t = _num(c.get("t_gps_s")) - t0
-        for r in c.get("records") or []:
+        recs = c.get("records")
+        for r in (recs if isinstance(recs, list) else []):
             if isinstance(r, Mapping) and r.get("status") == "success":
                 by_planner.setdefault(str(r.get("planner")), []).append((t, _num(r.get(key))))
     for name, tc in by_planner.items():

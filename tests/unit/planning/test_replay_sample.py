@@ -14,7 +14,8 @@ from mavpost.formats.registry import open_log
 from mavpost.planning.replay import PlanReplay, ReplayConfig, replay, replay_json
 from mavpost.planning.scans import ScanBeams, scan_beams
 from mavpost.planning.truth import TruthWorld, truth_world
-from mavpost.reports.planning import replay_figure_from_json, write_replay_html
+from mavpost.reports.planning import write_replay_html
+from mavpost.reports.replays import replay_figure
 from mavpost.sample_data import sample_data_dir
 
 TIMING = ("time_s", "time_first_s")
@@ -85,8 +86,10 @@ def test_replay_json_figure_and_page(small: PlanReplay, tmp_path: Path) -> None:
     assert doc["map"]["occupied_xy_m"] and doc["map"]["north_up"]
     for name, p in doc["summary"]["planners"].items():
         assert set(p["time_first_s"]) >= {"median", "p90", "max"}, name
-    fig = replay_figure_from_json(doc)
-    assert len(fig.axes) == 3                       # map, success share, times (twin)
+    fig = replay_figure(doc)
+    assert len(fig.axes) == 2                       # map with paths, clearances
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "sensed obstacles" in labels and "track" in labels
     out = tmp_path / "r.html"
     write_replay_html(small, out, ["flight.mcap"])
     page = out.read_text()

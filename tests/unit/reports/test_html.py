@@ -236,3 +236,22 @@ def test_a_planner_replay_json_goes_into_the_report(tmp_path: Path) -> None:
     bad.write_text("{")
     with pytest.raises(FormatError, match="not JSON"):
         read_replay_json(bad)
+
+
+def test_one_replay_figure_draws_the_map_and_survives_malformed_parts() -> None:
+    """The one figure builder of a replay JSON: the sensed map and track when the JSON has
+    them, the blocked cycles' paths and the clearances; malformed parts are left out."""
+    from mavpost.reports.replays import replay_figure
+
+    doc = replay_doc("apf")
+    doc["map"] = {"north_up": False, "occupied_xy_m": [[1.0, 2.0], [1.5, 2.0]],
+                  "track_m": [[0.0, 0.0], [3.0, 0.0]]}
+    ax, bx = replay_figure(doc).axes
+    assert {"sensed obstacles", "track", "rrt-connect", "apf"} <= set(
+        ax.get_legend_handles_labels()[1])
+    assert sum(len(ln.get_xdata()) for ln in bx.get_lines()) == 8   # 4 cycles × 2 planners
+    broken = {**doc, "map": "no", "cycles": [None, {"paths_seed0": [1, 2],
+                                                  "records": "x", "goal_m": "here",
+                                                  "straight_path_blocked": True}]}
+    ax, bx = replay_figure(broken).axes
+    assert not ax.get_lines() and not bx.get_lines()
