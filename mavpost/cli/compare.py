@@ -14,7 +14,10 @@ from mavpost.errors import ConfigError, DataError
 from mavpost.fileio import atomic_output, check_output_file, jsonable
 
 BORESIGHT_HELP = ("Boresight between the reference IMU and the body: 'estimate' (a constant "
-                  "rotation, reported), 'none', or roll,pitch,yaw in degrees.")
+                  "rotation, reported), 'none', or roll,pitch,yaw in degrees.  An estimate "
+                  "is relative to the solution's attitude axes: for a MEMS IMU its gyros' "
+                  "sensing axes, not its case, and it takes in any constant attitude error "
+                  "of the solution.")
 
 
 def parse_boresight(text: str) -> str | tuple[float, float, float]:

@@ -27,10 +27,14 @@ Boresight
     attitude 1σ of the solution and the reference where the solution has them (so the
     levelling on the ground and the epochs before the heading is observed, which a
     filter reports with a large 1σ, hardly count), else the plain rotation average
-    (chordal L2 mean, projected onto SO(3) by SVD).  The estimate is a constant rotation
-    that also takes in any constant attitude error of the solution — for a MEMS IMU the
-    rotation of its own sensing axes against its case (axis misalignment, a datasheet
-    figure of about 0.1°), which no filter can observe — which is why it is reported.
+    (chordal L2 mean, projected onto SO(3) by SVD).  The estimate is the rotation from
+    the reference's frame to the *solution's attitude frame*, which a comparison cannot
+    tell from the IMU's case: a solution integrated from gyros realises the gyro triad's
+    sensing axes (the rotation part of its axis misalignment, a datasheet figure of about
+    0.1°, which cannot be observed from the triad's own data), and the estimate also
+    takes in any constant attitude error of the solution (e.g. an accelerometer
+    misalignment the estimator does not model) — which is why it is reported, with
+    :data:`BORESIGHT_FRAME` saying so.
 
 Errors are solution minus reference, in the local NED frame of the reference:
 ``dn_m, de_m, dd_m``, ``dvn_mps, dve_mps, dvd_mps`` and the Euler-angle differences
@@ -78,6 +82,12 @@ VEL = ("vn_mps", "ve_mps", "vd_mps")
 POS_SIGMA = ("pn_sigma_m", "pe_sigma_m", "pd_sigma_m")
 VEL_SIGMA = ("vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps")
 ATT_SIGMA = ("roll_sigma_rad", "pitch_sigma_rad", "yaw_sigma_rad")
+
+
+BORESIGHT_FRAME = ("the solution's attitude axes: for a MEMS IMU the sensing axes of its "
+                   "gyros, not its case (their axis misalignment cannot be seen from the "
+                   "data), and it takes in any constant attitude error of the solution")
+"""What an estimated boresight is relative to (the comparison's notes and JSON say it)."""
 
 
 def sigma_name(err_col: str) -> str:
@@ -587,9 +597,7 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     if bs.source == "estimated":
         how = ("each epoch weighted by the attitude 1σ" if bs.weighting == "1σ"
                else "the solution has no attitude 1σ: every epoch weighs the same")
-        notes.append(f"boresight estimated ({how}); it takes in any constant attitude "
-                     "error of the solution, for a MEMS IMU also the tilt of its sensing "
-                     "axes against its case (datasheet axis misalignment)")
+        notes.append(f"boresight estimated ({how}); it is relative to {BORESIGHT_FRAME}")
     if not (ref_att and sol_att):
         who = "reference" if not ref_att else "solution"
         extra = " (no boresight estimated)" if cfg.boresight == "estimate" else ""

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from mavpost import __version__
-from mavpost.evaluate.align import AlignConfig, Aligned, align, has_attitude
+from mavpost.evaluate.align import BORESIGHT_FRAME, AlignConfig, Aligned, align, has_attitude
 from mavpost.evaluate.stats import (
     PHASES,
     detect_phases,
@@ -134,6 +134,7 @@ def comparison_json(c: Comparison, names: Sequence[str] | None = None) -> dict[s
                 b["epochs"] = al.boresight.n
                 b["weighting"] = al.boresight.weighting
                 b["spread_deg"] = float(np.degrees(al.boresight.spread_rad))
+                b["relative_to"] = BORESIGHT_FRAME
             d["boresight"] = b
         d.update(sc.stats)
         if sc.phases:

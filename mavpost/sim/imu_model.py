@@ -198,6 +198,25 @@ def ideal_imu(traj: Trajectory, rate_hz: float = 100.0
     return t.copy(), simpson_mean(traj.omega_ib_b), simpson_mean(traj.f_ib_b)
 
 
+def sensing_frame(M: npt.ArrayLike) -> FloatArray:
+    """The orthonormal frame s a triad with sensitivity matrix ``M`` (3, 3) realises, as
+    ``C_sb`` (body/case → sensing frame): the rotation factor of the polar decomposition
+    ``M = C_sb P`` (P symmetric positive definite: scale factors and non-orthogonality).
+
+    A triad reads ``ỹ = M y_b = C_sb (P y_b)``: the components of the vector in the
+    frame s, distorted by P.  The rotation part C_sb cannot be observed from the triad's
+    own data; a navigation solution whose attitude is integrated from the gyros realises
+    the gyro triad's s (``C_ns = C_nb C_sbᵀ``), so a reference mounted with ``C_br`` is
+    seen at ``C_sr = C_sb C_br``.  To first order C_sb is ``I + (Γ − Γᵀ)/2`` with Γ the
+    off-diagonal misalignment angles.  For checking against the truth only.
+    """
+    U, _, Vt = np.linalg.svd(np.asarray(M, dtype=np.float64))
+    C = U @ Vt
+    if np.linalg.det(C) < 0:
+        raise ValueError("a sensitivity matrix with a negative determinant has no sensing frame")
+    return np.asarray(C, dtype=np.float64)
+
+
 def _misalignment_matrix(gamma: FloatArray) -> FloatArray:
     """U with rows (e_i + Γ_i)/|e_i + Γ_i|; Γ (3, 3) with zero diagonal."""
     u = np.eye(3) + gamma

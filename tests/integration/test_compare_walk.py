@@ -1,6 +1,6 @@
-"""Real data: the handheld walk's GNSS solution against the receiver's RTK track (an
-RTKLIB .pos, no attitude): position and velocity only, said so, in the table and the
-report."""
+"""Real data: the handheld walk's GNSS and tightly-coupled GNSS/INS solutions against the
+receiver's RTK track (an RTKLIB .pos, no attitude): position and velocity only, said so,
+in the table and the report."""
 
 from __future__ import annotations
 
@@ -10,7 +10,10 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from mavpost.cli.main import cli
+from mavpost.formats.imu_csv import read_tag
 from tests.datapaths import shared_data
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def test_walk_solution_against_its_rtk_track(tmp_path: Path) -> None:
@@ -47,3 +50,66 @@ def test_walk_solution_against_its_rtk_track(tmp_path: Path) -> None:
     assert 'id="fig-position-errors"' in text and 'id="fig-velocity-errors"' in text
     assert "The reference has no attitude: position and velocity only." in text
     assert 'id="fig-attitude-errors"' not in text
+
+
+def _cut(src: Path, dst: Path, t_end_gps_s: float) -> None:
+    """The part of a data-set file written up to ``t_end_gps_s`` (its RTKLIB time tags
+    say how many bytes were written when), with its time tags, as the logger would have
+    left it had it stopped then (an IMU CSV ends at its last whole line)."""
+    tag_path = src.with_name(src.name + ".tag")
+    tag, _ = read_tag(tag_path)
+    k = int((tag.t0_gps_s + tag.tick_ms / 1000.0 <= t_end_gps_s).sum()) - 1
+    data = src.read_bytes()[: int(tag.size_bytes[k])]
+    if src.suffix == ".csv":
+        data = data[: data.rfind(b"\n") + 1]
+    dst.write_bytes(data)
+    raw = tag_path.read_bytes()
+    start = len(raw) - 8 * len(tag.tick_ms)
+    dst.with_name(dst.name + ".tag").write_bytes(raw[: start + 8 * (k + 1)])
+
+
+def test_walk_tightly_coupled_solution_against_its_rtk_track(tmp_path: Path) -> None:
+    """The walk's tightly-coupled GNSS/INS solution (tdcp20: pseudoranges and carrier
+    phase with the IMU) against the receiver's RTK track, position and velocity only, in
+    the table, the JSON and the report.  The first 60 s of the walk (its static start
+    and 45 s of walking) keep the test short: reading the whole UBX file alone takes
+    longer than this test.  Galileo: in those 60 s the file's navigation messages give
+    ephemerides of seven Galileo satellites but of three GPS ones only (the fourth comes
+    at 110 s), and the filter estimates the clock of one system."""
+    d = shared_data("gnss_imu_walk_0827")
+    t0 = read_tag(d / "gnss_1730.ubx.tag")[0].t0_gps_s
+    for name in ("gnss_1730.ubx", "imu_1730.csv"):
+        _cut(d / name, tmp_path / name, t0 + 60.0)
+    sol = tmp_path / "walk_tdcp20.csv"
+    r = CliRunner()
+    res = r.invoke(cli, ["process", "log", str(tmp_path / "gnss_1730.ubx"),
+                         str(tmp_path / "imu_1730.csv"), "--imu-mapping",
+                         str(EXAMPLES / "walk_0827_imu.toml"), "--config",
+                         str(EXAMPLES / "mems_icm20948.toml"), "--systems", "E",
+                         "--rate", "10", "-o", str(sol)])
+    assert res.exit_code == 0, res.output
+    assert "tdcp20, 20 states" in res.output and "heading valid from" in res.output
+    js = tmp_path / "walk_tdcp20.json"
+    ref = str(d / "gnss_1730_sf.pos")
+    res = r.invoke(cli, ["compare", "reference", str(sol), "--reference", ref,
+                         "--reference-lever-arm", "antenna", "--boresight", "estimate",
+                         "--json", str(js)])
+    assert res.exit_code == 0, res.output
+    assert "the reference has no attitude: position and velocity only" in res.output
+    s = json.loads(js.read_text())["solutions"][0]
+    assert s["name"] == "walk_tdcp20"
+    assert "attitude_deg" not in s and "boresight" not in s
+    assert s["epochs_compared"] > 500          # 10 Hz over the 60 s, some before the heading
+    # single frequency without an ionosphere model (no NeQuick): metres, as SPP
+    assert 1.0 < s["position_m"]["horizontal"]["p50"] < 15.0
+    # carrier-phase aided: the velocity error stays a small part of walking speed (1.4 m/s)
+    for axis in ("north", "east", "down"):
+        assert s["velocity_mps"][axis]["rms"] < 0.3, axis
+    html = tmp_path / "walk.html"
+    res = r.invoke(cli, ["report", "html", str(sol), "--reference", ref,
+                         "--reference-lever-arm", "antenna", "-o", str(html)])
+    assert res.exit_code == 0, res.output
+    text = html.read_text()
+    assert 'id="fig-position-errors"' in text and 'id="fig-velocity-errors"' in text
+    assert "The reference has no attitude: position and velocity only." in text
+    assert 'id="fig-attitude-errors"' not in text and "walk_tdcp20" in text

@@ -267,3 +267,22 @@ def test_temperature_sensor_noise_and_resolution() -> None:
     df0, _ = apply_imu_errors(t, w, f, quiet, np.random.default_rng(5))
     np.testing.assert_array_equal(df0["gyro_x_rps"], df["gyro_x_rps"])
     np.testing.assert_array_equal(df0["temp_degc"], st.temp_degc)
+
+
+def test_sensing_frame_is_the_rotation_factor_of_the_sensitivity_matrix() -> None:
+    """M = diag(1 + s) C (scale factors on a rotated triad) realises exactly C; a
+    symmetric M (scale and non-orthogonality only) realises the case; to first order
+    the frame is I + (Γ − Γᵀ)/2 of the misalignment angles Γ."""
+    from mavpost.geo.rotations import C_from_euler
+    from mavpost.sim.imu_model import sensing_frame
+
+    C = np.asarray(C_from_euler(0.01, -0.02, 0.03))
+    D = np.diag([1.003, 0.998, 1.001])
+    S = np.array([[1.002, 0.001, -0.002], [0.001, 0.997, 0.0005], [-0.002, 0.0005, 1.0]])
+    np.testing.assert_allclose(sensing_frame(S), np.eye(3), atol=1e-15)
+    # D C: the triad reads C y, each axis scaled -> its frame is C
+    np.testing.assert_allclose(sensing_frame(D @ C), C, atol=1e-14)
+    g = np.array([[0.0, 5e-4, -7e-4], [2e-3, 0.0, -9e-4], [-1.5e-3, 2.8e-3, 0.0]])
+    U = np.eye(3) + g
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    np.testing.assert_allclose(sensing_frame(U), np.eye(3) + (g - g.T) / 2, atol=2e-5)
