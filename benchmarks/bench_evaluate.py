@@ -33,6 +33,7 @@ from mavpost.evaluate.align import AlignConfig
 from mavpost.evaluate.compare import compare
 from mavpost.evaluate.reference import read_reference
 from mavpost.geo.rotations import euler_from_quat
+from mavpost.gnss.config import GnssModelConfig, parse_systems
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
 from mavpost.gnss.spp import SppConfig
 from mavpost.log import NAV_SOLUTION, NavSolution
@@ -107,7 +108,8 @@ def walk() -> dict[str, Any] | None:
     from mavpost.formats.registry import open_log
 
     log = open_log([WALK / "gnss_1730.ubx"])
-    sol = gnss_solution(log, GnssConfig(spp=SppConfig(systems=("G", "E"), iono="none")))
+    model = GnssModelConfig(systems=parse_systems("GE"), iono="none")
+    sol = gnss_solution(log, GnssConfig(spp=SppConfig(model=model)))
     ref = read_reference(WALK / "gnss_1730_sf.pos")
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
@@ -148,8 +150,35 @@ def timings() -> dict[str, Any]:
         res = run_demo(d)
         t_demo = time.perf_counter() - t0
         demo_mb = (Path(d) / "report.html").stat().st_size / 1e6
+        doc = json.loads((Path(d) / "compare.json").read_text())
     return {"report_inputs_s": t_inputs, "render_html_s": t_html, "html_mb": len(html) / 1e6,
-            "demo_s": t_demo, "demo_html_mb": demo_mb, "table": res.table}
+            "demo_s": t_demo, "demo_html_mb": demo_mb, "table": res.table,
+            "missing_keys": missing_json_keys(doc), "n_solutions": len(doc["solutions"])}
+
+
+JSON_STATS = ("mean", "sigma", "rms", "max", "p50", "p75", "p95")
+"""The statistics every axis must have in the comparison JSON (the issue's list)."""
+
+
+def missing_json_keys(doc: dict[str, Any]) -> list[str]:
+    """The keys the comparison JSON must hold for each solution with attitude and are
+    absent: name; attitude_deg.{roll,pitch,yaw}.{JSON_STATS, frac_below_0_5};
+    position_m.{north,east,down,horizontal}.{JSON_STATS}; velocity_mps.{north,east,down}."""
+    out = []
+    for i, s in enumerate(doc["solutions"]):
+        want = ["name"]
+        want += [f"attitude_deg.{a}.{k}" for a in ("roll", "pitch", "yaw")
+                 for k in (*JSON_STATS, "frac_below_0_5")]
+        want += [f"position_m.{a}.{k}" for a in ("north", "east", "down", "horizontal")
+                 for k in JSON_STATS]
+        want += [f"velocity_mps.{a}.{k}" for a in ("north", "east", "down") for k in JSON_STATS]
+        for key in want:
+            node: Any = s
+            for part in key.split("."):
+                node = node.get(part) if isinstance(node, dict) else None
+            if node is None:
+                out.append(f"solutions[{i}].{key}")
+    return out
 
 
 def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, Any]) -> str:
@@ -220,6 +249,12 @@ def section(sf: dict[str, Any], wk: dict[str, Any] | None, tm: dict[str, Any]) -
         "```",
         tm["table"],
         "```",
+        "",
+        f"The demo's compare.json ({tm['n_solutions']} solutions): "
+        + ("every key the comparison promises is there (name; attitude_deg.{roll,pitch,yaw}."
+           "{mean,sigma,rms,max,p50,p75,p95,frac_below_0_5}; the same under position_m."
+           "{north,east,down,horizontal} and velocity_mps.{north,east,down})."
+           if not tm["missing_keys"] else "MISSING: " + ", ".join(tm["missing_keys"])),
         "",
         "### Timings (s)",
         "",

@@ -16,6 +16,20 @@ from tests.datapaths import shared_data
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
+def assert_report_without_attitude(sol: Path, ref: str, tmp_path: Path) -> str:
+    """``report html`` of a solution against the antenna RTK track: position and velocity
+    error figures, no attitude figure, and the reason said; returns the page."""
+    html = tmp_path / "walk.html"
+    res = CliRunner().invoke(cli, ["report", "html", str(sol), "--reference", ref,
+                                   "--reference-lever-arm", "antenna", "-o", str(html)])
+    assert res.exit_code == 0, res.output
+    text = html.read_text()
+    assert 'id="fig-position-errors"' in text and 'id="fig-velocity-errors"' in text
+    assert "The reference has no attitude: position and velocity only." in text
+    assert 'id="fig-attitude-errors"' not in text
+    return text
+
+
 def test_walk_solution_against_its_rtk_track(tmp_path: Path) -> None:
     d = shared_data("gnss_imu_walk_0827")
     sol = tmp_path / "walk.csv"
@@ -42,14 +56,7 @@ def test_walk_solution_against_its_rtk_track(tmp_path: Path) -> None:
     off = s["time_offset_s"]
     assert off["source"] == "estimated" and abs(s["time_offset_sigma_s"]) < 0.02
     assert -0.2 < off["value"] < -0.05
-    html = tmp_path / "walk.html"
-    res = r.invoke(cli, ["report", "html", str(sol), "--reference", ref,
-                         "--reference-lever-arm", "antenna", "-o", str(html)])
-    assert res.exit_code == 0, res.output
-    text = html.read_text()
-    assert 'id="fig-position-errors"' in text and 'id="fig-velocity-errors"' in text
-    assert "The reference has no attitude: position and velocity only." in text
-    assert 'id="fig-attitude-errors"' not in text
+    assert_report_without_attitude(sol, ref, tmp_path)
 
 
 def _cut(src: Path, dst: Path, t_end_gps_s: float) -> None:
@@ -105,11 +112,4 @@ def test_walk_tightly_coupled_solution_against_its_rtk_track(tmp_path: Path) -> 
     # carrier-phase aided: the velocity error stays a small part of walking speed (1.4 m/s)
     for axis in ("north", "east", "down"):
         assert s["velocity_mps"][axis]["rms"] < 0.3, axis
-    html = tmp_path / "walk.html"
-    res = r.invoke(cli, ["report", "html", str(sol), "--reference", ref,
-                         "--reference-lever-arm", "antenna", "-o", str(html)])
-    assert res.exit_code == 0, res.output
-    text = html.read_text()
-    assert 'id="fig-position-errors"' in text and 'id="fig-velocity-errors"' in text
-    assert "The reference has no attitude: position and velocity only." in text
-    assert 'id="fig-attitude-errors"' not in text and "walk_tdcp20" in text
+    assert "walk_tdcp20" in assert_report_without_attitude(sol, ref, tmp_path)
