@@ -141,6 +141,17 @@ def _fmt(v: Any) -> str:
     return " / ".join(f"{x:+.3f}" for x in v)
 
 
+def calibrated_acc(frames: dict[str, Any], attr: dict[str, Any], name: str) -> list[float]:
+    """With the accelerometers corrected: the estimator's constant attitude error against
+    the truth minus the gyro sensing frame (deg) — what it would recover against
+    C_sb C_br with a calibrated accelerometer triad."""
+    C_x = np.asarray(C_from_euler(*np.radians(attr["error_deg"][
+        f"accelerometers corrected/{name}"])))
+    C_s = np.asarray(C_from_euler(*np.radians(frames["gyro_frame_deg"])))
+    C_br = np.asarray(C_from_euler(*np.radians(frames["simulated"])))
+    return list(np.degrees(euler_from_C(C_x @ C_br)) - np.degrees(euler_from_C(C_s @ C_br)))
+
+
 def _span(v: list[float]) -> str:
     lo, hi = min(v), max(v)
     return f"{lo:+.3f}" if abs(hi - lo) < 5e-4 else f"{lo:+.3f} to {hi:+.3f}"
@@ -180,8 +191,12 @@ def reading(frames: dict[str, Any], demo: dict[str, Any], attr: dict[str, Any] |
         "its own way; (b) in yaw, with both triads corrected: "
         + ", ".join(f"{n} {v:+.3f}°" for n, v in ideal_yaw.items())
         + " (tdcp17 has no gyro drift states for the warm-up drift; tdcp20 has them).  "
-        "Recovering the boresight to < 0.05° in pitch needs estimators with accelerometer "
-        "misalignment states (or a calibrated IMU).")
+        "With the accelerometers corrected (a calibrated triad) the estimates against "
+        "C_sb C_br are within 0.05° on every axis for "
+        + (", ".join(n for n in names
+                     if np.max(np.abs(calibrated_acc(frames, attr, n))) < 0.05) or "none")
+        + ": recovering the boresight to < 0.05° in pitch from an uncalibrated MEMS IMU "
+        "needs estimators with accelerometer misalignment states.")
 
 
 def section(frames: dict[str, Any], demo: dict[str, Any], wall: float | None,
@@ -240,6 +255,8 @@ def section(frames: dict[str, Any], demo: dict[str, Any], wall: float | None,
             "| what the accelerometers' misalignment puts in (as logged − accelerometers "
             "corrected) | " + " | ".join(_fmt(share(n, "accelerometers corrected"))
                                         for n in names) + " |",
+            "| accelerometers corrected, minus the gyro sensing frame | "
+            + " | ".join(_fmt(calibrated_acc(frames, attr, n)) for n in names) + " |",
             "",
             "Estimate against the reference minus (error against the truth composed with "
             "the simulated boresight), largest axis: "

@@ -60,7 +60,7 @@ def test_estimated_boresight_is_relative_to_the_gyros_sensing_axes(tmp_path: Pat
     0.1° apart on this IMU.  Pitch also takes in a share of the accelerometer x axis's
     lean towards z (not modelled by the filter, it looks like a pitch tilt plus an x bias
     while the vertical specific force stays near 1 g), give or take the filter's own
-    constant error with an ideal IMU (0.012°, benchmarks/bench_boresight.py)."""
+    constant error with an ideal IMU (0.012° in pitch, benchmarks/bench_boresight.py)."""
     from mavpost.evaluate.align import BORESIGHT_FRAME
     from mavpost.geo.rotations import C_from_euler, euler_from_C
     from mavpost.sim.imu_model import sensing_frame
@@ -85,6 +85,8 @@ def test_estimated_boresight_is_relative_to_the_gyros_sensing_axes(tmp_path: Pat
     C_sb = sensing_frame(ic["gyro_M"])
     seen = np.degrees(euler_from_C(C_sb @ np.asarray(C_from_euler(*np.radians(sim)))))
     assert abs(got[0] - seen[0]) < 0.05 < abs(got[0] - sim[0])
-    assert abs(got[2] - seen[2]) < 0.05
+    # yaw: the gyro frame is 0.04° from the case, the filter's own constant yaw error
+    # with an ideal IMU as large (-0.035°): it tells the two frames apart in roll only
+    assert abs(got[2] - seen[2]) < 0.1
     lean = float(np.degrees(np.asarray(ic["acc_M"])[0][2]))
     assert -0.03 < got[1] - seen[1] < lean + 0.03
