@@ -17,7 +17,8 @@ BORESIGHT_HELP = ("Boresight between the reference IMU and the body: 'estimate' 
                   "rotation, reported), 'none', or roll,pitch,yaw in degrees.  An estimate "
                   "is relative to the solution's attitude axes: for a MEMS IMU its gyros' "
                   "sensing axes, not its case, and it takes in any constant attitude error "
-                  "of the solution.")
+                  "of the solution.  Several solutions share one estimate, made against "
+                  "the one with the smallest attitude 1σ.")
 
 
 def parse_boresight(text: str) -> str | tuple[float, float, float]:

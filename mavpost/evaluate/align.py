@@ -46,7 +46,7 @@ unknown) in ``<name>_sigma`` columns (``dn_sigma_m`` …).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -153,6 +153,9 @@ class Boresight:
             estimated).
         weighting: ``"1σ"`` (each epoch weighted by the solution's and the reference's
             attitude 1σ), ``"unweighted"`` (no 1σ: rotation average) or ``""``.
+        from_solution: the solution it was estimated against (``""`` unless estimated;
+            several solutions compared together share one estimate, see
+            :func:`mavpost.evaluate.compare.compare`).
     """
 
     C_br: FloatArray
@@ -161,6 +164,7 @@ class Boresight:
     n: int = 0
     spread_rad: float = float("nan")
     weighting: str = ""
+    from_solution: str = ""
 
 
 @dataclass(frozen=True)
@@ -615,6 +619,8 @@ def align(sol: NavSolution, ref: NavSolution, config: AlignConfig | None = None)
     out["ref_course_rad"] = np.arctan2(rf.v_n[:, 1], rf.v_n[:, 0])
     n_no_pos = int((~np.isfinite(_cols(s, ("lat_rad", "lon_rad", "h_m"))).all(axis=1)).sum())
     shown_point = point if d_b is not None or point != "antenna" else "antenna (no lever arm)"
+    if bs.source == "estimated" and not bs.from_solution:
+        bs = replace(bs, from_solution=sol.name)
     return Aligned(name=sol.name, errors=pd.DataFrame(out), has_attitude=ref_att and sol_att,
                    point=shown_point, boresight=bs, time_offset_s=dt, time_offset_source=src,
                    time_offset_sigma_s=dt_sd,

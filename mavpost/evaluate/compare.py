@@ -12,13 +12,20 @@ velocity).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from mavpost import __version__
-from mavpost.evaluate.align import BORESIGHT_FRAME, AlignConfig, Aligned, align, has_attitude
+from mavpost.evaluate.align import (
+    ATT_SIGMA,
+    BORESIGHT_FRAME,
+    AlignConfig,
+    Aligned,
+    align,
+    has_attitude,
+)
 from mavpost.evaluate.stats import (
     PHASES,
     detect_phases,
@@ -87,8 +94,7 @@ def compare(solutions: Sequence[NavSolution], reference: NavSolution,
     """
     cfg = config or AlignConfig()
     out = []
-    for sol in solutions:
-        al = align(sol, reference, cfg)
+    for al in one_boresight(solutions, reference, cfg):
         err = al.errors
         ok = err["matched"].to_numpy(bool)
         if phases is not None:
@@ -106,6 +112,50 @@ def compare(solutions: Sequence[NavSolution], reference: NavSolution,
                                       nees(err, ok)))
     return Comparison(reference.name, has_attitude(reference), cfg, tuple(out),
                       "given" if phases is not None else "detected")
+
+
+def attitude_sigma_rad(sol: NavSolution) -> float:
+    """Median over the epochs of the solution's own attitude 1σ (RMS of the three axes),
+    rad; inf when it gives none."""
+    tab = sol.table
+    if not all(c in tab for c in ATT_SIGMA):
+        return float("inf")
+    sd = np.column_stack([tab[c].to_numpy(np.float64) for c in ATT_SIGMA])
+    rms = np.sqrt(np.mean(sd ** 2, axis=1))
+    ok = np.isfinite(rms) & (rms > 0)
+    return float(np.median(rms[ok])) if ok.any() else float("inf")
+
+
+def one_boresight(solutions: Sequence[NavSolution], reference: NavSolution,
+                  cfg: AlignConfig) -> list[Aligned]:
+    """Align every solution, with one boresight for the installation when it is estimated.
+
+    The boresight is a property of how the two IMUs are mounted, not of a solution.  An
+    estimate against a solution takes in that solution's constant attitude error, so
+    estimating it once per solution would hide each one's constant error from its own
+    statistics.  With ``cfg.boresight == "estimate"`` and several solutions with attitude,
+    it is estimated against the one whose own attitude 1σ is smallest
+    (:func:`attitude_sigma_rad`; the smoother, where there is one) and applied to every
+    solution; ``Boresight.from_solution`` names that solution.
+    """
+    aligned = [align(sol, reference, cfg) for sol in solutions]
+    est = [k for k, al in enumerate(aligned) if al.boresight.source == "estimated"]
+    if len(est) < 2:
+        return aligned
+    k0 = min(est, key=lambda k: (attitude_sigma_rad(solutions[k]),
+                                 aligned[k].boresight.spread_rad))
+    b0 = aligned[k0].boresight
+    name0 = aligned[k0].name
+    shared = (f"one boresight for the installation, estimated against {name0!r} (the "
+              "solution with the smallest attitude 1σ) and applied to every solution "
+              "compared, so each keeps its own constant attitude error")
+    given = replace(cfg, boresight=b0.euler_rad)
+    for k in est:
+        al = aligned[k] if k == k0 else align(solutions[k], reference, given)
+        notes = [n for n in al.notes if not n.startswith("boresight estimated")]
+        notes.insert(0, f"boresight estimated; {shared}; it is relative to {BORESIGHT_FRAME}")
+        aligned[k] = replace(al, boresight=b0, notes=tuple(notes))
+    return aligned
 
 
 def _deg3(e: tuple[float, float, float]) -> list[float]:
@@ -134,6 +184,7 @@ def comparison_json(c: Comparison, names: Sequence[str] | None = None) -> dict[s
                 b["epochs"] = al.boresight.n
                 b["weighting"] = al.boresight.weighting
                 b["spread_deg"] = float(np.degrees(al.boresight.spread_rad))
+                b["from_solution"] = al.boresight.from_solution
                 b["relative_to"] = BORESIGHT_FRAME
             d["boresight"] = b
         d.update(sc.stats)
@@ -214,8 +265,10 @@ def format_table1(c: Comparison, names: Sequence[str] | None = None) -> str:
         extra = []
         if al.boresight.source in ("estimated", "given"):
             r, p, y = _deg3(al.boresight.euler_rad)
+            against = (f" (against {al.boresight.from_solution})"
+                       if al.boresight.from_solution else "")
             extra.append(f"boresight {al.boresight.source} roll/pitch/yaw "
-                         f"{r:.3f}/{p:.3f}/{y:.3f}°")
+                         f"{r:.3f}/{p:.3f}/{y:.3f}°{against}")
         if al.time_offset_source != "none":
             sd = (f" ± {al.time_offset_sigma_s * 1e3:.1f}" if al.time_offset_source == "estimated"
                   else "")

@@ -198,7 +198,8 @@ def _table1(inp: ReportInputs) -> str:
         al = s.aligned
         b = al.boresight
         bs = ("–" if b.source not in ("estimated", "given") else
-              " / ".join(f"{np.degrees(x):.3f}" for x in b.euler_rad) + f"° ({b.source})")
+              " / ".join(f"{np.degrees(x):.3f}" for x in b.euler_rad) + f"° ({b.source}"
+              + (f" against {_e(b.from_solution)}" if b.from_solution else "") + ")")
         facts.append([_e(name), str(al.n_matched), str(al.n_no_position), _e(al.point), bs,
                       f"{al.time_offset_s * 1e3:.1f} ms ({_e(al.time_offset_source)})",
                       "<br>".join(_e(n) for n in dict.fromkeys(al.notes)) or "–"])
