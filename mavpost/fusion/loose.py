@@ -17,7 +17,8 @@ columns), the receiver solution the readers put in ``log.receiver_pvt`` (PX4
 ``vehicle_gps_position``/``sensor_gps``, ArduPilot GPS, ROS NavSatFix, u-blox NAV-PVT;
 σ from its ``h_acc_m``/``v_acc_m`` fields), or, when only raw measurements exist,
 mavpost's own SPP with TDCP (or Doppler) velocity (:func:`mavpost.gnss.pipeline.
-gnss_solution`, with its σ).  Where a source gives no accuracy the documented defaults
+gnss_solution`, with its σ; each epoch carries the carrier-phase velocity of the
+interval that ends there, the *mean* over that interval).  Where a source gives no accuracy the documented defaults
 below are used: a standalone single-frequency receiver's 2.5 m horizontal and 5 m
 vertical position 1σ and 0.2 m/s horizontal, 0.3 m/s vertical velocity 1σ (typical
 receiver datasheet figures, CEP 2.5 m).
@@ -37,7 +38,9 @@ and kept out of the covariance (horizontal aiding weighted as if off by the spee
 until it is found by matching the INS's horizontal velocity changes, integrated over
 windows of 1 s, with the receiver's: the heading error δ is the angle that turns
 Σ Δv_ins onto Σ Δv_gnss (atan2 of the summed cross and dot products), taken once
-|Σ Δv_ins·Δv_gnss| exceeds 5 m²/s², with 1σ σ_Δv / √(Σ |Δv_ins|²) (at least 2°);
+|Σ Δv_ins·Δv_gnss| exceeds 5 m²/s², with 1σ σ_Δv / √(Σ |Δv_ins|²) (at least 2°), σ_Δv
+the larger of the receiver's and the scatter of the matched changes about the fit (the
+INS's tilt errors and a handheld's sway are in it);
 velocity and position then restart from that solution, and the tilt σ widens by
 the accelerometer's turn-on bias / g (the tilt took up part of the misfit meanwhile).  This needs
 horizontal accelerations, not a forward-looking body axis, so it holds for copters
@@ -56,6 +59,7 @@ tightly-coupled filter (``aiding`` column 0).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -105,6 +109,10 @@ taken: its 1σ is then about σ_Δv / √5, 7° with 0.2 m/s receiver velocities
 MIN_HEADING_SIGMA_DEG = 2.0
 PRE_HEADING_S = 2.0
 """Before the heading is known, positions are weighted as if off by speed × 2 s."""
+RELOCK_S = 2.0
+"""A position or velocity axis the gate has rejected for this long without a break means
+the filter, not the receiver, is off: that block's covariance is re-opened to the misfit
+and the measurement used (counted in the echo as ``relocks``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,6 +127,9 @@ class ReceiverFixes:
         vel_sigma_mps: (K, 3) velocity 1σ, m/s.
         source: what the solutions are (for the echo and messages).
         sigma_from: where the σ came from.
+        vel_t0_s: (K,) where the velocity of a row is the mean over [vel_t0_s, t]
+            (mavpost's carrier-phase velocity of the interval that ends at the epoch);
+            None for instantaneous velocities.
     """
 
     t_gps_s: FloatArray
@@ -128,6 +139,7 @@ class ReceiverFixes:
     vel_sigma_mps: FloatArray
     source: str
     sigma_from: str
+    vel_t0_s: FloatArray | None = None
 
     def speed_course(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(K,) horizontal speed m/s, course rad and (K, 3) velocity NED: the logged
@@ -224,11 +236,10 @@ def receiver_fixes(log: FlightLog, config: FilterConfig, source: str = "auto"
             raise DataError("the log has no raw GNSS observations with navigation data for "
                             "mavpost's own solution; give them or a receiver solution")
         from mavpost.fusion.gnss_input import model_config
-        from mavpost.gnss.pipeline import GnssConfig, gnss_solution
+        from mavpost.gnss.pipeline import GnssConfig
         from mavpost.gnss.spp import SppConfig
 
-        sol = gnss_solution(log, GnssConfig(spp=SppConfig(model=model_config(config))))
-        fx = _from_solution(sol, "mavpost SPP with carrier-phase (or Doppler) velocity")
+        fx = _spp_fixes(log, GnssConfig(spp=SppConfig(model=model_config(config))))
     elif source == "":
         raise DataError("the log has no receiver position solution, no RTKLIB .pos and no "
                         "raw GNSS observations: the loose filter has nothing to be aided "
@@ -349,6 +360,116 @@ def _attitude_in_motion(imu: pd.DataFrame, fx: ReceiverFixes, v: FloatArray, k: 
     return np.asarray(rot.as_matrix(), dtype=np.float64)
 
 
+def _spp_fixes(log: FlightLog, cfg: Any) -> ReceiverFixes:
+    """mavpost's SPP positions, each epoch carrying the carrier-phase velocity of the
+    interval that ends there (the mean over the interval, :attr:`ReceiverFixes.vel_t0_s`);
+    Doppler velocities, instantaneous, where there is no carrier phase."""
+    from mavpost.gnss.pipeline import (
+        gnss_solution,
+        nav_solution_from,
+        prepare_table,
+        receiver_table,
+        spp_log,
+    )
+    from mavpost.gnss.tdcp import velocity_tdcp_table
+
+    vcfg = cfg.velocity_config()
+    try:
+        model, _ = cfg.model.resolve_iono(log.iono)
+        table, slips = prepare_table(log, model, vcfg.slips)
+        spp_cfg = dataclasses.replace(cfg.spp, model=model)
+        pos = spp_log(log, spp_cfg, table=table)
+        vel = velocity_tdcp_table(receiver_table(table, pos), dataclasses.replace(
+            vcfg, model=model), slips)
+    except DataError:  # no carrier phase: the Doppler (instantaneous) velocities
+        return _from_solution(gnss_solution(log, cfg),
+                              "mavpost SPP with Doppler velocity")
+    fx = _from_solution(nav_solution_from(pos, None), "mavpost SPP with carrier-phase "
+                        "velocity of the interval ending at each epoch")
+    t1 = vel.t1_gps_s
+    order = np.argsort(t1, kind="stable")
+    j = np.clip(np.searchsorted(t1[order], fx.t_gps_s - 1e-3), 0, max(t1.size - 1, 0))
+    k = order[j] if t1.size else np.zeros(0, np.int64)
+    hit = (np.abs(t1[k] - fx.t_gps_s) <= 1e-3) & vel.ok[k] if t1.size else \
+        np.zeros(fx.t_gps_s.size, bool)
+    v = np.full((fx.t_gps_s.size, 3), np.nan)
+    sd = np.full((fx.t_gps_s.size, 3), np.nan)
+    t0 = fx.t_gps_s.copy()
+    cov_n = np.einsum("kij,kjl,kml->kim", vel.C_ne[k[hit]], vel.cov_e[k[hit], :3, :3],
+                      vel.C_ne[k[hit]])
+    v[hit] = vel.v_n_mps[k[hit]]
+    sd[hit] = np.sqrt(np.abs(np.diagonal(cov_n, axis1=1, axis2=2)))
+    t0[hit] = vel.t0_gps_s[k[hit]]
+    sd = np.where(np.isfinite(sd) & (sd > 0), sd, np.asarray(DEFAULT_VEL_SIGMA_MPS))
+    return dataclasses.replace(fx, v_n_mps=v, vel_sigma_mps=sd, vel_t0_s=t0)
+
+
+def _velocity_at_epoch(fx: ReceiverFixes, v_fix: FloatArray, e: int
+                       ) -> tuple[FloatArray, FloatArray]:
+    """(3,) velocity at fix e and its (3,) 1σ: the fix's own, or for an interval mean
+    (:attr:`ReceiverFixes.vel_t0_s`) carried from the interval's midpoint to its end
+    with the slope of the last two interval means (the mean lags the velocity by half an
+    interval times the acceleration), that half-interval change added to the σ."""
+    v = np.nan_to_num(v_fix[e])
+    sd = np.asarray(fx.vel_sigma_mps[e], dtype=np.float64)
+    if fx.vel_t0_s is None or e == 0 or not np.all(np.isfinite(v_fix[e - 1])):
+        return v, sd
+    half = 0.5 * float(fx.t_gps_s[e] - fx.vel_t0_s[e])
+    dv = (v_fix[e] - v_fix[e - 1]) * half / float(fx.t_gps_s[e] - fx.t_gps_s[e - 1])
+    return v + dv, np.hypot(sd, dv)
+
+
+def mean_velocity(t_imu: FloatArray, out_nav: FloatArray,
+                  corr: Sequence[tuple[int, FloatArray]], t0: float, t1: float,
+                  i_now: int) -> FloatArray | None:
+    """(3,) mean INS velocity over [t0, t1] from the stored samples up to ``i_now``, each
+    sample's velocity carried forward by the closed-loop corrections made after it
+    (``corr``: (sample, δv) of each epoch; that sample holds the corrected state), so the
+    mean has the current error; None when the samples do not cover the window."""
+    ia = int(np.searchsorted(t_imu, t0 - 1e-6, side="left"))
+    ib = min(int(np.searchsorted(t_imu, t1 + 1e-6, side="right")) - 1, i_now)
+    if ib - ia < 2 or t_imu[ib] < t1 - 0.02 or t_imu[ia] > t0 + 0.02:
+        return None
+    v = out_nav[ia:ib + 1, 3:6].copy()
+    if not np.all(np.isfinite(v)):
+        return None
+    for i_k, dv in corr:
+        if i_k > ia:
+            v[:min(i_k, ib + 1) - ia] += dv
+    tt = t_imu[ia:ib + 1]
+    return np.asarray(np.trapezoid(v, tt, axis=0) / (tt[-1] - tt[0]), dtype=np.float64)
+
+
+def _relocking_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
+                       r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
+                       blk: slice, since: FloatArray, t: float) -> tuple[Any, bool]:
+    """:func:`~mavpost.fusion.closedloop.gated_updates`, then the re-opening of
+    :data:`RELOCK_S`: ``since`` (3,) holds when each axis was first rejected in the
+    current run of rejections (NaN: accepted last time), updated in place.  Returns the
+    outcome (with the re-opened rows' results in it) and whether the block re-opened."""
+    out = gated_updates(P, dx, H, y, r, r_gate, gate, u)
+    gated = np.array([why == "gate" for why in out.reason])
+    since[~gated] = math.nan
+    since[gated & ~np.isfinite(since)] = t
+    stuck = gated & (t - since >= RELOCK_S)
+    if not stuck.any():
+        return out, False
+    nu = np.asarray(out.innovation, dtype=np.float64)
+    P[blk, :] = 0.0
+    P[:, blk] = 0.0
+    P[blk, blk] = np.diag(np.where(np.isfinite(nu), nu ** 2, 0.0) + r_gate)
+    rows = np.flatnonzero(gated)
+    again = gated_updates(P, dx, H[rows], y[rows], r[rows], r_gate[rows], gate, u)
+    for k, j in enumerate(rows):
+        out.used[j] = again.used[k]
+        out.reason[j] = again.reason[k]
+        out.innovation[j] = again.innovation[k]
+        out.innovation_var[j] = again.innovation_var[k]
+    out.n_used += again.n_used
+    since[:] = math.nan
+    return out, True
+
+
 def run_loose(log: FlightLog, config: FilterConfig,
               outages: Sequence[tuple[float, float]] = (), aiding: str = "auto",
               progress: Callable[[float], None] | None = None) -> FilterResult:
@@ -395,7 +516,8 @@ def run_loose(log: FlightLog, config: FilterConfig,
     t0_log = min(float(t_imu[0]), float(fx.t_gps_s[0]))
     windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
     speed_h, _, v_fix = fx.speed_course()
-    s_cross = s_dot = s_ins = 0.0
+    s_cross = s_dot = s_ins = s_gnss = 0.0
+    n_win = 0
     e_prev = e_anchor = -1
     v_prev = np.zeros(3)
     dv_ins = np.zeros(3)
@@ -425,6 +547,10 @@ def run_loose(log: FlightLog, config: FilterConfig,
         recs.add(t, axes[:k_], kind, used, reason, [False] * k_, nu, s, sig)
 
     K = fx.t_gps_s.size
+    since_pos = np.full(3, math.nan)
+    since_vel = np.full(3, math.nan)
+    relocks = 0
+    corr: list[tuple[int, FloatArray]] = []  # (sample, velocity correction) per epoch
     for e in range(K):
         t_e = float(fx.t_gps_s[e])
         if t_e <= t_nav or t_e > t_imu[-1]:
@@ -459,6 +585,8 @@ def run_loose(log: FlightLog, config: FilterConfig,
                     s_cross += dv_ins[0] * dv_g[1] - dv_ins[1] * dv_g[0]
                     s_dot += dv_ins[0] * dv_g[0] + dv_ins[1] * dv_g[1]
                     s_ins += dv_ins[0] ** 2 + dv_ins[1] ** 2
+                    s_gnss += dv_g[0] ** 2 + dv_g[1] ** 2
+                    n_win += 1
                 e_anchor = e
                 dv_ins = np.zeros(3)
             sig_dv = math.sqrt(2.0) * float(fx.vel_sigma_mps[e, 0])
@@ -466,16 +594,21 @@ def run_loose(log: FlightLog, config: FilterConfig,
                 d_yaw = math.atan2(s_cross, s_dot)
                 r_, p_, y_ = (float(a) for a in euler_from_quat(x_nav[6:10]))
                 x_nav[6:10] = quat_from_C(C_from_euler(r_, p_, y_ + d_yaw))
-                sig_h = max(sig_dv / math.sqrt(s_ins), math.radians(MIN_HEADING_SIGMA_DEG))
+                # 1σ of the fitted angle from the misfit of the matched changes (the
+                # INS's own tilt and bias errors are in it), at least the receiver's
+                res2 = max(s_gnss + s_ins - 2.0 * math.hypot(s_cross, s_dot), 0.0)
+                sig_fit = math.sqrt(res2 / max(2 * n_win - 1, 1))
+                sig_h = max(max(sig_dv, sig_fit) / math.sqrt(s_ins),
+                            math.radians(MIN_HEADING_SIGMA_DEG))
                 # velocity and position were aided weakly so far: restart them
                 # from this solution (antenna minus the lever arm)
                 C1 = C_from_quat(x_nav[6:10])
                 Ce1 = C_ne_of(x_nav[0], x_nav[1])
-                x_nav[3:6] = np.nan_to_num(v_fix[e]) - C1 @ np.cross(
-                    w_imu[max(i_cur - 1, 0)] - sens[0:3], lever)
+                v_r, s_vr = _velocity_at_epoch(fx, v_fix, e)
+                x_nav[3:6] = v_r - C1 @ np.cross(w_imu[max(i_cur - 1, 0)] - sens[0:3], lever)
                 r_b1 = fx.r_e_m[e] - Ce1.T @ (C1 @ lever + x_nav[3:6] * (t_e - t_nav))
                 x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b1)]
-                for blk, sg in ((POS, fx.pos_sigma_m[e]), (VEL, fx.vel_sigma_mps[e])):
+                for blk, sg in ((POS, fx.pos_sigma_m[e]), (VEL, s_vr)):
                     P[blk, :] = 0.0
                     P[:, blk] = 0.0
                     P[blk, blk] = np.diag(np.asarray(sg) ** 2)
@@ -501,24 +634,46 @@ def run_loose(log: FlightLog, config: FilterConfig,
         r1 = fx.pos_sigma_m[e] ** 2
         if not yaw_free:  # the unknown yaw bends the track: position weakly
             r1 = r1 + (PRE_HEADING_S * speed_h[e]) ** 2
-        out = gated_updates(P, dx, H, y, r1 * infl, r1, gate, u)
+        out, re = _relocking_updates(P, dx, H, y, r1 * infl, r1, gate, u, POS, since_pos, t_e)
+        relocks += re
         n_used = out.n_used
         record(t_e, "pos", 3, out.used, out.reason, out.innovation, out.innovation_var,
                np.sqrt(r1 * infl))
-        if has_v:
-            w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
-            v_lev_n = Cnb @ np.cross(w_b, lever)
-            Hv = velocity_rows(-Cne, Cne, v_lev_n, layout)
-            Hv[:, DRIFT] = 0.0
+        w_b = w_imu[max(i_cur - 1, 0)] - sens[0:3]
+        v_lev_n = Cnb @ np.cross(w_b, lever)
+        Hv = velocity_rows(-Cne, Cne, v_lev_n, layout)
+        Hv[:, DRIFT] = 0.0
+        if has_v and fx.vel_t0_s is not None and fx.vel_t0_s[e] < t_e - 1e-6:
+            # an interval's mean velocity: against the INS's mean over the interval
+            t_a = float(fx.vel_t0_s[e])
+            v_mean = (mean_velocity(t_imu, out_nav, corr, t_a, t_e, i_cur - 1)
+                      if not t_a < t_heading <= t_e else None)
+            if v_mean is not None:
+                yv = fx.v_n_mps[e] - (v_mean + v_lev_n)
+                rv = fx.vel_sigma_mps[e] ** 2
+                if not yaw_free:  # horizontal velocity weakly until the yaw is known
+                    rv = rv + np.array([1.0, 1.0, 0.0]) * speed_h[e] ** 2
+                out, re = _relocking_updates(P, dx, Hv, yv, rv, rv, gate, u, VEL,
+                                             since_vel, t_e)
+                relocks += re
+                n_used += out.n_used
+                record(t_e, "vel", 3, out.used, out.reason, out.innovation,
+                       out.innovation_var, np.sqrt(rv))
+        elif has_v:
             yv = fx.v_n_mps[e] - (x_nav[3:6] + v_lev_n)
             rv = fx.vel_sigma_mps[e] ** 2
             if not yaw_free:  # horizontal velocity weakly until the yaw is known
                 rv = rv + np.array([1.0, 1.0, 0.0]) * speed_h[e] ** 2
-            out = gated_updates(P, dx, Hv, yv, rv, rv, gate, u)
+            out, re = _relocking_updates(P, dx, Hv, yv, rv, rv, gate, u, VEL, since_vel, t_e)
+            relocks += re
             n_used += out.n_used
             record(t_e, "vel", 3, out.used, out.reason, out.innovation, out.innovation_var,
                    np.sqrt(rv))
         apply_correction(x_nav, sens, dx, layout)
+        if fx.vel_t0_s is not None and i_cur > 0:
+            corr.append((i_cur - 1, dx[VEL].copy()))
+            if len(corr) > 64:
+                del corr[:32]
         if not yaw_free:
             P[8, :] = 0.0
             P[:, 8] = 0.0
@@ -543,6 +698,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
             "state_note": "the 20-state layout without the receiver clock states",
             "aiding_source": fx.source, "aiding_sigma": fx.sigma_from,
             "position_inflation": infl, "t_heading_valid_gps_s": t_heading,
+            "relocks": relocks,
             "alignment": al.kind, "heading_sigma_at_valid_deg": math.degrees(heading_sigma),
             "outages_s": [list(o) for o in outages],
             "config": config.echo(), "sources": list(log.meta.sources)}
