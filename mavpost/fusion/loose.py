@@ -18,10 +18,10 @@ columns), the receiver solution the readers put in ``log.receiver_pvt`` (PX4
 σ from its ``h_acc_m``/``v_acc_m`` fields), or, when only raw measurements exist,
 mavpost's own SPP with TDCP (or Doppler) velocity (:func:`mavpost.gnss.pipeline.
 gnss_solution`, with its σ; each epoch carries the carrier-phase velocity of the
-interval that ends there, the *mean* over that interval).  Where a source gives no accuracy the documented defaults
-below are used: a standalone single-frequency receiver's 2.5 m horizontal and 5 m
-vertical position 1σ and 0.2 m/s horizontal, 0.3 m/s vertical velocity 1σ (typical
-receiver datasheet figures, CEP 2.5 m).
+interval that ends there, the *mean* over that interval).  Where a source gives no
+accuracy the documented defaults below are used: a standalone single-frequency
+receiver's 2.5 m horizontal and 5 m vertical position 1σ and 0.2 m/s horizontal,
+0.3 m/s vertical velocity 1σ (typical receiver datasheet figures, CEP 2.5 m).
 
 **Measurements**: the antenna position (three NED components, lever arm through the
 attitude: δr_a = δr + δψ × l_n + δv Δt_x, :func:`mavpost.fusion.measurements.
@@ -31,9 +31,19 @@ correlated over tens of seconds (multipath, atmosphere), so the position updates
 inflate the variance by 2τ/Δt (τ = ``code_multipath_tau_s``, Δt the interval of the
 solutions) like the tightly-coupled filter's code; the gate uses the single-epoch
 variance, so a jump of a few σ is still rejected.  Velocities are treated as white.
+An interval's mean velocity (mavpost's own carrier-phase velocity) is compared with the
+INS's mean velocity over the same interval (the stored samples, carried forward by the
+closed-loop corrections made since), not with the velocity at the epoch: a walker's
+steps or an accelerating aircraft make the two differ by a·Δt/2, several times the
+measurement's σ.  **Re-opening:** an axis the gate has rejected for ``RELOCK_S`` = 2 s
+without a break means the filter, not the receiver, is off (a gate never lets a filter
+that has drifted come back): that block's covariance is re-opened to the misfit, the
+measurement used, and the echo counts it (``relocks``).
 
 **Alignment** (:func:`align_loose`).  A rest period at the start (median aided speed of 5
-solutions below 0.5 m/s for at least 2 s): levelling and gyro biases from it; the heading is unknown
+solutions below 0.5 m/s for at least 2 s): levelling and gyro biases from it (the bias
+1σ from the scatter of the period's 1 s rate means, which holds a hand's motion); the
+heading is unknown
 and kept out of the covariance (horizontal aiding weighted as if off by the speed)
 until it is found by matching the INS's horizontal velocity changes, integrated over
 windows of 1 s, with the receiver's: the heading error δ is the angle that turns
@@ -310,8 +320,9 @@ def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
         sig0[VEL] = 0.1
         tilt = config.acc_bias_mps2 / 9.81
         sig0[ATT] = (tilt, tilt, 0.0)
-        sig0[BG] = math.hypot(lv.earth_rate_residual_rps, config.gyro_noise_rps_rthz
-                              / math.sqrt(max(t_end - t_imu[0], 1.0)))
+        sig0[BG] = np.hypot(math.hypot(lv.earth_rate_residual_rps, config.gyro_noise_rps_rthz
+                                       / math.sqrt(max(t_end - t_imu[0], 1.0))),
+                            _rest_rate_scatter(imu, float(t_imu[0]), t_end))
         dt0 = float(np.median(np.diff(t_imu[:100])))
         return Alignment(x_nav, sens, sig0, 0, float(t_imu[0]) - dt0, "static", False,
                          math.nan)
@@ -335,6 +346,24 @@ def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
     sig0[BG] = config.gyro_bias_rps
     return Alignment(x_nav, sens, sig0, i_start, t_nav, "in-motion", True,
                      float(fx.t_gps_s[k]))
+
+
+def _rest_rate_scatter(imu: pd.DataFrame, t0: float, t1: float) -> FloatArray:
+    """(3,) 1σ of the mean gyro rate over [t0, t1] from the scatter of its 1 s block means
+    (σ of the blocks / √blocks): the sensor noise alone on a vehicle at rest, but a hand
+    that holds a logger "still" turns it by degrees, and that motion, correlated over
+    seconds, is in the mean the levelling takes for the gyro bias."""
+    t = imu["t_gps_s"].to_numpy(np.float64)
+    sel = (t >= t0) & (t <= t1)
+    k = np.floor((t[sel] - t0) / 1.0).astype(np.int64)
+    if k.size == 0 or k.max() < 2:
+        return np.zeros(3)
+    w = imu[IMU_GYRO].to_numpy(np.float64)[sel]
+    cnt = np.bincount(k)
+    means = np.stack([np.bincount(k, w[:, i]) for i in range(3)], axis=1)[cnt > 0]
+    means /= cnt[cnt > 0, None]
+    return np.asarray(np.std(means, axis=0, ddof=1) / math.sqrt(means.shape[0]),
+                      dtype=np.float64)
 
 
 def _attitude_in_motion(imu: pd.DataFrame, fx: ReceiverFixes, v: FloatArray, k: int
