@@ -360,8 +360,8 @@ def _rest_rate_scatter(imu: pd.DataFrame, t0: float, t1: float) -> FloatArray:
         return np.zeros(3)
     w = imu[IMU_GYRO].to_numpy(np.float64)[sel]
     cnt = np.bincount(k)
-    means = np.stack([np.bincount(k, w[:, i]) for i in range(3)], axis=1)[cnt > 0]
-    means /= cnt[cnt > 0, None]
+    sums = np.stack([np.bincount(k, w[:, i]) for i in range(3)], axis=1)[cnt > 0]
+    means = sums / cnt[cnt > 0, None].astype(np.float64)
     return np.asarray(np.std(means, axis=0, ddof=1) / math.sqrt(means.shape[0]),
                       dtype=np.float64)
 
