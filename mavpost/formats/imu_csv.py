@@ -17,6 +17,7 @@ on the command line:
     tick_unit = "ms"          # ms | us | s  (only for time = "tick")
     mount_rpy_deg = [180, 0, -90]   # or: axes = ["-y", "-x", "-z"]
     # delimiter = ","  header_lines = 0  g_mps2 = 9.80665  tag = "other.tag"
+    # time_offset_s = -0.045  (added to every sample time: a latency the time tags miss)
 
 * ``columns`` names every field of a line in file order: ``acc_x``/``acc_y``/``acc_z``
   (specific force, sensor axes), ``gyro_x``/``gyro_y``/``gyro_z`` (angular rate),
@@ -45,7 +46,10 @@ that is never negative, so the sample clock is fitted to the *lower envelope* of
 arrival times, ``t_gps = a + b·tick`` (a linear programme: the line below every point
 with the least mean distance).  The fitted scale ``b`` (the tick's rate error) and the
 median lag above the envelope go into ``meta.extra["imu_csv"]``.  The remaining
-constant (the smallest transport delay) is not observable from the file.
+constant (the smallest transport delay, and the sensor's own filter delay) is not
+observable from the file; where it has been measured against the GNSS (e.g. by
+``benchmarks/bench_walk_time_offset.py``) ``time_offset_s`` adds it to every sample time
+(negative: the samples are older than their arrival says).
 
 Written by hand: the parsing is pandas' CSV reader; no library reads RTKLIB time tags
 or applies a sensor mounting.
@@ -107,6 +111,7 @@ class ImuCsvMapping:
         header_lines: lines to skip at the top (column titles).
         g_mps2: the value of one g.
         tag: the time-tag file; None means ``<file>.tag``.
+        time_offset_s: added to every sample's time (a latency measured elsewhere).
     """
 
     columns: tuple[str, ...] = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "tick")
@@ -120,6 +125,7 @@ class ImuCsvMapping:
     header_lines: int = 0
     g_mps2: float = G0_MPS2
     tag: str | None = None
+    time_offset_s: float = 0.0
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -144,6 +150,9 @@ class ImuCsvMapping:
             raise ConfigError(f"IMU CSV acc_unit = {self.acc_unit!r}: use g or mps2")
         if self.gyro_unit not in _GYRO_UNITS:
             raise ConfigError(f"IMU CSV gyro_unit = {self.gyro_unit!r}: use dps or rps")
+        if not math.isfinite(self.time_offset_s) or abs(self.time_offset_s) > 10.0:
+            raise ConfigError(f"IMU CSV time_offset_s = {self.time_offset_s}: give a latency "
+                              "in seconds (within ±10 s)")
         if self.tick_unit not in _TICK_S:
             raise ConfigError(f"IMU CSV tick_unit = {self.tick_unit!r}: use ms, us or s")
         C = np.asarray(self.C_bs, dtype=float)
@@ -191,7 +200,7 @@ def mapping_from_dict(d: Mapping[str, Any], where: str = "IMU CSV mapping") -> I
     """An :class:`ImuCsvMapping` from plain values (a TOML table; keys as in the module
     docstring, missing keys take :data:`DEFAULT_MAPPING`'s values)."""
     known = {"columns", "acc_unit", "gyro_unit", "time", "tick_unit", "mount_rpy_deg", "axes",
-             "delimiter", "header_lines", "g_mps2", "tag"}
+             "delimiter", "header_lines", "g_mps2", "tag", "time_offset_s"}
     unknown = sorted(set(d) - known)
     if unknown:
         raise ConfigError(f"{where}: unknown keys {unknown}; known: {', '.join(sorted(known))}")
@@ -208,6 +217,8 @@ def mapping_from_dict(d: Mapping[str, Any], where: str = "IMU CSV mapping") -> I
             kw["header_lines"] = int(d["header_lines"])
         if "g_mps2" in d:
             kw["g_mps2"] = float(d["g_mps2"])
+        if "time_offset_s" in d:
+            kw["time_offset_s"] = float(d["time_offset_s"])
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{where}: {err}") from err
     if "mount_rpy_deg" in d and "axes" in d:
@@ -420,6 +431,9 @@ def read_imu_csv(path: str | Path, mapping: ImuCsvMapping | None = None) -> Flig
         t = stamp - UNIX_MINUS_GPS_EPOCH_S
     else:
         t = np.asarray(gps_from_unix(stamp), dtype=np.float64)
+    if mapping.time_offset_s:
+        t = t + mapping.time_offset_s
+        extra["time_offset_s"] = mapping.time_offset_s
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = lo + int(back[0]) + 1

@@ -40,28 +40,28 @@ without a break means the filter, not the receiver, is off (a gate never lets a 
 that has drifted come back): that block's covariance is re-opened to the misfit, the
 measurement used, and the echo counts it (``relocks``).
 
-**Alignment** (:func:`align_loose`).  A rest period at the start (median aided speed of 5
+**Alignment** (:func:`align_loose`). A rest period at the start (median aided speed of 5
 solutions below 0.5 m/s for at least 2 s): levelling and gyro biases from it (the bias
 1σ from the scatter of the period's 1 s rate means, which holds a hand's motion); the
-heading is unknown
-and kept out of the covariance (horizontal aiding weighted as if off by the speed)
-until it is found by matching the INS's horizontal velocity changes, integrated over
-windows of 1 s, with the receiver's: the heading error δ is the angle that turns
-Σ Δv_ins onto Σ Δv_gnss (atan2 of the summed cross and dot products), taken once
-|Σ Δv_ins·Δv_gnss| exceeds 5 m²/s², with 1σ σ_Δv / √(Σ |Δv_ins|²) (at least 2°), σ_Δv
-the larger of the receiver's and the scatter of the matched changes about the fit (the
-INS's tilt errors and a handheld's sway are in it);
-velocity and position then restart from that solution, and the tilt σ widens by
-the accelerometer's turn-on bias / g (the tilt took up part of the misfit meanwhile).  This needs
-horizontal accelerations, not a forward-looking body axis, so it holds for copters
-flying sideways and IMUs mounted any way about the vertical.  A log without such
-manoeuvres keeps no heading (yaw NaN): roll, pitch, velocity and position are still
-estimated.  Without a rest period the filter
-starts at the first solution above that speed: the IMU's mean specific force is
-matched to the one the receiver's acceleration implies (f_n = a_n − g_n; a bank in a
-coordinated turn and any mounting of the IMU come out of it), and the body x axis is
-turned as near to the course as that allows.  Positions without velocity
-(ROS NavSatFix) give the speed and course by a straight-line fit over ±2 s.
+heading is unknown and kept out of the covariance (horizontal aiding weighted as if off
+by the speed) until it is found by matching the INS's horizontal velocity changes,
+integrated over windows of 1 s, with the receiver's: the heading error δ is the angle
+that turns Σ Δv_ins onto Σ Δv_gnss (atan2 of the summed cross and dot products), taken
+once |Σ Δv_ins·Δv_gnss| exceeds 5 m²/s², with 1σ σ_Δv / √(Σ |Δv_ins|²) (at least 2°),
+σ_Δv the larger of the receiver's and the scatter of the matched changes about the fit
+(the INS's tilt errors and a handheld's sway are in it); velocity and position then
+restart from that solution, and the tilt σ widens by the accelerometer's turn-on bias /
+g (the tilt took up part of the misfit meanwhile). This needs horizontal accelerations,
+not a forward-looking body axis, so it holds for copters flying sideways and IMUs
+mounted any way about the vertical. A log without such manoeuvres keeps no heading (yaw
+NaN): roll, pitch, velocity and position are still estimated; but from the start of
+motion until the heading is found the solution gives no horizontal velocity (it follows
+a guessed yaw, aided only as well as the speed). Without a rest period the filter starts
+at the first solution above that speed: the IMU's mean specific force is matched to the
+one the receiver's acceleration implies (f_n = a_n − g_n; a bank in a coordinated turn
+and any mounting of the IMU come out of it), and the body x axis is turned as near to
+the course as that allows. Positions without velocity (ROS NavSatFix) give the speed and
+course by a straight-line fit over ±2 s.
 
 **Outages** (``outages``, s from the log start) withhold the aiding as in the
 tightly-coupled filter (``aiding`` column 0).
@@ -292,14 +292,10 @@ def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
         DataError: no rest period and the speed never exceeds ``heading_speed_mps``.
     """
     t_imu = imu["t_gps_s"].to_numpy(np.float64)
-    from scipy.ndimage import median_filter
-
     speed, _, v = fx.speed_course()
     # moving: the median speed over 5 solutions above the rest speed (one noisy
     # velocity does not end the rest period)
-    moving = np.flatnonzero(median_filter(np.nan_to_num(speed), size=5, mode="mirror")
-                            > REST_SPEED_MPS)
-    t_move = float(fx.t_gps_s[moving[0]]) if moving.size else float(t_imu[-1]) + 1.0
+    t_move = min(_first_motion(fx), float(t_imu[-1]) + 1.0)
     n = layout.n
     x_nav = np.zeros(sd.NX)
     sens = np.zeros(11)
@@ -346,6 +342,17 @@ def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
     sig0[BG] = config.gyro_bias_rps
     return Alignment(x_nav, sens, sig0, i_start, t_nav, "in-motion", True,
                      float(fx.t_gps_s[k]))
+
+
+def _first_motion(fx: ReceiverFixes) -> float:
+    """GPS time at which the vehicle starts to move: the median aided speed over 5
+    solutions above :data:`REST_SPEED_MPS` (inf: never)."""
+    from scipy.ndimage import median_filter
+
+    speed = fx.speed_course()[0]
+    moving = np.flatnonzero(median_filter(np.nan_to_num(speed), size=5, mode="mirror")
+                            > REST_SPEED_MPS)
+    return float(fx.t_gps_s[moving[0]]) if moving.size else math.inf
 
 
 def _rest_rate_scatter(imu: pd.DataFrame, t0: float, t1: float) -> FloatArray:
@@ -723,6 +730,12 @@ def run_loose(log: FlightLog, config: FilterConfig,
     out_sig = np.sqrt(np.maximum(out_sig, 0.0), out=out_sig)  # variances → 1σ
     sol = solution_table(t_imu, out_nav, out_sig, out_sens, aiding_flag, layout,
                          al.i_start, t_heading, clock=False)
+    if al.kind == "static":
+        # moving with the heading still unknown: the horizontal velocity follows a
+        # guessed yaw, aided only as well as the speed (module docstring): not given
+        t_sol = sol["t_gps_s"].to_numpy()
+        blind = (t_sol >= _first_motion(fx)) & ~(t_sol >= t_heading)
+        sol.loc[blind, ["vn_mps", "ve_mps", "vn_sigma_mps", "ve_sigma_mps"]] = np.nan
     echo = {"filter": "loose", "point": "imu", "states": n - 2,
             "state_note": "the 20-state layout without the receiver clock states",
             "aiding_source": fx.source, "aiding_sigma": fx.sigma_from,

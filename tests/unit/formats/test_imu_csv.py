@@ -51,7 +51,10 @@ def test_walk_counts_rate_and_span(walk_log: FlightLog) -> None:
     # the tag file starts 2025-08-28 17:30:40.961 GPST; samples reach it within 0.1 s
     t_tag = gps_seconds(2025, 8, 28, 17, 30, 40.961)
     assert ex["tick_fit"]["tag_start_gps_s"] == pytest.approx(t_tag, abs=1e-6)
-    assert 0.0 < imu["t_gps_s"].iloc[0] - t_tag < 0.1
+    # (before the mapping's time_offset_s, the latency measured against the GNSS)
+    off = ex["time_offset_s"]
+    assert off == pytest.approx(-0.045)
+    assert 0.0 < imu["t_gps_s"].iloc[0] - off - t_tag < 0.1
     assert imu["t_gps_s"].iloc[-1] - imu["t_gps_s"].iloc[0] == pytest.approx(134.252, abs=0.01)
     warn = walk_log.meta.extra["warnings"]
     assert len(warn) == 1 and "ends inside a line at byte 981495" in warn[0]
@@ -90,6 +93,7 @@ def test_walk_times_agree_with_the_data_sets_own_processing(walk_log: FlightLog)
         "mount_rpy_deg": [180, 0, -90]}))
     assert len(sf.imu) == len(walk_log.imu) == 20455
     d = walk_log.imu["t_gps_s"].to_numpy() - sf.imu["t_gps_s"].to_numpy()
+    d -= walk_log.meta.extra["imu_csv"]["time_offset_s"]  # the repository's has none
     assert np.max(np.abs(d)) < 0.02
     assert sf.meta.extra["warnings"] == []
     # its first value is 1756402240.961 (GPST counted like POSIX seconds)
@@ -160,6 +164,17 @@ def test_lower_envelope_is_the_linear_programme() -> None:
     assert b == pytest.approx(res.x[1], rel=1e-9)
     assert a == pytest.approx(res.x[0] - res.x[1] * x.mean(), abs=1e-7)
     assert np.all(y - (a + b * x) >= -1e-9)
+
+
+def test_time_offset_key(walk: Path) -> None:
+    """time_offset_s shifts every sample; a wild value is a ConfigError."""
+    m0 = mapping_from_dict({"mount_rpy_deg": [180, 0, -90]})
+    m1 = mapping_from_dict({"mount_rpy_deg": [180, 0, -90], "time_offset_s": -0.25})
+    a = read_imu_csv(walk, m0).imu["t_gps_s"].to_numpy()
+    b = read_imu_csv(walk, m1).imu["t_gps_s"].to_numpy()
+    assert np.allclose(b - a, -0.25, atol=1e-9)
+    with pytest.raises(ConfigError, match="time_offset_s"):
+        mapping_from_dict({"time_offset_s": 3600})
 
 
 def test_mounting_conventions() -> None:
