@@ -4,7 +4,9 @@ each log's onboard estimator (PX4 EKF2, ArduPilot EKF, the ROS IMU's own orienta
 Attitude differences solution − onboard estimator at the solution's samples (the
 onboard attitude interpolated), with the filter profile ``examples/mems_icm20948.toml``
 (the logs carry no IMU datasheet figures).  Roll and pitch: mean and 1σ; yaw: 1σ and
-RMS where the loose filter has found a heading.
+RMS where the loose filter has found a heading, the filter's median yaw 1σ and the share of
+samples whose yaw difference exceeds 3× that sample's 1σ (the onboard yaw is not a truth,
+but a difference of tens of degrees against a σ of a few is the filter's overconfidence).
 
 Usage (from the repository root; the shared data folder must exist)::
 
@@ -57,8 +59,8 @@ def main() -> None:
         "the heading was found.  Run time under the shared load of the day.",
         "",
         "| log | s | alignment | heading from s | roll mean / 1σ | pitch mean / 1σ | "
-        "yaw 1σ / RMS | run s |",
-        "|---|---|---|---|---|---|---|---|",
+        "yaw 1σ / RMS | filter yaw σ median | yaw > 3σ | run s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for rel in LOGS:
         log = open_log([DATA / rel])
@@ -76,9 +78,14 @@ def main() -> None:
         th = res.config["t_heading_valid_gps_s"] - t[0]
         yaw = d["yaw_rad"][np.isfinite(d["yaw_rad"])]
         ys = (f"{np.std(yaw):.1f} / {np.sqrt(np.mean(yaw ** 2)):.1f}" if yaw.size else "—")
+        ysig = np.degrees(tab["yaw_sigma_rad"].to_numpy())
+        okc = np.isfinite(d["yaw_rad"]) & np.isfinite(ysig)
+        yc = (f"{np.median(ysig[okc]):.1f} | "
+              f"{100 * np.mean(np.abs(d['yaw_rad'][okc]) > 3 * ysig[okc]):.0f} %"
+              if okc.any() else "— | —")
         row = (f"| {Path(rel).name} | {t[-1] - t[0]:.0f} | {res.config['alignment']} | "
                f"{th:.0f} | {np.mean(d['roll_rad']):.2f} / {np.std(d['roll_rad']):.2f} | "
-               f"{np.mean(d['pitch_rad']):.2f} / {np.std(d['pitch_rad']):.2f} | {ys} | "
+               f"{np.mean(d['pitch_rad']):.2f} / {np.std(d['pitch_rad']):.2f} | {ys} | {yc} | "
                f"{sec:.1f} |").replace("| nan |", "| — |")
         print(row, flush=True)
         lines.append(row)

@@ -39,6 +39,15 @@ measurement's σ.  **Re-opening:** an axis the gate has rejected for ``RELOCK_S`
 without a break means the filter, not the receiver, is off (a gate never lets a filter
 that has drifted come back): that block's covariance is re-opened to the misfit, the
 measurement used, and the echo counts it (``relocks``).
+**Unobservable yaw.**  A yaw error shows in the aiding only through a horizontal
+acceleration the aiding resolves and that exceeds the filter's own specific-force
+uncertainty (:func:`_yaw_observable`); in hover, at rest or in straight flight the
+linearised model would still turn the tilt's and the accelerometer bias's misfit into
+yaw corrections and shrink the yaw σ while the yaw drifts with the z gyro's bias.  There
+the updates *consider* the yaw and the z gyro bias (Schmidt: zero gain, Joseph form), so
+their σ grows as the propagation says, up to 20° (beyond it the small-angle model fails
+and the yaw is updated again); the echo counts those epochs
+(``yaw_unobservable_epochs``).
 
 **Alignment** (:func:`align_loose`). A rest period at the start (median aided speed of 5
 solutions below 0.5 m/s for at least 2 s): levelling and gyro biases from it (the bias
@@ -83,6 +92,7 @@ from scipy.special import chdtri
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
 from mavpost.fusion.closedloop import (
+    GatedOutcome,
     Records,
     apply_correction,
     gated_updates,
@@ -344,6 +354,36 @@ def align_loose(imu: pd.DataFrame, fx: ReceiverFixes, config: FilterConfig,
                      float(fx.t_gps_s[k]))
 
 
+YAW_WINDOW_S = 2.0
+"""Horizontal accelerations are judged over the aiding of the last 2 s."""
+MAX_CONSIDER_YAW_RAD = math.radians(20.0)
+"""The yaw is considered (not updated) while unobservable only up to this 1σ: beyond it
+the small-angle error model no longer holds and the yaw takes ordinary updates again."""
+
+
+def _yaw_observable(fx: ReceiverFixes, v_fix: FloatArray, e: int, P: FloatArray) -> bool:
+    """Whether the aiding at fix e can tell a yaw error: only a horizontal acceleration
+    makes one visible (δv̇ = −δψ × f_n), and only an acceleration that the aiding
+    resolves (above 3σ of its own velocity noise over :data:`YAW_WINDOW_S`) and that is
+    larger than the filter's own horizontal specific-force uncertainty (g·σ_tilt plus
+    the horizontal accelerometer-bias σ) — below that the misfit a yaw error would
+    explain is the tilt's and the bias's, and a yaw update would be made of them.  In
+    hover, at rest or in straight flight it is not observable."""
+    t = fx.t_gps_s
+    k = int(np.searchsorted(t, t[e] - YAW_WINDOW_S, side="right")) - 1
+    if k < 0 or t[e] - t[k] < 0.5 * YAW_WINDOW_S:
+        return False
+    dv = v_fix[e, :2] - v_fix[k, :2]
+    if not np.all(np.isfinite(dv)):
+        return False
+    dt = float(t[e] - t[k])
+    a = math.hypot(float(dv[0]), float(dv[1])) / dt
+    s_a = math.sqrt(float(fx.vel_sigma_mps[e, 0] ** 2 + fx.vel_sigma_mps[k, 0] ** 2)) / dt
+    a_min = 9.81 * math.sqrt(max(P[6, 6] + P[7, 7], 0.0)) + math.sqrt(
+        max(P[12, 12] + P[13, 13], 0.0))
+    return a > 3.0 * s_a and a > a_min
+
+
 def _first_motion(fx: ReceiverFixes) -> float:
     """GPS time at which the vehicle starts to move: the median aided speed over 5
     solutions above :data:`REST_SPEED_MPS` (inf: never)."""
@@ -476,14 +516,57 @@ def mean_velocity(t_imu: FloatArray, out_nav: FloatArray,
     return np.asarray(np.trapezoid(v, tt, axis=0) / (tt[-1] - tt[0]), dtype=np.float64)
 
 
+def _consider_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
+                      r: FloatArray, r_gate: FloatArray, gate: float,
+                      frozen: tuple[int, ...]) -> GatedOutcome:
+    """:func:`~mavpost.fusion.closedloop.gated_updates` with the states ``frozen``
+    *considered* (Schmidt): their gain is zero, so the update neither moves them nor
+    shrinks their variance,
+    while its covariance with the others still weighs the measurement; the Joseph form
+    P − k uᵀ − u kᵀ + s k kᵀ (u = P hᵀ) holds for that gain."""
+    out = GatedOutcome()
+    for j in range(H.shape[0]):
+        if not math.isfinite(y[j]):
+            out.used.append(False)
+            out.reason.append("missing")
+            out.innovation.append(math.nan)
+            out.innovation_var.append(math.nan)
+            continue
+        h = H[j]
+        uu = P @ h
+        sj = float(h @ uu + r[j])
+        nu = float(y[j] - h @ dx)
+        out.innovation.append(nu)
+        out.innovation_var.append(sj)
+        if nu * nu / (sj - r[j] + r_gate[j]) > gate:
+            out.used.append(False)
+            out.reason.append("gate")
+            continue
+        k = uu / sj
+        k[list(frozen)] = 0.0
+        dx += k * nu
+        P -= np.outer(k, uu) + np.outer(uu, k) - sj * np.outer(k, k)
+        out.used.append(True)
+        out.reason.append("")
+        out.n_used += 1
+    return out
+
+
 def _relocking_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
                        r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
-                       blk: slice, since: FloatArray, t: float) -> tuple[Any, bool]:
+                       blk: slice, since: FloatArray, t: float,
+                       frozen: tuple[int, ...] = ()) -> tuple[GatedOutcome, bool]:
     """:func:`~mavpost.fusion.closedloop.gated_updates`, then the re-opening of
     :data:`RELOCK_S`: ``since`` (3,) holds when each axis was first rejected in the
     current run of rejections (NaN: accepted last time), updated in place.  Returns the
-    outcome (with the re-opened rows' results in it) and whether the block re-opened."""
-    out = gated_updates(P, dx, H, y, r, r_gate, gate, u)
+    outcome (with the re-opened rows' results in it) and whether the block re-opened;
+    ``frozen``: states considered, not estimated (:func:`_consider_updates`)."""
+    def upd(H_: FloatArray, y_: FloatArray, r_: FloatArray, rg_: FloatArray) -> GatedOutcome:
+        if frozen:
+            return _consider_updates(P, dx, H_, y_, r_, rg_, gate, frozen)
+        return gated_updates(P, dx, H_, y_, r_, rg_, gate, u)
+
+    out = upd(H, y, r, r_gate)
     gated = np.array([why == "gate" for why in out.reason])
     since[~gated] = math.nan
     since[gated & ~np.isfinite(since)] = t
@@ -495,7 +578,7 @@ def _relocking_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArr
     P[:, blk] = 0.0
     P[blk, blk] = np.diag(np.where(np.isfinite(nu), nu ** 2, 0.0) + r_gate)
     rows = np.flatnonzero(gated)
-    again = gated_updates(P, dx, H[rows], y[rows], r[rows], r_gate[rows], gate, u)
+    again = upd(H[rows], y[rows], r[rows], r_gate[rows])
     for k, j in enumerate(rows):
         out.used[j] = again.used[k]
         out.reason[j] = again.reason[k]
@@ -586,6 +669,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
     since_pos = np.full(3, math.nan)
     since_vel = np.full(3, math.nan)
     relocks = 0
+    n_considered = 0  # epochs whose updates left the yaw alone (unobservable)
     corr: list[tuple[int, FloatArray]] = []  # (sample, velocity correction) per epoch
     for e in range(K):
         t_e = float(fx.t_gps_s[e])
@@ -670,7 +754,13 @@ def run_loose(log: FlightLog, config: FilterConfig,
         r1 = fx.pos_sigma_m[e] ** 2
         if not yaw_free:  # the unknown yaw bends the track: position weakly
             r1 = r1 + (PRE_HEADING_S * speed_h[e]) ** 2
-        out, re = _relocking_updates(P, dx, H, y, r1 * infl, r1, gate, u, POS, since_pos, t_e)
+        # yaw and the z gyro bias (seen only through the yaw) are considered, not
+        # estimated, while the aiding cannot show a yaw error (_yaw_observable)
+        frozen = () if (not yaw_free or P[8, 8] > MAX_CONSIDER_YAW_RAD ** 2
+                        or _yaw_observable(fx, v_fix, e, P)) else (8, 11)
+        n_considered += bool(frozen)
+        out, re = _relocking_updates(P, dx, H, y, r1 * infl, r1, gate, u, POS, since_pos, t_e,
+                                     frozen)
         relocks += re
         n_used = out.n_used
         record(t_e, "pos", 3, out.used, out.reason, out.innovation, out.innovation_var,
@@ -690,7 +780,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
                 if not yaw_free:  # horizontal velocity weakly until the yaw is known
                     rv = rv + np.array([1.0, 1.0, 0.0]) * speed_h[e] ** 2
                 out, re = _relocking_updates(P, dx, Hv, yv, rv, rv, gate, u, VEL,
-                                             since_vel, t_e)
+                                             since_vel, t_e, frozen)
                 relocks += re
                 n_used += out.n_used
                 record(t_e, "vel", 3, out.used, out.reason, out.innovation,
@@ -700,7 +790,8 @@ def run_loose(log: FlightLog, config: FilterConfig,
             rv = fx.vel_sigma_mps[e] ** 2
             if not yaw_free:  # horizontal velocity weakly until the yaw is known
                 rv = rv + np.array([1.0, 1.0, 0.0]) * speed_h[e] ** 2
-            out, re = _relocking_updates(P, dx, Hv, yv, rv, rv, gate, u, VEL, since_vel, t_e)
+            out, re = _relocking_updates(P, dx, Hv, yv, rv, rv, gate, u, VEL, since_vel, t_e,
+                                         frozen)
             relocks += re
             n_used += out.n_used
             record(t_e, "vel", 3, out.used, out.reason, out.innovation, out.innovation_var,
@@ -740,7 +831,7 @@ def run_loose(log: FlightLog, config: FilterConfig,
             "state_note": "the 20-state layout without the receiver clock states",
             "aiding_source": fx.source, "aiding_sigma": fx.sigma_from,
             "position_inflation": infl, "t_heading_valid_gps_s": t_heading,
-            "relocks": relocks,
+            "relocks": relocks, "yaw_unobservable_epochs": int(n_considered),
             "alignment": al.kind, "heading_sigma_at_valid_deg": math.degrees(heading_sigma),
             "outages_s": [list(o) for o in outages],
             "config": config.echo(), "sources": list(log.meta.sources)}

@@ -105,3 +105,49 @@ def test_a_block_shut_out_by_the_gate_is_reopened() -> None:
     out, re = _relocking_updates(P, dx, H, y, r, r, gate, u, POS, since, RELOCK_S)
     assert re and out.used[0] and out.reason[0] == ""
     assert dx[0] > 45.0 and np.all(np.isnan(since))
+
+
+def test_considered_state_keeps_its_value_and_variance() -> None:
+    """A position fix with the yaw (8) considered: the yaw and its variance do not move,
+    the other states update as the optimal filter would where they do not depend on the
+    yaw, and the result is the Joseph form of that gain (symmetric, PSD)."""
+    from mavpost.fusion.closedloop import gated_updates
+    from mavpost.fusion.loose import _consider_updates
+
+    rng = np.random.default_rng(5)
+    m = StateLayout(20).n_aug
+    A = rng.normal(size=(m, m)) * 0.1
+    P0 = A @ A.T + np.eye(m) * 0.5
+    H = np.zeros((1, m))
+    H[0, 0] = 1.0
+    y, r = np.array([2.0]), np.array([1.0])
+    P, dx = P0.copy(), np.zeros(m)
+    out = _consider_updates(P, dx, H, y, r, r, 1e9, (8,))
+    assert out.used == [True] and dx[8] == 0.0 and P[8, 8] == P0[8, 8]
+    k = P0[:, 0] / (P0[0, 0] + 1.0)
+    k[8] = 0.0
+    IKH = np.eye(m) - np.outer(k, H[0])
+    assert np.allclose(P, IKH @ P0 @ IKH.T + np.outer(k, k), atol=1e-12)
+    assert np.min(np.linalg.eigvalsh(0.5 * (P + P.T))) > 0
+    P2, dx2 = P0.copy(), np.zeros(m)
+    gated_updates(P2, dx2, H, y, r, r, 1e9, np.zeros(m))
+    assert np.allclose(np.delete(dx, 8), np.delete(dx2, 8))
+
+
+def test_yaw_observable_needs_a_resolved_acceleration() -> None:
+    """1 m/s² for 2 s with 0.05 m/s velocity σ: observable; the same in hover (no change
+    of velocity), or hidden under a 5° tilt σ (0.86 m/s² of specific-force doubt): not."""
+    from mavpost.fusion.loose import _yaw_observable
+
+    t = np.arange(0.0, 4.01, 0.25)
+    v = np.zeros((t.size, 3))
+    v[:, 0] = 1.0 * t
+    fx = _fixes(t, v, None)
+    m = StateLayout(20).n_aug
+    P = np.eye(m) * math.radians(0.5) ** 2
+    P[12:15, 12:15] = np.eye(3) * 0.02 ** 2
+    e = t.size - 1
+    assert _yaw_observable(fx, v, e, P)
+    assert not _yaw_observable(fx, np.zeros_like(v), e, P)
+    P[6, 6] = P[7, 7] = math.radians(5.0) ** 2
+    assert not _yaw_observable(fx, v, e, P)
