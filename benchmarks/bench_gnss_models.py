@@ -28,7 +28,9 @@ from _common import machine, write_section
 from numba import njit
 
 from mavpost.formats.registry import open_log
-from mavpost.gnss import models
+from mavpost.geo.frames import C_ne
+from mavpost.geo.rotations import C_from_rotvec
+from mavpost.gnss import models, windup
 from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.pipeline import gnss_measurements
 
@@ -55,6 +57,43 @@ def _all_epochs(start: np.ndarray, idx: np.ndarray, r_s: np.ndarray, dts: np.nda
             ra[k] = r_a
         z, _ = models.pseudorange_kernel(ra, np.zeros(n), r_s[i], dts[i], delay[i])
         acc += z[0]
+    return acc
+
+
+@njit(cache=True)
+def _tdcp_epochs(start: np.ndarray, rs0: np.ndarray, rs1: np.ndarray, ddts: np.ndarray,
+                 ddel: np.ndarray, r_a: np.ndarray) -> float:
+    """A compiled loop: one TDCP-kernel call per interval (the peer of the wind-up)."""
+    acc = 0.0
+    for e in range(start.size - 1):
+        a, b = start[e], start[e + 1]
+        n = b - a
+        if n == 0:
+            continue
+        ra = np.empty((n, 3))
+        for k in range(n):
+            ra[k] = r_a
+        z, _, _ = models.tdcp_kernel(ra, ra, np.zeros(n), rs0[a:b], rs1[a:b], ddts[a:b],
+                                     ddel[a:b])
+        acc += z[0]
+    return acc
+
+
+@njit(cache=True)
+def _windup_epochs(start: np.ndarray, rs0: np.ndarray, xs0: np.ndarray, ys0: np.ndarray,
+                   rs1: np.ndarray, xs1: np.ndarray, ys1: np.ndarray, r_a: np.ndarray,
+                   C_ne: np.ndarray, C_nb: np.ndarray) -> float:
+    """A compiled loop: the wind-up change of each interval, the attitude turning."""
+    acc = 0.0
+    c0 = windup.antenna_axes_e(C_ne, C_nb, windup.C_BA_UP)
+    for e in range(start.size - 1):
+        a, b = start[e], start[e + 1]
+        if b == a:
+            continue
+        c1 = windup.antenna_axes_e(C_ne, C_nb if e % 2 else C_nb.T, windup.C_BA_UP)
+        d = windup.windup_change_kernel(r_a, c0, r_a, c1, rs0[a:b], xs0[a:b], ys0[a:b],
+                                        rs1[a:b], xs1[a:b], ys1[a:b])
+        acc += d[0]
     return acc
 
 
@@ -112,15 +151,34 @@ def main() -> None:
     def loop() -> None:
         _all_epochs(tab.pr_start, tab.pr_idx, r_s, dts, delay, r)
 
+    iv = tab.iv
+    lat, lon = np.arctan2(r[2], np.hypot(r[0], r[1])), np.arctan2(r[1], r[0])
+    c_ne = np.asarray(C_ne(lat, lon)).reshape(3, 3)
+    c_nb = np.asarray(C_from_rotvec(np.array([0.5, 0.1, 0.3]))).reshape(3, 3)
+
+    def tdcp_loop() -> None:
+        _tdcp_epochs(tab.iv_start, iv.r_s0_e_m, iv.r_s1_e_m, iv.ddts_m, iv.ddelay_m, r)
+
+    def windup_loop() -> None:
+        _windup_epochs(tab.iv_start, iv.r_s0_e_m, iv.x_s0_e, iv.y_s0_e, iv.r_s1_e_m,
+                       iv.x_s1_e, iv.y_s1_e, r, c_ne, c_nb)
+
     loop()
+    tdcp_loop()
+    windup_loop()
     res = {
         "pseudorange_model": best(pr, args.repeat) / n_pr * 1e6,
         "doppler_model": best(dop, args.repeat) / n_dop * 1e6,
         "tdcp_model": best(tdcp, args.repeat) / n_iv * 1e6,
         "pseudorange_kernel (from Python)": best(kern, args.repeat) / n_pr * 1e6,
         "pseudorange_kernel (compiled loop)": best(loop, args.repeat) / n_pr * 1e6,
+        "tdcp_kernel (compiled loop)": best(tdcp_loop, args.repeat) / n_iv * 1e6,
+        "windup_change_kernel (compiled loop)": best(windup_loop, args.repeat) / n_iv * 1e6,
     }
-    per_call = {k: v * n_pr / len(epochs) for k, v in res.items()}
+    n_rows = {k: n_iv if k.startswith(("tdcp", "windup")) else n_dop if k.startswith("dop")
+              else n_pr for k in res}
+    per_call = {k: v * n_rows[k] / len(epochs) for k, v in res.items()}
+    ratio = res["windup_change_kernel (compiled loop)"] / res["tdcp_kernel (compiled loop)"]
     lines = [
         "<!-- gnss-models:start -->",
         "## GNSS per-epoch measurement models (`benchmarks/bench_gnss_models.py`)",
@@ -139,7 +197,10 @@ def main() -> None:
         lines.append(f"| `{k}` | {v:.2f} | {per_call[k]:.1f} |")
     lines += ["", "The wrappers include slicing the epoch's rows out of the table and building "
               "H and R; a compiled filter loop calls the kernels on the precomputed slices "
-              "(`pr_start`/`pr_idx`) without Python in between.", "<!-- gnss-models:end -->"]
+              "(`pr_start`/`pr_idx`) without Python in between.  The wind-up change "
+              "(two attitudes per interval, the satellites' axes from the table) costs "
+              f"{ratio:.2f}"
+              " × the TDCP kernel on the same rows.", "<!-- gnss-models:end -->"]
     text = "\n".join(lines)
     print(text)
     if args.write:

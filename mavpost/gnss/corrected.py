@@ -48,6 +48,7 @@ from mavpost.gnss.ephemeris import (
 from mavpost.gnss.models import DopplerRows, PseudorangeRows, TdcpRows, range_kernel
 from mavpost.gnss.obsindex import ObservationIndex, observation_index
 from mavpost.gnss.weights import cn0_sigma_m, elevation_sigma_m
+from mavpost.gnss.windup import satellite_axes, sun_position_e
 from mavpost.log import GNSS_OBS, require_columns
 
 FloatArray = npt.NDArray[np.float64]
@@ -439,10 +440,18 @@ class CorrectedObs:
                            self.iono_m[cur] - self.iono_m[prv],
                            self.tropo_m[cur] - self.tropo_m[prv])
         c3 = np.ascontiguousarray
+        rs1 = self.r_s_e_m[cur]
+        ok0 = np.all(np.isfinite(rs0), axis=1)
+        ok1 = np.all(np.isfinite(rs1), axis=1)
+        xs0, ys0 = satellite_axes(np.where(ok0[:, None], rs0, 2.6e7),
+                                  sun_position_e(self.t_rx_s[prv]))
+        xs1, ys1 = satellite_axes(np.where(ok1[:, None], rs1, 2.6e7),
+                                  sun_position_e(self.t_rx_s[cur]))
         return TdcpRows(row0=prv.astype(np.int64), row1=cur.astype(np.int64),
                         sat=self.sat[cur], sys=self.sys[cur], z_m=z, r_s0_e_m=c3(rs0),
-                        r_s1_e_m=c3(self.r_s_e_m[cur]), ddts_m=C_MPS * (self.clk_s[cur] - clk0),
-                        ddelay_m=ddelay, sigma_m=sig)
+                        r_s1_e_m=c3(rs1), ddts_m=C_MPS * (self.clk_s[cur] - clk0),
+                        ddelay_m=ddelay, sigma_m=sig, lam_m=self.lam_m[cur],
+                        x_s0_e=c3(xs0), y_s0_e=c3(ys0), x_s1_e=c3(xs1), y_s1_e=c3(ys1))
 
     def satellite_states_of(self, i: IntArray, pr_m: FloatArray
                             ) -> tuple[FloatArray, FloatArray]:

@@ -38,7 +38,7 @@ return H with respect to body position and θ at each epoch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -116,6 +116,12 @@ class TdcpRows:
         ddts_m: (n,) c(δt_s1 − δt_s0), m.
         ddelay_m: (n,) (T₁ − T₀) − (I₁ − I₀), m (wind-up not included).
         sigma_m: (n,) 1σ, m.
+        lam_m: (n,) carrier wavelength, m.
+        x_s0_e, y_s0_e, x_s1_e, y_s1_e: (n, 3) the satellites' nominal dipole axes at
+            each epoch, ECEF (:func:`~mavpost.gnss.windup.satellite_axes`): with the
+            antenna's attitude at both epochs they give the wind-up change
+            (:func:`~mavpost.gnss.windup.windup_change_kernel`).  Empty when the rows
+            were built without them.
     """
 
     row0: IntArray
@@ -128,6 +134,11 @@ class TdcpRows:
     ddts_m: FloatArray
     ddelay_m: FloatArray
     sigma_m: FloatArray
+    lam_m: FloatArray = field(default_factory=lambda: np.zeros(0))
+    x_s0_e: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    y_s0_e: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    x_s1_e: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    y_s1_e: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 @njit(cache=True, error_model="numpy")

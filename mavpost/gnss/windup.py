@@ -29,8 +29,11 @@ Written here: no maintained Python package computes wind-up for a rotating recei
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from mavpost.geo.time import utc_from_gps
 
@@ -81,6 +84,80 @@ def satellite_axes(r_s_e_m: npt.ArrayLike, r_sun_e_m: npt.ArrayLike) -> tuple[Fl
     return np.cross(ey, ez), ey
 
 
+@njit(cache=True, error_model="numpy")
+def _windup_one(r_a: FloatArray, C_ea: FloatArray, r_s: FloatArray, x_s: FloatArray,
+                y_s: FloatArray) -> float:
+    """Wind-up of one row in (−½, ½], cycles (Wu et al. 1993, the module docstring):
+    antenna at ``r_a`` (3,) with axes ``C_ea`` (3, 3), satellite at ``r_s`` (3,) with
+    dipole axes ``x_s, y_s`` (3,), ECEF.  The one implementation of the angle (no
+    temporary arrays: a compiled filter calls it per satellite)."""
+    k0, k1, k2 = r_a[0] - r_s[0], r_a[1] - r_s[1], r_a[2] - r_s[2]
+    kn = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+    k0, k1, k2 = k0 / kn, k1 / kn, k2 / kn
+    xr0, xr1, xr2 = C_ea[0, 0], C_ea[1, 0], C_ea[2, 0]
+    yr0, yr1, yr2 = C_ea[0, 1], C_ea[1, 1], C_ea[2, 1]
+    kx = k0 * x_s[0] + k1 * x_s[1] + k2 * x_s[2]
+    krx = k0 * xr0 + k1 * xr1 + k2 * xr2
+    # D_s = x_s − k (k·x_s) − k × y_s,  D_r = x_r − k (k·x_r) + k × y_r
+    ds0 = x_s[0] - k0 * kx - (k1 * y_s[2] - k2 * y_s[1])
+    ds1 = x_s[1] - k1 * kx - (k2 * y_s[0] - k0 * y_s[2])
+    ds2 = x_s[2] - k2 * kx - (k0 * y_s[1] - k1 * y_s[0])
+    dr0 = xr0 - k0 * krx + (k1 * yr2 - k2 * yr1)
+    dr1 = xr1 - k1 * krx + (k2 * yr0 - k0 * yr2)
+    dr2 = xr2 - k2 * krx + (k0 * yr1 - k1 * yr0)
+    cosang = (ds0 * dr0 + ds1 * dr1 + ds2 * dr2) / (
+        math.sqrt(ds0 * ds0 + ds1 * ds1 + ds2 * ds2)
+        * math.sqrt(dr0 * dr0 + dr1 * dr1 + dr2 * dr2))
+    zeta = (k0 * (ds1 * dr2 - ds2 * dr1) + k1 * (ds2 * dr0 - ds0 * dr2)
+            + k2 * (ds0 * dr1 - ds1 * dr0))
+    ang = math.acos(min(1.0, max(-1.0, cosang))) / (2.0 * math.pi)
+    return ang if zeta > 0.0 else (-ang if zeta < 0.0 else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def windup_rows_kernel(r_a_e_m: FloatArray, C_ea: FloatArray, r_s_e_m: FloatArray,
+                       x_s_e: FloatArray, y_s_e: FloatArray) -> FloatArray:
+    """(N,) wind-up of each row in (−½, ½], cycles: antenna at ``r_a_e_m`` (N, 3) with
+    axes ``C_ea`` (N, 3, 3), satellite at ``r_s_e_m`` (N, 3) with axes ``x_s_e``,
+    ``y_s_e`` (N, 3) (:func:`satellite_axes`); all ECEF, m."""
+    n = r_s_e_m.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _windup_one(r_a_e_m[i], C_ea[i], r_s_e_m[i], x_s_e[i], y_s_e[i])
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def windup_change_kernel(r_a0_e_m: FloatArray, C_ea0: FloatArray, r_a1_e_m: FloatArray,
+                         C_ea1: FloatArray, r_s0_e_m: FloatArray, x_s0_e: FloatArray,
+                         y_s0_e: FloatArray, r_s1_e_m: FloatArray, x_s1_e: FloatArray,
+                         y_s1_e: FloatArray) -> FloatArray:
+    """(n,) wind-up change w₁ − w₀ of one interval's n satellites, cycles, in (−½, ½].
+
+    For a compiled filter loop: one antenna position (3,) and attitude ``C_ea`` (3, 3)
+    (antenna → ECEF, e.g. :func:`antenna_axes_e`) at each epoch; the satellites'
+    positions at transmission (n, 3) and dipole axes (n, 3) at each epoch (the
+    :class:`~mavpost.gnss.models.TdcpRows` fields ``r_s0_e_m``, ``x_s0_e`` …).
+    A TDCP model adds λ (w₁ − w₀) to the predicted phase change.  Valid while the
+    antenna turns less than half a turn about a line of sight within the interval.
+    """
+    n = r_s0_e_m.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        d = (_windup_one(r_a1_e_m, C_ea1, r_s1_e_m[i], x_s1_e[i], y_s1_e[i])
+             - _windup_one(r_a0_e_m, C_ea0, r_s0_e_m[i], x_s0_e[i], y_s0_e[i]))
+        out[i] = d - math.ceil(d - 0.5)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def antenna_axes_e(C_ne: FloatArray, C_nb: FloatArray, C_ba: FloatArray) -> FloatArray:
+    """(3, 3) C_ea = C_neᵀ C_nb C_ba: antenna axes in ECEF from the NED frame at the
+    antenna (``C_ne``: ECEF → NED), the attitude ``C_nb`` (body → NED) and the
+    antenna's mounting ``C_ba`` (antenna → body, e.g. :data:`C_BA_UP`)."""
+    return C_ne.T @ (C_nb @ C_ba)
+
+
 def windup_cycles(r_a_e_m: npt.ArrayLike, C_ea: npt.ArrayLike, r_s_e_m: npt.ArrayLike,
                   t_gps_s: npt.ArrayLike, previous_cyc: npt.ArrayLike | None = None
                   ) -> FloatArray:
@@ -96,22 +173,13 @@ def windup_cycles(r_a_e_m: npt.ArrayLike, C_ea: npt.ArrayLike, r_s_e_m: npt.Arra
     Returns:
         (N,) wind-up w, cycles (a phase model adds λ·w).
     """
-    rs = np.atleast_2d(np.asarray(r_s_e_m, dtype=np.float64))
+    rs = np.ascontiguousarray(np.atleast_2d(np.asarray(r_s_e_m, dtype=np.float64)))
     n = rs.shape[0]
-    ra = np.broadcast_to(np.asarray(r_a_e_m, dtype=np.float64), (n, 3))
-    cea = np.broadcast_to(np.asarray(C_ea, dtype=np.float64), (n, 3, 3))
+    ra = np.ascontiguousarray(np.broadcast_to(np.asarray(r_a_e_m, dtype=np.float64), (n, 3)))
+    cea = np.ascontiguousarray(np.broadcast_to(np.asarray(C_ea, dtype=np.float64), (n, 3, 3)))
     t = np.broadcast_to(np.asarray(t_gps_s, dtype=np.float64), (n,))
-    k = ra - rs
-    k /= np.linalg.norm(k, axis=-1, keepdims=True)
     xs, ys = satellite_axes(rs, sun_position_e(t))
-    xr, yr = cea[:, :, 0], cea[:, :, 1]
-    kd = np.einsum("ij,ij->i", k, xs)[:, None]
-    ds = xs - k * kd - np.cross(k, ys)
-    dr = xr - k * np.einsum("ij,ij->i", k, xr)[:, None] + np.cross(k, yr)
-    cosang = np.einsum("ij,ij->i", ds, dr) / (np.linalg.norm(ds, axis=-1)
-                                              * np.linalg.norm(dr, axis=-1))
-    zeta = np.einsum("ij,ij->i", k, np.cross(ds, dr))
-    frac = np.sign(zeta) * np.arccos(np.clip(cosang, -1.0, 1.0)) / (2.0 * np.pi)
+    frac = windup_rows_kernel(ra, cea, rs, np.ascontiguousarray(xs), np.ascontiguousarray(ys))
     if previous_cyc is None:
         return np.asarray(frac)
     prev = np.broadcast_to(np.asarray(previous_cyc, dtype=np.float64), (n,))

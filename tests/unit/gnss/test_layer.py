@@ -3,6 +3,8 @@ models (against finite differences of the full nonlinear model) and phase wind-u
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,7 +12,7 @@ import pytest
 from mavpost.errors import ConfigError
 from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.rotations import C_from_rotvec
-from mavpost.gnss import models
+from mavpost.gnss import models, windup
 from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.corrected import corrected_observations
 from mavpost.gnss.obsindex import observation_index
@@ -285,3 +287,47 @@ def test_windup_differential_part_matches_closed_form_at_zenith() -> None:
     c_ea = c_en @ C_from_rotvec(np.array([0.0, 0.0, -0.5])) @ C_BA_UP
     d_neg = windup_cycles(r_a, c_ea, rs[None], T0, previous_cyc=w0) - w0
     np.testing.assert_allclose(d_pos, -d_neg, atol=1e-12)
+
+
+def test_windup_change_kernel_is_the_interval_change_of_the_table_rows() -> None:
+    """The compiled per-interval wind-up change (what a filter calls) from the table's
+    satellite axes equals the change of the array functions along a turning track, and
+    an antenna turned by α about its up-pointing boresight shifts a zenith satellite by
+    α/2π (the closed form); a full turn in steps adds one cycle to every satellite."""
+    _, tab = _table(("G",))
+    iv = tab.tdcp_rows(1)
+    assert len(iv.lam_m) == len(iv.z_m) > 4 and iv.x_s1_e.shape == (len(iv.z_m), 3)
+    r_a = np.asarray(synth.R_TRUE, dtype=np.float64).reshape(3)
+    lat, lon, _ = lla_from_ecef(r_a)
+    c_ne = C_ne(lat, lon).reshape(3, 3)
+    t0, t1 = tab.t_rx_s[iv.row0], tab.t_rx_s[iv.row1]
+    att0 = C_from_rotvec(np.array([0.3, -0.2, 1.0]))
+    att1 = C_from_rotvec(np.array([0.25, -0.1, 1.4]))
+    c_ea0 = windup.antenna_axes_e(c_ne, att0, C_BA_UP)
+    c_ea1 = windup.antenna_axes_e(c_ne, att1, C_BA_UP)
+    np.testing.assert_allclose(c_ea0, c_ne.T @ att0 @ C_BA_UP, atol=1e-15)
+    d = windup.windup_change_kernel(r_a, c_ea0, r_a, c_ea1, iv.r_s0_e_m, iv.x_s0_e,
+                                    iv.y_s0_e, iv.r_s1_e_m, iv.x_s1_e, iv.y_s1_e)
+    ref = windup.windup_change_cycles(r_a, c_ea0, iv.r_s0_e_m, t0, r_a, c_ea1, iv.r_s1_e_m,
+                                      t1)
+    np.testing.assert_allclose(d, ref, atol=1e-12)
+    assert np.ptp(d) > 1e-3  # a tilted turn winds each satellite differently
+    # Zenith satellite, pure turn about the boresight: exactly α/2π (sign: yaw about
+    # +down turns the antenna about −boresight).
+    rs = _sky(90.0, 0.0, r_a)[None]
+    xs, ys = windup.satellite_axes(rs, windup.sun_position_e(T0))
+    for a in (0.1, 1.2, -2.0):
+        dz = windup.windup_change_kernel(
+            r_a, c_ne.T @ C_BA_UP, r_a, c_ne.T @ C_from_rotvec(np.array([0, 0, a])) @ C_BA_UP,
+            rs, xs, ys, rs, xs, ys)
+        assert abs(abs(dz[0]) - abs(a) / (2 * np.pi)) < 1e-9
+    sky = np.stack([_sky(e, az, r_a) for e, az in ((60.0, 30.0), (25.0, 200.0),
+                                                   (10.0, 300.0))])
+    xs, ys = windup.satellite_axes(sky, windup.sun_position_e(np.full(3, T0)))
+    total = np.zeros(3)
+    yaw = np.linspace(0.0, 2 * np.pi, 41)
+    for y0, y1 in itertools.pairwise(yaw):
+        total += windup.windup_change_kernel(
+            r_a, c_ne.T @ C_from_rotvec(np.array([0, 0, y0])) @ C_BA_UP, r_a,
+            c_ne.T @ C_from_rotvec(np.array([0, 0, y1])) @ C_BA_UP, sky, xs, ys, sky, xs, ys)
+    np.testing.assert_allclose(np.abs(total), 1.0, atol=1e-9)
