@@ -208,70 +208,135 @@ def _match(t: FloatArray, t_ref: FloatArray, tol_s: float = 1e-3) -> npt.NDArray
     return np.where(np.abs(t_ref[j] - t) <= tol_s, j, -1).astype(np.int64)
 
 
-def _shared_phase_cov(vel: VelocityResult, ka: npt.NDArray[np.int64],
-                      kb: npt.NDArray[np.int64]) -> FloatArray:
-    """(P, 4, 4) covariance between the solutions of intervals ka (ending at an epoch)
-    and kb (starting there) over the satellites both use: the epoch's phase enters a
-    with + and b with − (−σ²_φ), the unmodelled change rate both alike (+r_a r_b):
-    C = Σ_s K_a,s K_b,sᵀ (r_a,s r_b,s − σ²_φ,s)."""
+def _pair_cov(vel: VelocityResult, ka: npt.NDArray[np.int64], kb: npt.NDArray[np.int64],
+              adjacent: bool) -> FloatArray:
+    """(P, 4, 4) covariance between the solutions of intervals ka and kb (ka before kb).
+
+    Adjacent (kb starts where ka ends): the epoch's phase enters a with + and b with −
+    (−σ²_φ), the satellite's unmodelled change rate both alike (+r_a r_b):
+    C = Σ_s K_a,s K_b,sᵀ (r_a,s r_b,s − σ²_φ,s), over the phases both use.  Not
+    adjacent: no phase in common, the rate term only, over the satellites both use.
+    Both: + Σ_c g_a,c g_b,cᵀ over the errors common to an interval's satellites
+    (:attr:`VelocityResult.common_gain`), all scaled by √(f_a f_b), f the a-posteriori
+    variance factors."""
     out = np.zeros((ka.size, 4, 4))
     if vel.gain is None or vel.row0 is None or vel.row1 is None or vel.phase_var0_m2 is None:
         return out
-    n_rows = int(max(vel.row1.max(initial=0), vel.row0.max(initial=0))) + 1
-    p_a, s_a = np.nonzero(vel.row1[ka] >= 0)
-    p_b, s_b = np.nonzero(vel.row0[kb] >= 0)
-    key_a = p_a * n_rows + vel.row1[ka[p_a], s_a]
-    key_b = p_b * n_rows + vel.row0[kb[p_b], s_b]
+    if adjacent:
+        id_a, id_b = vel.row1, vel.row0
+    elif vel.sat is not None:
+        id_a = id_b = vel.sat
+    else:
+        id_a = id_b = np.full_like(vel.row0, -1)
+    n_id = int(max(id_a.max(initial=0), id_b.max(initial=0))) + 1
+    p_a, s_a = np.nonzero(id_a[ka] >= 0)
+    p_b, s_b = np.nonzero(id_b[kb] >= 0)
+    key_a = p_a * n_id + id_a[ka[p_a], s_a]
+    key_b = p_b * n_id + id_b[kb[p_b], s_b]
     _, ia, ib = np.intersect1d(key_a, key_b, assume_unique=True, return_indices=True)
     pa, sa, sb = p_a[ia], s_a[ia], s_b[ib]
     k_a = vel.gain[ka[pa], sa]
     k_b = vel.gain[kb[pa], sb]
-    var = vel.phase_var0_m2[kb[pa], sb]
+    var = -vel.phase_var0_m2[kb[pa], sb] if adjacent else np.zeros(pa.size)
     if vel.rate_sd_m is not None:
-        var = var - vel.rate_sd_m[ka[pa], sa] * vel.rate_sd_m[kb[pa], sb]
-    np.add.at(out, pa, -np.einsum("ni,nj,n->nij", k_a, k_b, var))
+        var = var + vel.rate_sd_m[ka[pa], sa] * vel.rate_sd_m[kb[pa], sb]
+    np.add.at(out, pa, np.einsum("ni,nj,n->nij", k_a, k_b, var))
+    if vel.common_gain is not None:  # the atmosphere's scale error persists: shared
+        out += np.einsum("kci,kcj->kij", vel.common_gain[ka], vel.common_gain[kb])
+    if vel.var_factor is not None:
+        out *= np.sqrt(vel.var_factor[ka] * vel.var_factor[kb])[:, None, None]
     return out
+
+
+FOURTH_ORDER = np.array([-1.0, 7.0, 7.0, -1.0]) / 12.0
+"""Weights of the four interval means m₋₂, m₋₁, m₀, m₁ around an epoch: the
+fourth-order central difference r'(t) = [8(r₁ − r₋₁) − (r₂ − r₋₂)] / 12Δt."""
+
+CURVATURE_Z = 2.576
+"""Normal 99 % (two-sided): above it |d|/σ_d the curvature term of an epoch velocity
+axis is significant."""
 
 
 def velocity_at_epochs(vel: VelocityResult, t_gps_s: FloatArray
                        ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.int64]]:
     """Velocity (NED), its 1σ (NED), clock drift and n_sat at the epochs ``t_gps_s``.
 
-    Doppler rows are taken at their own epoch.  TDCP interval velocities are averaged
-    over the interval ending (a) and the interval starting (b) at each epoch; both must
-    have a solution, else the epoch gets NaN (and 0 observations): one interval's mean
-    velocity refers to its midpoint, not to the epoch (see the module docstring).  The
-    two intervals share the epoch's phases (with opposite signs), so their errors are
-    negatively correlated: Var = (Σ_a + Σ_b + C_ab + C_abᵀ) / 4, C_ab from the
-    solutions' gains (:attr:`VelocityResult.gain`) and the phase variances.
+    Doppler rows are taken at their own epoch.  TDCP interval velocities (means over
+    each interval) are combined around each epoch: with the two intervals before and
+    the two after it, all solved and of one length Δt, and a significant curvature
+    term, by the fourth-order central difference (:data:`FOURTH_ORDER`, error of order
+    Δt⁴, where the mean of the two adjacent intervals is off by Δt²/6 · d³r/dt³:
+    0.12 m/s in a 60° turn at 4 Hz); otherwise by the mean of the two adjacent
+    intervals; with fewer, not at all (NaN, 0 observations: one interval's mean
+    refers to its midpoint).  The intervals share
+    phases, unmodelled rates and the atmosphere's scale error, so their errors are
+    correlated: Var = Σ_j Σ_l w_j w_l C_jl (:func:`_pair_cov`).
     Returns (E, 3) v_n m/s, (E, 3) σ m/s, (E,) drift m/s, (E,) observations used.
     """
     ok = vel.ok
     n = t_gps_s.size
     v_n, sd = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
     drift, n_sat = np.full(n, np.nan), np.zeros(n, dtype=np.int64)
-    ends = (vel.t1_gps_s,) if vel.method == "doppler" else (vel.t1_gps_s, vel.t0_gps_s)
-    ks = []
-    for t_end in ends:
+
+    def find(t: FloatArray, t_end: FloatArray) -> tuple[npt.NDArray[np.int64],
+                                                        npt.NDArray[np.bool_]]:
         order = np.argsort(t_end, kind="stable")
-        j = _match(t_gps_s, t_end[order])
+        j = _match(t, t_end[order])
         k = np.where(j >= 0, order[np.maximum(j, 0)], 0)
-        ks.append((k, (j >= 0) & ok[k]))
-    use = np.logical_and.reduce([u for _, u in ks])
-    e = np.flatnonzero(use)
-    idx = [k[e] for k, _ in ks]
-    ve = np.mean([vel.v_e_mps[k] for k in idx], axis=0)
-    cov = np.sum([vel.cov_e[k] for k in idx], axis=0)
-    if len(idx) == 2:
-        c = _shared_phase_cov(vel, idx[0], idx[1])
-        cov = cov + c + np.transpose(c, (0, 2, 1))
-    cov = cov / len(idx) ** 2
-    cne = vel.C_ne[idx[0]]
-    v_n[e] = np.einsum("kij,kj->ki", cne, ve)
-    cov_n = np.einsum("kij,kjl,kml->kim", cne, cov[:, :3, :3], cne)
+        return k.astype(np.int64), (j >= 0) & ok[k]
+
+    if vel.method == "doppler":
+        k, use = find(t_gps_s, vel.t1_gps_s)
+        e = np.flatnonzero(use)
+        cne = vel.C_ne[k[e]]
+        v_n[e] = np.einsum("kij,kj->ki", cne, vel.v_e_mps[k[e]])
+        cov_n = np.einsum("kij,kjl,kml->kim", cne, vel.cov_e[k[e], :3, :3], cne)
+        sd[e] = np.sqrt(np.abs(np.diagonal(cov_n, axis1=1, axis2=2)))
+        drift[e] = vel.clk_drift_mps[k[e]]
+        n_sat[e] = vel.n_used[k[e]]
+        return v_n, sd, drift, n_sat
+    ka, ua = find(t_gps_s, vel.t1_gps_s)   # the interval ending at the epoch
+    kb, ub = find(t_gps_s, vel.t0_gps_s)   # the interval starting there
+    e = np.flatnonzero(ua & ub)
+    a, b = ka[e], kb[e]
+    # the outer intervals: ending where a starts, starting where b ends
+    kp, up = find(vel.t0_gps_s[a], vel.t1_gps_s)
+    kn, un = find(vel.t1_gps_s[b], vel.t0_gps_s)
+    dt = vel.t1_gps_s - vel.t0_gps_s
+    tol = 1e-3 * dt[a]
+    four = (up & un & (np.abs(dt[kp] - dt[a]) < tol) & (np.abs(dt[kn] - dt[a]) < tol)
+            & (np.abs(dt[b] - dt[a]) < tol))
+    idx = np.stack([np.where(four, kp, a), a, b, np.where(four, kn, b)])   # (4, P)
+    cne = vel.C_ne[a]
+    # C[j, l]: (P, 3, 3) NED covariance of the interval velocities idx[j], idx[l]
+    blocks = np.zeros((4, 4, e.size, 3, 3))
+    for j in range(4):
+        blocks[j, j] = np.nan_to_num(vel.cov_e[idx[j], :3, :3])
+        for m in range(j + 1, 4):
+            blocks[j, m] = _pair_cov(vel, idx[j], idx[m], adjacent=m == j + 1)[:, :3, :3]
+            blocks[m, j] = np.transpose(blocks[j, m], (0, 2, 1))
+    blocks = np.einsum("pab,jlpbc,pdc->jlpad", cne, blocks, cne)
+    vn_j = np.einsum("pab,jpb->jpa", cne, np.nan_to_num(vel.v_e_mps[idx]))   # (4, P, 3)
+
+    def combine(w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """w (P, 3, 4): per NED axis the interval weights → (P, 3) velocity, (P, 3, 3)
+        covariance."""
+        return (np.einsum("pij,jpi->pi", w, vn_j),
+                np.einsum("pij,pkl,jlpik->pik", w, w, blocks))
+
+    mean2 = np.broadcast_to(np.array([0.0, 0.5, 0.5, 0.0]), (e.size, 3, 4))
+    # The fourth-order difference removes the Δt²/6 d³r/dt³ error of the mean but adds
+    # noise (σ × 1.35 with white phase noise): each NED axis uses it where its
+    # curvature term d = Σ (1, −1, −1, 1)/12 · m is significant (|d|/σ_d > 2.58, 99 %).
+    d, cov_d = combine(np.where(four[:, None, None], mean2 - FOURTH_ORDER, 0.0))
+    sd_d = np.sqrt(np.abs(np.diagonal(cov_d, axis1=1, axis2=2)))
+    fourth = four[:, None] & (np.abs(d) > CURVATURE_Z * sd_d)
+    w = np.where(fourth[..., None], FOURTH_ORDER, mean2)
+    ve_n, cov_n = combine(w)
+    v_n[e] = ve_n
     sd[e] = np.sqrt(np.abs(np.diagonal(cov_n, axis1=1, axis2=2)))
-    drift[e] = np.mean([vel.clk_drift_mps[k] for k in idx], axis=0)
-    n_sat[e] = np.max([vel.n_used[k] for k in idx], axis=0)
+    drift[e] = 0.5 * (vel.clk_drift_mps[a] + vel.clk_drift_mps[b])
+    n_sat[e] = np.maximum(vel.n_used[a], vel.n_used[b])
     return v_n, sd, drift, n_sat
 
 

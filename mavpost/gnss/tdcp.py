@@ -76,6 +76,7 @@ from mavpost.gnss.slips import (
     SlipResult,
     detect_slips_coded,
 )
+from mavpost.gnss.spp import wls_covariance
 from mavpost.log import GNSS_OBS, require_columns
 
 FloatArray = npt.NDArray[np.float64]
@@ -96,6 +97,14 @@ class VelocityConfig:
         max_gap_s: TDCP intervals longer than this are not used.
         slips: options of the slip detection TDCP runs first; None: no detection
             (only the residual test).
+        variance_window: TDCP: the covariance of each interval is scaled by the
+            a-posteriori variance factor σ̂₀² = Σ vᵀWv / Σ dof of the ``variance_window``
+            intervals centred on it, when that exceeds 1 (never below the a-priori
+            model); 0: the a-priori covariance only.  The a-priori rate term cannot know
+            how disturbed the ionosphere is (polar or equatorial scintillation, storms:
+            on NYA1 the dual-frequency phase shows a 30-s change of the residual
+            ionosphere 4 × ESBC's) or how strong the phase multipath is; the residuals
+            of the neighbouring intervals do.
     """
 
     model: GnssModelConfig = field(default_factory=GnssModelConfig)
@@ -103,6 +112,7 @@ class VelocityConfig:
     max_exclusions: int = 4
     max_gap_s: float = 60.0
     slips: SlipConfig | None = field(default_factory=SlipConfig)
+    variance_window: int = 21
 
     def __post_init__(self) -> None:
         if not self.k_sigma > 0 or not self.max_gap_s > 0:
@@ -110,6 +120,9 @@ class VelocityConfig:
                               "interval must be positive")
         if self.max_exclusions < 0:
             raise ConfigError("velocity: the number of exclusions must be zero or more")
+        if self.variance_window < 0:
+            raise ConfigError("velocity: the variance-factor window must be 0 (off) or a "
+                              "positive number of intervals")
 
     @property
     def systems(self) -> tuple[str, ...]:
@@ -151,9 +164,17 @@ class VelocityResult:
         row0, row1: TDCP: (K, S) corrected-table rows of the earlier and later phase of
             each slot (−1 unused).
         phase_var0_m2: TDCP: (K, S) variance of the earlier epoch's phase of each slot.
-        rate_sd_m: TDCP: (K, S) the σ model's unmodelled-change term of each slot, m
-            (a slowly varying rate: taken as fully correlated between consecutive
-            intervals of a satellite).
+        rate_sd_m: TDCP: (K, S) the σ model's satellite-specific unmodelled-change term
+            of each slot (``phase_rate_mps``), m (a slowly varying rate: taken as fully
+            correlated between consecutive intervals of a satellite).
+        common_gain: TDCP: (K, C, 4) the solution's response N⁻¹ Hᵀ W c / Δt to each of
+            the C = 2 errors common to the interval's satellites (the residual
+            ionosphere and troposphere: a share of each model's change, one scale error
+            of the model, see :func:`~mavpost.gnss.spp.wls_covariance`), m/s; the
+            scale error persists, so consecutive intervals share it.
+        var_factor: TDCP: (K,) the a-posteriori variance factor ``cov_e`` holds
+            (:func:`variance_factor`; the gains and variances above are a-priori).
+        sat: TDCP: (K, S) satellite code of each used slot (−1 unused).
     """
 
     method: str
@@ -179,6 +200,9 @@ class VelocityResult:
     row1: IntArray | None = None
     phase_var0_m2: FloatArray | None = None
     rate_sd_m: FloatArray | None = None
+    common_gain: FloatArray | None = None
+    var_factor: FloatArray | None = None
+    sat: IntArray | None = None
 
     def __len__(self) -> int:
         return len(self.t_gps_s)
@@ -478,7 +502,21 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     t0g = tab.t_epoch_s[ep0_g]
     v_e = np.where(good[:, None], x[:, :3] / dt_true[:, None], np.nan)
     drift = np.where(good, x[:, 3] / dt_true, np.nan)
-    cov = sol.ninv / (dt_true[:, None, None] ** 2)
+    # The residual atmosphere is a share of each model (one scale error per epoch,
+    # common to the satellites, as in SPP): its change over the interval is the same
+    # share of the model's change, common to the rows — the sandwich covariance.
+    d_iono = tab.iono_m[iv.row1] - tab.iono_m[iv.row0]
+    d_tropo = tab.tropo_m[iv.row1] - tab.tropo_m[iv.row0]
+    mcfg = tab.config
+    used_w = np.where(sol.used, 1.0 / SG ** 2, 0.0)
+    common = tuple(np.where(sol.used, grid(np.nan_to_num(frac * dd)), 0.0)
+                   for frac, dd in ((mcfg.iono_frac, d_iono), (mcfg.tropo_frac, d_tropo)))
+    h_last = sol.H if sol.H is not None else np.zeros((n_g, n_s, 4))
+    cov = wls_covariance(sol.ninv, h_last, used_w, common) / (dt_true[:, None, None] ** 2)
+    common_gain = np.stack([np.einsum("gij,gsj,gs->gi", sol.ninv, h_last, used_w * c)
+                            for c in common], axis=1) / dt_true[:, None, None]
+    factor = variance_factor(sol.omega, sol.dof, good, cfg.variance_window)
+    cov *= factor[:, None, None]
     cov[~good] = np.nan
     v_n, cne = _ned(v_e, r0)
     jump = _clock_jumps(x[:, 3], dt_true, good)
@@ -503,9 +541,25 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
         row0=np.where(sol.used, grid(iv.row0.astype(np.float64), -1.0), -1.0).astype(np.int64),
         row1=np.where(sol.used, grid(iv.row1.astype(np.float64), -1.0), -1.0).astype(np.int64),
         phase_var0_m2=grid(tab.sigma_cp_m[iv.row0] ** 2),
-        rate_sd_m=grid(tdcp_rate_sigma_m(
-            tab.config, tab.el_rad[iv.row1], dt_tag, tab.iono_m[iv.row1] - tab.iono_m[iv.row0],
-            tab.tropo_m[iv.row1] - tab.tropo_m[iv.row0])))
+        rate_sd_m=grid(tdcp_rate_sigma_m(tab.config, tab.el_rad[iv.row1], dt_tag)),
+        common_gain=common_gain, var_factor=factor,
+        sat=np.where(sol.used, grid(tab.sat[iv.row1].astype(np.float64), -1.0),
+                     -1.0).astype(np.int64))
+
+
+def variance_factor(omega: FloatArray, dof: IntArray, good: BoolArray, window: int
+                    ) -> FloatArray:
+    """(K,) max(1, σ̂₀²) per solution, σ̂₀² = Σ Ω / Σ dof pooled over the ``window``
+    solutions centred on each (in order; those with dof ≥ 1 that are ``good``); 1 where
+    the window holds no redundancy or ``window`` is 0."""
+    if window <= 0 or omega.size == 0:
+        return np.ones(omega.size)
+    use = good & (dof >= 1) & np.isfinite(omega)
+    om = pd.Series(np.where(use, omega, 0.0)).rolling(window, center=True, min_periods=1).sum()
+    df = pd.Series(np.where(use, dof, 0).astype(np.float64)).rolling(
+        window, center=True, min_periods=1).sum()
+    s02 = (om / df.where(df > 0)).to_numpy(dtype=np.float64)
+    return np.asarray(np.where(np.isfinite(s02), np.maximum(s02, 1.0), 1.0))
 
 
 def _score(sol: _Wls, good: BoolArray) -> FloatArray:

@@ -182,3 +182,39 @@ def test_gnss_measurements_carry_the_spp_clock_into_the_epochs_table() -> None:
     ep = with_receiver_clock(log, tab).gnss_epochs
     assert ep is not None and len(ep) == 30
     np.testing.assert_allclose(ep["rcv_clock_s"], 1.0e-4, atol=1e-10)
+
+
+def test_epoch_velocity_in_a_turn_uses_the_fourth_order_difference() -> None:
+    """A cubic motion (constant jerk j, the turn's a·ω): the mean of the two adjacent
+    intervals is off by Δt²/6 · j (12 m/s³ → 0.125 m/s at 4 Hz); the fourth-order
+    difference over four intervals is exact, and its σ is that of the weights
+    (−1, 7, 7, −1)/12 on independent intervals (√(100/144) σ_interval).  Epochs without
+    four equal intervals around them keep the two-interval mean."""
+    t = 1.4e9 + 0.25 * np.arange(16)
+    tau = t - t[0]
+    jerk = np.array([12.0, -6.0, 0.0])
+    r = np.outer(tau, [25.0, 0.0, 1.0]) + np.outer(tau ** 3, jerk) / 6.0
+    ok = np.ones(t.size - 1, dtype=bool)
+    v_n, sd, _, _ = velocity_at_epochs(_interval_result(t, r, ok), t)
+    v_true = np.array([25.0, 0.0, 1.0]) + 0.5 * np.outer(tau ** 2, jerk)
+    inner = np.arange(2, t.size - 2)
+    np.testing.assert_allclose(v_n[inner, :2], v_true[inner, :2], atol=1e-9)
+    np.testing.assert_allclose(sd[inner, :2], 1e-2 * np.sqrt(100 / 144), rtol=1e-9)
+    # no curvature in D: the two-interval mean and its σ
+    np.testing.assert_allclose(v_n[inner, 2], 1.0, atol=1e-9)
+    np.testing.assert_allclose(sd[inner, 2], 1e-2 * np.sqrt(0.5), rtol=1e-9)
+    edge = np.array([1, t.size - 2])  # one interval short of four
+    np.testing.assert_allclose(v_n[edge, :2] - v_true[edge, :2],
+                               np.tile(0.25 ** 2 / 6 * jerk[:2], (2, 1)), atol=1e-9)
+
+
+def test_variance_factor_pools_the_neighbouring_residuals_and_never_shrinks() -> None:
+    from mavpost.gnss.tdcp import variance_factor
+
+    omega = np.array([2.0, 8.0, 1.0, 30.0, 0.5])
+    dof = np.array([2, 4, 1, 5, 0])
+    good = np.array([True, True, True, False, True])
+    f = variance_factor(omega, dof, good, 3)
+    # centred windows of 3, the bad interval and dof 0 left out
+    np.testing.assert_allclose(f, [10 / 6, 11 / 7, 9 / 5, 1.0, 1.0])
+    np.testing.assert_array_equal(variance_factor(omega, dof, good, 0), 1.0)
