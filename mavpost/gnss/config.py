@@ -95,12 +95,18 @@ class GnssModelConfig:
         sisre_m: per system the broadcast orbit + clock range error, m (1σ).
         ura_scale: > 0: use the broadcast URA/SISA × this instead of ``sisre_m``.
         iono_frac, tropo_frac: the error of the applied ionosphere and troposphere
-            corrections as a share of each row's correction.  Textbook figures, not
-            fitted: the broadcast Klobuchar model removes about 50 % (RMS) of the
-            ionospheric delay (Klobuchar 1987, IEEE TAES 23(3); Misra & Enge, GPS,
-            ch. 5): 0.5; a standard-atmosphere zenith delay without weather data is
-            good to about 5 cm of 2.4 m (UNB3/UNB3m, Collins & Langley 1998, Leandro
-            et al. 2006): 0.02.  Both errors are one error of the epoch's model,
+            corrections as a share of each row's correction.  Ionosphere 0.29:
+            measured, not fitted to a benchmark — the dual-frequency (L1/L2 levelled
+            geometry-free) slant delays of the IGS station NYA1 (2024-05-03, solar
+            maximum, 79° N) give the position error the Klobuchar model's own error
+            causes; a common scale error of 0.29 of the model projects to the same
+            vertical error (``benchmarks/bench_gnss_iono.py``); checked on EPN ESBC
+            (2020, solar minimum, 56° N): 0.31.  Within the published range
+            of the broadcast model (it removes 50–70 % of the delay RMS: Klobuchar
+            1987, IEEE TAES 23(3); Misra & Enge, GPS, ch. 5; the earlier default was
+            the textbook 0.5).  Troposphere 0.02: a standard-atmosphere zenith delay
+            without weather data is good to about 5 cm of 2.4 m (UNB3/UNB3m, Collins
+            & Langley 1998, Leandro et al. 2006).  Both errors are one error of the epoch's model,
             common to its satellites (see :func:`~mavpost.gnss.spp.solution_cov_m2`):
             each row's σ holds it in full, SPP's covariance takes the correlation into
             account.
@@ -108,10 +114,12 @@ class GnssModelConfig:
             3 mm + 3 mm/sin el, RTKLIB's default phase error factors).
         phase_rate_mps: unmodelled change of the phase range per second (mapped
             with 1/sin el) added to a TDCP observation's variance.  Not a published
-            figure: 2e-4 m/s is the order of a quiet ionosphere's rate of change along
-            a satellite track (≈ 0.07 TECU/min at L1, 1 TECU = 0.162 m) and of slow
-            phase multipath; the static stations' epoch velocities say it is low there
-            (std(error/σ) 1.2–1.8, benchmarks/bench_gnss_sigma.py).
+            figure: 2e-4 m/s lies between the zenith-equivalent rates of the residual
+            ionosphere measured with L1/L2 on ESBC (0.07 mm/s, 2020) and on the polar
+            NYA1 (0.42 mm/s, 2024; ``benchmarks/bench_gnss_iono.py``).  Where the data
+            say the rate is higher, the velocity's covariance takes the a-posteriori
+            variance factor of the neighbouring intervals (``VelocityConfig``'s
+            ``variance_window``).
         doppler_a_mps, doppler_b_mps: elevation model of −λD, m/s (default 0.03 +
             0.03/sin el: a typical receiver's range-rate noise; the filters take the
             datasheet's ``doppler_sigma_mps``).
@@ -131,7 +139,7 @@ class GnssModelConfig:
     code_b_m: float = 0.3
     sisre_m: tuple[tuple[str, float], ...] = SISRE_M
     ura_scale: float = 0.0
-    iono_frac: float = 0.5
+    iono_frac: float = 0.29
     tropo_frac: float = 0.02
     phase_a_m: float = 0.003
     phase_b_m: float = 0.003
