@@ -18,6 +18,13 @@ change of that difference along a track stayed below 1.1e-3 cycles: the Sun mode
 not explain the 6.6e-3 cycles of the earlier cross-check on changes along the sample
 flight's tracks (its inputs came from the truth file, not the simulator's own arrays);
 this test compares the two with identical inputs.
+
+Rebuilt from the current truth file's own inputs (trajectory at the true reception
+times, antenna with its lever arm, the truth satellite positions), the layer matches the
+wind-up the simulator recorded on the three gap-free tracks G08, G10, G27 to ≤ 4.1e-4
+cycles (≤ 3.1e-3 with the pre-fix Sun code).  The 6.6e-3 of the first cross-check does
+not reproduce: that truth file (attitude sampled at 100 Hz) has since been regenerated
+(trajectory now stored at 10 Hz).  The last test keeps the two together.
 """
 
 from __future__ import annotations
@@ -105,3 +112,50 @@ def test_interval_change_needs_no_state_and_restarts_after_a_gap() -> None:
     restarted = windup_track(r_a, c_ea[k:], rs[k:], t[k:])
     np.testing.assert_allclose(np.diff(restarted), np.diff(w[k:]), atol=1e-9)
     assert abs((w[k] - w[0]) - (restarted[0] - w[0])) > 1.0  # whole turns were lost
+
+
+def _sun_bound(t: np.ndarray, rs: np.ndarray) -> np.ndarray:
+    """Per row: the largest wind-up difference the two Sun models can cause, cycles."""
+    s_lay = sun_position_e(t)
+    s_lay /= np.linalg.norm(s_lay, axis=1, keepdims=True)
+    s_sim = sun_direction_e(t)
+    delta = np.arccos(np.clip(np.sum(s_lay * s_sim, axis=1), -1.0, 1.0))
+    z_s = -rs / np.linalg.norm(rs, axis=1, keepdims=True)
+    g = np.linalg.norm(np.cross(z_s, s_sim), axis=1)
+    return np.asarray(delta / (g * np.cos(ETA_MAX)) / (2 * np.pi))
+
+
+def test_layer_rebuilds_the_sample_flights_recorded_windup() -> None:
+    """The wind-up the simulator wrote into the truth file, rebuilt by the layer from the
+    truth file's own trajectory (at the true reception times, antenna with its lever
+    arm) and satellite positions: every change along a track (split at tracking gaps)
+    agrees within the two Sun models' bound (≈ 3e-4 cycles, 0.05 mm, on this flight)."""
+    from mavpost.geo.frames import lla_from_ecef
+    from mavpost.sim.config import SimConfig
+    from mavpost.sim.trajectory import Trajectory
+
+    with np.load(sample_data_dir() / "truth.npz") as z:
+        traj = Trajectory(*(z[f"traj_{k}"] for k in (
+            "t_gps_s", "lat_rad", "lon_rad", "h_m", "v_eb_n", "q_nb", "omega_ib_b",
+            "f_ib_b", "phase")))
+        tags, t_true = z["clock_t_tag_s"], z["clock_t_true_s"]
+        t, sat = z["gnss_obs_t_gps_s"], z["gnss_obs_sat"]
+        rs, w_sim = z["gnss_obs_sat_r_e_m"], z["gnss_obs_windup_cyc"]
+    tq = t_true[np.searchsorted(tags, t - 1e-6)]
+    st = traj.at(tq)
+    r_a, _ = st.lever_arm_ecef(SimConfig().gnss.lever_arm_ba_b_m)
+    lat, lon, _ = (np.atleast_1d(a) for a in lla_from_ecef(r_a))
+    c_ea = np.einsum("eij,ejk,kl->eil", np.asarray(C_en(lat, lon)).reshape(-1, 3, 3),
+                     st.C_nb, C_BA_UP)
+    bound = _sun_bound(tq, rs)
+    n_checked = 0
+    for s in np.unique(sat):
+        m = np.flatnonzero(sat == s)
+        m = m[np.argsort(t[m])]
+        for seg in np.split(m, np.flatnonzero(np.diff(t[m]) > 0.3) + 1):
+            if seg.size < 2:
+                continue
+            d = np.diff(windup_track(r_a[seg], c_ea[seg], rs[seg], tq[seg]) - w_sim[seg])
+            assert np.all(np.abs(d) <= bound[seg][1:] + bound[seg][:-1] + 1e-9)
+            n_checked += d.size
+    assert n_checked > 15000
