@@ -31,6 +31,7 @@ from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.gnss.config import GnssModelConfig
 from mavpost.gnss.pipeline import GnssConfig, gnss_solution
 from mavpost.gnss.spp import SppConfig
+from mavpost.gnss.tdcp import VelocityConfig
 from mavpost.log import NavSolution
 from mavpost.sim.config import SimConfig
 from mavpost.sim.trajectory import Trajectory
@@ -116,8 +117,12 @@ def main() -> None:
              f"σ_noise on the stations the default {m.code_a_m} + {m.code_b_m}/sin el m, "
              "on the flight its receiver datasheet 1.0/sin el m (from the log); phase "
              f"{1e3 * m.phase_a_m:g} mm + {1e3 * m.phase_b_m:g} mm/sin el (flight 3 mm/sin "
-             f"el), TDCP unmodelled change {m.phase_rate_mps:g} m/s · Δt/sin el + "
-             f"{m.iono_frac} ΔI + {m.tropo_frac} ΔT.", "",
+             f"el), TDCP unmodelled change {m.phase_rate_mps:g} m/s · Δt/sin el per "
+             f"satellite + {m.iono_frac} ΔI + {m.tropo_frac} ΔT common to the interval's "
+             "satellites, each interval's covariance × max(1, σ̂₀²) of its "
+             f"{VelocityConfig().variance_window} neighbours; epoch velocity from the "
+             "two adjacent intervals, or four (fourth-order difference) on axes with a "
+             "significant curvature term, with the intervals' correlations.", "",
              "| data | quantity | epochs | std(error/σ) N / E / D | RMS error N / E / D |",
              "|---|---|---|---|---|"]
     for name, r in sets.items():

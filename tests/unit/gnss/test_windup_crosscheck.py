@@ -68,6 +68,17 @@ def _turning(t: np.ndarray) -> np.ndarray:
     return rz @ C_from_rotvec(np.array([np.deg2rad(60.0), 0.0, 0.0]))
 
 
+def _sun_bound(t: np.ndarray, rs: np.ndarray) -> np.ndarray:
+    """Per row: the largest wind-up difference the two Sun models can cause, cycles."""
+    s_lay = sun_position_e(t)
+    s_lay /= np.linalg.norm(s_lay, axis=1, keepdims=True)
+    s_sim = sun_direction_e(t)
+    delta = np.arccos(np.clip(np.sum(s_lay * s_sim, axis=1), -1.0, 1.0))
+    z_s = -rs / np.linalg.norm(rs, axis=1, keepdims=True)
+    g = np.linalg.norm(np.cross(z_s, s_sim), axis=1)
+    return np.asarray(delta / (g * np.cos(ETA_MAX)) / (2 * np.pi))
+
+
 def test_layer_and_simulator_agree_within_the_sun_model_bound() -> None:
     lat, lon = np.deg2rad(47.4), np.deg2rad(8.5)
     r_a = np.asarray(ecef_from_lla(lat, lon, 500.0), dtype=np.float64).reshape(3)
@@ -81,13 +92,7 @@ def test_layer_and_simulator_agree_within_the_sun_model_bound() -> None:
         w_lay = windup_track(r_a, np.einsum("ij,ejk,kl->eil", c_en, c_nb, C_BA_UP), rs, t)
         d = w_lay - w_sim
         d -= np.round(d)
-        s_lay = sun_position_e(t)
-        s_lay /= np.linalg.norm(s_lay, axis=1, keepdims=True)
-        s_sim = sun_direction_e(t)
-        delta = np.arccos(np.clip(np.sum(s_lay * s_sim, axis=1), -1.0, 1.0))
-        z_s = -rs / np.linalg.norm(rs, axis=1, keepdims=True)
-        g = np.linalg.norm(np.cross(z_s, s_sim), axis=1)
-        bound = delta / (g * np.cos(ETA_MAX)) / (2 * np.pi) + 1e-9
+        bound = _sun_bound(t, rs) + 1e-9
         assert np.all(np.abs(d) <= bound), (np.abs(d) / bound).max()
         assert abs(w_lay[-1] - w_lay[0]) > 10.0  # the turn really winds the phase up
         worst = max(worst, float(np.abs(d).max()))
@@ -112,17 +117,6 @@ def test_interval_change_needs_no_state_and_restarts_after_a_gap() -> None:
     restarted = windup_track(r_a, c_ea[k:], rs[k:], t[k:])
     np.testing.assert_allclose(np.diff(restarted), np.diff(w[k:]), atol=1e-9)
     assert abs((w[k] - w[0]) - (restarted[0] - w[0])) > 1.0  # whole turns were lost
-
-
-def _sun_bound(t: np.ndarray, rs: np.ndarray) -> np.ndarray:
-    """Per row: the largest wind-up difference the two Sun models can cause, cycles."""
-    s_lay = sun_position_e(t)
-    s_lay /= np.linalg.norm(s_lay, axis=1, keepdims=True)
-    s_sim = sun_direction_e(t)
-    delta = np.arccos(np.clip(np.sum(s_lay * s_sim, axis=1), -1.0, 1.0))
-    z_s = -rs / np.linalg.norm(rs, axis=1, keepdims=True)
-    g = np.linalg.norm(np.cross(z_s, s_sim), axis=1)
-    return np.asarray(delta / (g * np.cos(ETA_MAX)) / (2 * np.pi))
 
 
 def test_layer_rebuilds_the_sample_flights_recorded_windup() -> None:
