@@ -87,25 +87,56 @@ def _stats_nis(m: Any, kind: str) -> dict[str, Any]:
             "sum": float(np.sum(nis)), "used": int(k["used"].sum()), "rows": len(k)}
 
 
-def one_seed(seed: int, variants: tuple[str, ...], full: bool) -> dict[str, Any]:
-    """Simulate one flight, run the variants, return NEES/NIS counts per variant."""
+def _flight(seed: int, full: bool, keep: Path | None) -> tuple[Any, dict[str, Any], float]:
+    """The simulated flight of a seed as a log read back from its files, its truth and
+    the simulation time (0 when taken from ``keep``, the folder keeping the flights)."""
     from mavpost.formats.registry import open_log
+    from mavpost.sim.flight import simulate_flight
+
+    def read(folder: Path) -> tuple[Any, dict[str, Any]]:
+        log = open_log([folder / "flight.mcap", folder / "flight.obs", folder / "flight.nav"])
+        return log, dict(np.load(folder / "truth.npz"))
+
+    if keep is not None:
+        folder = keep / f"{seed}_{'full' if full else 'short'}"
+        if (folder / "done").exists():
+            log, z = read(folder)
+            return log, z, 0.0
+        t = time.perf_counter()
+        simulate_flight(_sim_config(full), seed, folder, progress=False)
+        t_sim = time.perf_counter() - t
+        (folder / "done").write_text("")
+        log, z = read(folder)
+        return log, z, t_sim
+    with tempfile.TemporaryDirectory(prefix=f"consistency{seed}_") as tmp:
+        t = time.perf_counter()
+        simulate_flight(_sim_config(full), seed, Path(tmp), progress=False)
+        t_sim = time.perf_counter() - t
+        log, z = read(Path(tmp))
+    return log, z, t_sim
+
+
+def one_seed(seed: int, variants: tuple[str, ...], full: bool, keep: Path | None = None,
+             overrides: tuple[tuple[str, float], ...] = ()) -> dict[str, Any]:
+    """Simulate one flight (or take it from ``keep``), run the variants (each a name,
+    optionally ``name@key=value,...`` with filter-key overrides), return NEES/NIS counts
+    and the error RMS per variant."""
+    from dataclasses import replace
+
     from mavpost.fusion.config import load_config
     from mavpost.fusion.filter import run_filter
-    from mavpost.sim.flight import simulate_flight
     from tests.flights import truth_errors
 
     out: dict[str, Any] = {"seed": seed}
-    with tempfile.TemporaryDirectory(prefix=f"consistency{seed}_") as tmp:
-        t = time.perf_counter()
-        p = simulate_flight(_sim_config(full), seed, Path(tmp) / "f", progress=False)
-        out["t_sim_s"] = time.perf_counter() - t
-        log = open_log([p.mcap, p.obs, p.nav])
-        z = dict(np.load(p.truth_npz))
+    log, z, out["t_sim_s"] = _flight(seed, full, keep)
     out["duration_s"] = float(z["traj_t_gps_s"][-1] - z["traj_t_gps_s"][0])
     for v in variants:
         t = time.perf_counter()
-        res = run_filter(log, load_config(v, log.meta.sensor_specs))
+        name, _, extra = v.partition("@")
+        kw = dict(overrides)
+        kw.update({a.split("=")[0]: float(a.split("=")[1]) for a in extra.split(",") if a})
+        cfg = replace(load_config(name, log.meta.sensor_specs), **kw)
+        res = run_filter(log, cfg)
         t_run = time.perf_counter() - t
         tab = res.solution.table
         t_from = float(res.config["t_heading_valid_gps_s"]) - float(z["traj_t_gps_s"][0])
@@ -118,7 +149,10 @@ def one_seed(seed: int, variants: tuple[str, ...], full: bool) -> dict[str, Any]
         vs = tab[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()[j[ok]]
         s = {"att": (np.radians(e["att_deg"]), np.radians(e["att_sigma_deg"])),
              "vel": (e["vel"], vs), "pos": (e["pos"], e["pos_sigma"])}
-        rec: dict[str, Any] = {"t_run_s": t_run}
+        rec: dict[str, Any] = {"t_run_s": t_run,
+                               "pos_ss": np.sum(e["pos"] ** 2, axis=0).tolist(),
+                               "vel_ss": np.sum(e["vel"] ** 2, axis=0).tolist(),
+                               "n_err": len(e["pos"])}
         for b in BLOCKS:
             rec[b] = _stats_nees(*s[b])
         for kind in ("pr", "tdcp", "doppler"):
@@ -152,6 +186,8 @@ def main() -> None:
                     help="the sample flight's 14-minute profile instead of the 5.5-minute one")
     ap.add_argument("--cache", type=Path, default=None,
                     help="folder keeping each seed's counts (a rerun skips seeds done)")
+    ap.add_argument("--flights", type=Path, default=None,
+                    help="folder keeping the simulated flights (a rerun reads them back)")
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     variants = tuple(args.variants.split(","))
@@ -172,7 +208,7 @@ def main() -> None:
     if args.cache is not None:
         args.cache.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-        futs = [ex.submit(one_seed, s, variants, args.full) for s in todo]
+        futs = [ex.submit(one_seed, s, variants, args.full, args.flights) for s in todo]
         for f in futs:
             r = f.result()
             c = cached(r["seed"])

@@ -31,6 +31,7 @@ import numpy as np
 
 from benchmarks._common import machine, write_section
 from mavpost.fusion import errormodel as em
+from mavpost.fusion import rangebias as rb
 from mavpost.fusion.filter import CLONE_IDX, NCLONE_F, run_aided_epochs
 from mavpost.fusion.states import StateLayout
 from mavpost.geo.frames import ecef_from_lla
@@ -53,7 +54,10 @@ def main() -> None:
     f[:, 2] = -9.81
     f[:, 1] = 25.0 * math.radians(3.0)
     lay = StateLayout(20)
-    nst, m = lay.n, lay.n_aug
+    k_slots = N_SAT + 1
+    nb = rb.n_bias(k_slots)
+    nst, ob = lay.n, lay.n_aug
+    m = ob + nb  # filter states, clone, range-bias states (mavpost.fusion.rangebias)
     rows, cols = em.sparsity(lay)
     qd = np.full(nst, 1e-6)
     x0 = sd.NavState.from_euler(1.4e9, math.radians(52.3), math.radians(10.5), 100.0,
@@ -83,6 +87,12 @@ def main() -> None:
     noise = np.array([10.83, 1.0, 1.0, 1.0])
     lever = np.zeros(3)
     cap = 3 * M + 16
+    bpar = np.array([1800.0, 7200.0, 30.0, 0.25, 1.0])
+    pr_iono, pr_slow2 = np.full(M, 3.0), np.full(M, 1.0)
+    # the carrier-phase wind-up of every TDCP row: λ and satellite dipole axes
+    wu = np.zeros((M, 13))
+    wu[:, 0] = 0.19
+    wu[:, 1], wu[:, 5], wu[:, 7], wu[:, 11] = 1.0, 1.0, 1.0, 1.0
 
     def run_core() -> tuple[float, int]:
         P = np.eye(m) * 1e-2
@@ -99,6 +109,9 @@ def main() -> None:
               np.zeros(E, dtype=np.int64)]
         ist = np.array([0, 0, 0, -10], dtype=np.int64)
         tst = np.array([1.4e9])
+        bias = (ob, k_slots, sat, np.zeros(M, dtype=np.int64), pr_iono, pr_slow2, bpar,
+                np.r_[0.25, np.zeros(nb - 1)], np.zeros(nb), np.full(k_slots, -1),
+                np.full(k_slots, -1), np.array([math.nan]), np.ones((1, nb)), wu)
         t0 = time.perf_counter()
         for e in range(0, E, 200):  # chunks, as run_filter (its progress bar)
             run_aided_epochs(
@@ -110,7 +123,7 @@ def main() -> None:
                 starts, sat, z_td, rs_all, rs_all, zeros_m, zeros_m, sig_td,
                 empty_i, sat[:0], zeros_m[:0], rs_all[:0], rs_all[:0], zeros_m[:0],
                 zeros_m[:0], rec_i, rec_f, rec_t, st, st, st[:, 0], st[:, :nst, :nst],
-                *ep)
+                *ep, *bias)
         dt = time.perf_counter() - t0
         return dt, int(rec_i[:int(ist[1]), 2].sum())
 
@@ -133,7 +146,8 @@ def main() -> None:
         f"Machine: {machine()}; load average {load} at the end (shared with the other "
         "engineers' jobs: the ratio is the figure to trust).  ",
         "Command: `python benchmarks/bench_filter_speed.py --write`.", "",
-        f"{n} IMU samples (one hour at 100 Hz), 20 states + 7 clone states, GNSS at 4 Hz "
+        f"{n} IMU samples (one hour at 100 Hz), 20 states + 7 clone states + {nb} range-bias "
+        f"states ({k_slots} satellite slots), GNSS at 4 Hz "
         f"({E} epochs × {N_SAT} pseudoranges + {N_SAT} TDCP, {used} rows used), best of 2:",
         "", "| loop | time s | IMU samples/s |", "|---|---|---|",
         f"| filter core: strapdown + covariance per interval + compiled epoch loop "

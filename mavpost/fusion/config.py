@@ -20,11 +20,19 @@ TOML keys (every key; an unknown key is an error):
   ``doppler_sigma_mps``; and the GNSS model's choices: ``systems`` (text, e.g. ``"G"``)
   and ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``).
 ``[filter]`` — choices that are not datasheet figures (defaults in brackets):
-  ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the
-  time-correlated part of the code error, typical of a small airframe's antenna;
-  ``code_bias_tau_s`` [120.0]: correlation time of the code's model errors (broadcast
-  orbit and clock, residual ionosphere and troposphere, whose σ comes from the
-  ephemeris URA and the corrections' size);
+  ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the code
+  multipath, a Gauss–Markov state per satellite in the tightly-coupled filters
+  (:mod:`mavpost.fusion.rangebias`; a patch antenna's C/A-code multipath is of the order
+  of a metre and decorrelates within tens of seconds on a moving vehicle);
+  ``orbit_error_tau_s`` [7200.0]: correlation time of each satellite's broadcast
+  orbit/clock and residual troposphere error (a state per satellite, σ from the GNSS
+  layer's SISRE/URA term; broadcast ephemerides are renewed every 2 h);
+  ``iono_residual_tau_s`` [1800.0]: correlation time of the residual ionosphere, one
+  state common to all satellites as a relative error of the Klobuchar delay (σ the GNSS
+  layer's ``iono_frac``);
+  ``code_bias_tau_s`` [120.0]: the ``loose`` and ``gnss`` variants, which inflate
+  the variance of their correlated code errors by 2τ/Δt instead, use this τ for the
+  model errors (broadcast orbit and clock, residual atmosphere);
   ``clock_h0`` [2e-19] and ``clock_h_minus2`` [2e-20]: Allan-variance coefficients of
   the receiver oscillator (textbook TCXO figures, Brown & Hwang);
   ``temp_rate_degc_per_s`` [0.02]: largest rate of change of the IMU temperature,
@@ -33,6 +41,10 @@ TOML keys (every key; an unknown key is an error):
   the heading; ``heading_sigma_deg`` [3.0]: its 1σ (sideslip, wind);
   ``gate_probability`` [0.001]: false-alarm probability of the innovation test;
   ``elev_mask_deg`` [10.0].
+
+``FilterConfig.phase_windup`` [True] (a library switch, not a profile key): the forward
+filter's TDCP model includes the carrier-phase wind-up of the antenna (boresight up
+along −z_b) at its own attitude of both epochs (:mod:`mavpost.gnss.windup`).
 
 The GNSS measurement model is one :class:`~mavpost.gnss.config.GnssModelConfig`,
 ``FilterConfig.gnss``, the same kind of object SPP and the velocity use: systems, mask
@@ -104,6 +116,7 @@ _GNSS_KEYS = {
     "doppler_sigma_mps": "doppler_sigma_mps",
 }
 _FILTER_KEYS = ("code_multipath_sigma_m", "code_multipath_tau_s", "code_bias_tau_s",
+                "orbit_error_tau_s", "iono_residual_tau_s",
                 "clock_h0", "clock_h_minus2",
                 "temp_rate_degc_per_s", "heading_speed_mps", "heading_sigma_deg",
                 "gate_probability", "elev_mask_deg")
@@ -153,18 +166,26 @@ class FilterConfig:
     code_multipath_sigma_m: float = 1.0
     code_multipath_tau_s: float = 30.0
     code_bias_tau_s: float = 120.0
+    orbit_error_tau_s: float = 7200.0
+    iono_residual_tau_s: float = 1800.0
     clock_h0: float = 2e-19
     clock_h_minus2: float = 2e-20
     temp_rate_degc_per_s: float = 0.02
     heading_speed_mps: float = 5.0
     heading_sigma_deg: float = 3.0
     gate_probability: float = 1e-3
+    phase_windup: bool = True
     gnss: GnssModelConfig = field(default_factory=GnssModelConfig)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ConfigError(f"filter {self.variant!r} is not known; use one of "
                               f"{', '.join(VARIANTS)}")
+        for name in ("code_multipath_tau_s", "orbit_error_tau_s", "iono_residual_tau_s",
+                     "code_bias_tau_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"filter.{name} = {getattr(self, name)}: a correlation "
+                                  "time must be a positive number of seconds")
         if self.variant in ONE_CLOCK_VARIANTS and len(self.gnss.systems) != 1:
             raise ConfigError(
                 f"the {self.variant} filter estimates one receiver clock and no bias "

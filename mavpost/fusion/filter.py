@@ -13,15 +13,13 @@ Per GNSS epoch:
    (Joseph form, :mod:`mavpost.fusion.kalman`), each after a χ²(1) innovation test;
 3. the estimated errors are fed back (closed loop) and the clone is taken.
 
-**Multipath** on the code is time-correlated (τ of tens of seconds), and the model
-errors (broadcast orbit and clock, residual ionosphere and troposphere) for tens of
-minutes, so 4 Hz pseudoranges are not independent.  The filter *inflates*: a
-pseudorange updates with the variance σ_w² + σ_mp² · 2τ_mp/Δt + σ_model² · 2τ_b/Δt
-(σ_w the elevation-scaled datasheet noise, σ_mp, τ_mp the profile's multipath figures,
-σ_model from the URA and the size of the corrections, τ_b the profile's model-error
-correlation time, Δt the epoch interval): the variance a white measurement needs to
-carry no more information than the correlated one.  The innovation test uses the
-single-epoch variance σ_w² + σ_mp² + σ_model², so a 50 m outlier is still caught.
+**Time-correlated code errors** are states, not inflated noise: code multipath
+(τ of tens of seconds) and broadcast orbit/clock plus residual troposphere (hours) as
+one Gauss–Markov pair per tracked satellite, and the residual ionosphere as one scale
+of the Klobuchar delay common to all satellites (:mod:`mavpost.fusion.rangebias`,
+where the model, its σ and τ and their sources are derived).  A pseudorange then
+updates with the datasheet's white noise only, and its innovation variance (through
+the bias states' covariance) is what the χ² test uses, so a 50 m outlier is caught.
 
 **Alignment.**  With a static period at the start (GNSS speed below 0.5 m/s for at
 least 10 s): levelling and gyro biases from it (:func:`mavpost.ins.alignment.level`);
@@ -64,6 +62,7 @@ from scipy.special import chdtri
 
 from mavpost.errors import DataError
 from mavpost.fusion import errormodel as em
+from mavpost.fusion import rangebias as rb
 from mavpost.fusion.closedloop import (
     heating_rate_degc_per_s,
     process_noise,
@@ -73,7 +72,12 @@ from mavpost.fusion.closedloop import (
 from mavpost.fusion.config import FilterConfig
 from mavpost.fusion.gnss_input import model_config, prepare_gnss
 from mavpost.fusion.kalman import USED, sequential_updates
-from mavpost.fusion.measurements import antenna_rows_into, clone_rows_into, velocity_rows_into
+from mavpost.fusion.measurements import (
+    antenna_rows_into,
+    clone_rows_into,
+    velocity_rows_into,
+    windup_change_rows,
+)
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
 from mavpost.geo.frames import C_ne as C_ne_of
 from mavpost.geo.frames import lla_from_ecef
@@ -87,6 +91,7 @@ from mavpost.gnss.models import doppler_kernel, pseudorange_kernel, tdcp_kernel
 from mavpost.gnss.pipeline import GnssConfig, velocity_at_epochs
 from mavpost.gnss.spp import SppConfig, spp_log
 from mavpost.gnss.tdcp import velocity_tdcp
+from mavpost.gnss.windup import C_BA_UP, satellite_axes, sun_position_e
 from mavpost.ins import strapdown as sd
 from mavpost.ins.alignment import level
 from mavpost.log import IMU_ACC, IMU_GYRO, FlightLog, NavSolution
@@ -140,6 +145,9 @@ class ForwardStore:
         segment: (E,) covariance segment: the covariance is reset where it changes
             (heading acquisition), so a smoother does not cross it.
         t_s: (E,) GPS time of the solution row holding the post-update state, s.
+        bias_phi: (E, B) transition of the range-bias states after the clone
+            (:mod:`mavpost.fusion.rangebias`: φ = exp(−Δt/τ) from the previous stored
+            epoch, 0 where a state was reset); m = n + 7 + B.  None: no such states.
     """
 
     n: int
@@ -149,6 +157,7 @@ class ForwardStore:
     phi: FloatArray
     segment: npt.NDArray[np.int64]
     t_s: FloatArray
+    bias_phi: FloatArray | None = None
 
 
 def _rz(a: float) -> FloatArray:
@@ -205,7 +214,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     if log.imu is None or len(log.imu) < 100:
         raise DataError("the log has no IMU samples; the inertial filter needs them")
     layout = StateLayout(config.n_states)
-    n, m = layout.n, layout.n_aug
+    n = layout.n
     use_tdcp = config.variant.startswith("tdcp")
     imu = log.imu
     t_imu = imu["t_gps_s"].to_numpy(np.float64)
@@ -224,9 +233,30 @@ def run_filter(log: FlightLog, config: FilterConfig,
     rows_f, cols_f = em.sparsity(layout)
     k_sf = rate_noise(config)
     gate = float(chdtri(1.0, config.gate_probability))
-    dt_ep = float(np.median(np.diff(t_ep_all))) if t_ep_all.size > 1 else 1.0
-    infl = max(1.0, 2.0 * config.code_multipath_tau_s / dt_ep)
-    infl_b = max(1.0, 2.0 * config.code_bias_tau_s / dt_ep)
+    assert tab.pr is not None and tab.iv is not None and tab.dop is not None
+    pr, iv, dop = tab.pr, tab.iv, tab.dop
+    # range-bias states (mavpost.fusion.rangebias): after the filter states and the clone
+    pr_slot, k_slots = rb.assign_slots(np.asarray(tab.pr_start, dtype=np.int64),
+                                       np.asarray(pr.sat, dtype=np.int64))
+    nb = rb.n_bias(k_slots)
+    ob = layout.n_aug
+    m = ob + nb
+    iono_frac = config.gnss.iono_frac
+    pr_iono = np.ascontiguousarray(np.nan_to_num(tab.iono_m[pr.row]), dtype=np.float64)
+    pr_eph = np.ascontiguousarray(tab.eph_row[pr.row], dtype=np.int64)
+    pr_slow2 = np.maximum(pr.sigma_m ** 2 - gn.white_sigma_m[pr.row] ** 2
+                          - (iono_frac * pr_iono) ** 2, 0.0)
+    pr_slow2 = np.ascontiguousarray(np.nan_to_num(pr_slow2), dtype=np.float64)
+    bpar = np.array([config.iono_residual_tau_s, config.orbit_error_tau_s,
+                     config.code_multipath_tau_s, iono_frac ** 2,
+                     config.code_multipath_sigma_m ** 2])
+    bs2 = np.zeros(nb)
+    bs2[0] = bpar[3]
+    bnom = np.zeros(nb)
+    owner = np.full(k_slots, -1, dtype=np.int64)
+    owner_eph = np.full(k_slots, -1, dtype=np.int64)
+    bt = np.array([math.nan])
+    iv_wu = _windup_inputs(tab, iv) if config.phase_windup else np.zeros((0, 13))
 
     # --- alignment ------------------------------------------------------------
     speed = np.hypot(gi.v_n[:, 0], gi.v_n[:, 1])
@@ -303,6 +333,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     if layout.gyro_drift:
         sig0[GDRIFT] = sig_sens0[GDRIFT]
     P[:n, :n] = np.diag(sig0 ** 2)
+    P[ob, ob] = bs2[0]
 
     # --- outputs ------------------------------------------------------------------
     N = t_imu.size
@@ -310,8 +341,6 @@ def run_filter(log: FlightLog, config: FilterConfig,
     out_sig = np.full((N, n), np.nan)
     out_sens = np.full((N, 11), np.nan)
     aiding = np.ones(N, dtype=np.int8)
-    assert tab.pr is not None and tab.iv is not None and tab.dop is not None
-    pr, iv, dop = tab.pr, tab.iv, tab.dop
     cap = 2 * pr.pr_m.size + iv.z_m.size + dop.z_mps.size + tab.sat.size + 16
     rec_i = np.zeros((cap, 5), dtype=np.int64)
     rec_f = np.full((cap, 3), np.nan)
@@ -320,7 +349,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     tab_sat = np.ascontiguousarray(tab.sat, dtype=np.int64)
     tab_slip = np.ascontiguousarray(tab.slip, dtype=np.int64)
     white_sig = np.ascontiguousarray(gn.white_sigma_m, dtype=np.float64)
-    noise = np.array([gate, config.code_multipath_sigma_m ** 2, infl, infl_b])
+    noise = np.array([gate])
     n_ep = t_ep_all.size
     store = store_rts
     ns_ = n_ep if store else 1
@@ -328,6 +357,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     st_post = np.zeros((ns_, m, m))
     st_dx = np.zeros((ns_, m))
     st_phi = np.zeros((ns_, n, n))
+    st_bphi = np.ones((ns_, nb))
     phi = np.eye(n)
     ep_t = np.zeros(n_ep)
     ep_i = np.zeros(n_ep, dtype=np.int64)
@@ -364,7 +394,8 @@ def run_filter(log: FlightLog, config: FilterConfig,
                 iv.sat, iv.z_m, iv.r_s0_e_m, iv.r_s1_e_m, iv.ddts_m, iv.ddelay_m,
                 iv.sigma_m, tab.dop_start, dop.sat, dop.z_mps, dop.r_s_e_m, dop.v_s_e_mps,
                 dop.dts_rate_mps, dop.sigma_mps, rec_i, rec_f, rec_t, st_prior, st_post,
-                st_dx, st_phi, ep_t, ep_i, ep_n, ep_seg)
+                st_dx, st_phi, ep_t, ep_i, ep_n, ep_seg, ob, k_slots, pr_slot, pr_eph,
+                pr_iono, pr_slow2, bpar, bs2, bnom, owner, owner_eph, bt, st_bphi, iv_wu)
             i_cur, k_rec, n_st, clone_epoch = (int(a) for a in ist)
             t_nav = float(tst[0])
             if progress is not None:
@@ -441,7 +472,8 @@ def run_filter(log: FlightLog, config: FilterConfig,
             pr.sigma_m, tab.iv_start, iv.sat, iv.z_m, iv.r_s0_e_m, iv.r_s1_e_m, iv.ddts_m,
             iv.ddelay_m, iv.sigma_m, tab.dop_start, dop.sat, dop.z_mps, dop.r_s_e_m,
             dop.v_s_e_mps, dop.dts_rate_mps, dop.sigma_mps, rec_i, rec_f, k_rec,
-            st_prior[j_st], st_post[j_st], st_dx[j_st], store)
+            st_prior[j_st], st_post[j_st], st_dx[j_st], store, ob, k_slots, pr_slot, pr_eph,
+            pr_iono, pr_slow2, bpar, bs2, bnom, owner, owner_eph, bt, st_bphi[j_st], iv_wu)
         rec_t[k0:k_rec] = t_e
         if store:
             st_phi[j_st] = phi
@@ -463,7 +495,14 @@ def run_filter(log: FlightLog, config: FilterConfig,
     echo = {"filter": config.variant, "point": "imu", "states": n,
             "t_heading_valid_gps_s": t_heading, "alignment": "static" if static else "in-flight",
             "outages_s": [list(o) for o in outages],
-            "code_inflation": [infl, infl_b], "temp_rate_degc_per_s": temp_rate,
+            "pseudorange_errors": {
+                "model": "range-bias states", "slots": k_slots,
+                "iono_scale_sigma": iono_frac, "iono_residual_tau_s": bpar[0],
+                "orbit_error_tau_s": bpar[1], "code_multipath_sigma_m": math.sqrt(bpar[4]),
+                "code_multipath_tau_s": bpar[2],
+                "iono_scale_at_end": float(bnom[0]),
+                "iono_scale_sigma_at_end": math.sqrt(max(P[ob, ob], 0.0))},
+            "temp_rate_degc_per_s": temp_rate,
             "clock_jumps_gps_s": gn.clock_jump_epochs.tolist(),
             "config": config.echo(), "sources": list(log.meta.sources)}
     ri = rec_i[:k_rec]
@@ -479,7 +518,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     if store:
         E = n_st
         fs = ForwardStore(n, st_prior[:E], st_post[:E], st_dx[:E], st_phi[:E],
-                          ep_seg[:E].copy(), t_imu[ep_i[:E]])
+                          ep_seg[:E].copy(), t_imu[ep_i[:E]], st_bphi[:E])
     return FilterResult(NavSolution(sol, name=config.variant, config=echo), meas, epochs, echo,
                         fs)
 
@@ -490,8 +529,9 @@ R_NONE, R_GATE, R_SLIP, R_OUTAGE, R_NO_PREVIOUS, R_HEADING, R_MISSING = range(7)
 _OUTCOME_REASON = np.array([R_NONE, R_GATE, R_MISSING], dtype=np.int64)
 CLONE_IDX = np.r_[0:3, 6:9, CLK].astype(np.int64)
 """Filter states copied into the clone: POS, ATT, CLK."""
-NCLONE_F = 16
-"""Clone record: antenna ECEF (3), clock m (1), C_ne (9, row-major), l_n (3)."""
+NCLONE_F = 25
+"""Clone record: antenna ECEF (3), clock m (1), C_ne (9, row-major), l_n (3), Ĉ_nb (9,
+row-major, for the carrier-phase wind-up)."""
 
 
 @njit(cache=True)
@@ -526,6 +566,26 @@ def _nominal(x_nav: FloatArray, sens: FloatArray, lever: FloatArray, t_e: float,
         for j in range(3):
             r_a[i] += Cne[j, i] * (x_nav[3 + j] * dt_x + l_n[j])
     return dt_x
+
+
+@njit(cache=True)
+def _antenna_axes(Cne: FloatArray, Cnb: FloatArray) -> FloatArray:
+    """C_ea = C_neᵀ Ĉ_nb C_ba of an antenna with boresight −z_b
+    (:data:`mavpost.gnss.windup.C_BA_UP`)."""
+    return np.ascontiguousarray(Cne.T @ Cnb @ C_BA_UP)
+
+
+def _windup_inputs(tab: Any, iv: Any) -> FloatArray:
+    """(T, 13) per TDCP row: λ, then x̂_s, ŷ_s of the satellite at the earlier and the
+    later epoch (:func:`mavpost.gnss.windup.satellite_axes`, nominal yaw steering)."""
+    out = np.zeros((iv.z_m.size, 13))
+    if iv.z_m.size == 0:
+        return out
+    out[:, 0] = tab.lam_m[iv.row1]
+    out[:, 1:4], out[:, 4:7] = satellite_axes(iv.r_s0_e_m, sun_position_e(tab.t_rx_s[iv.row0]))
+    out[:, 7:10], out[:, 10:13] = satellite_axes(iv.r_s1_e_m,
+                                                 sun_position_e(tab.t_rx_s[iv.row1]))
+    return out
 
 
 @njit(cache=True)
@@ -612,20 +672,38 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
                  dp_vs: FloatArray, dp_dtsr: FloatArray, dp_sig: FloatArray,
                  rec_i: IntArray, rec_f: FloatArray, k: int,
                  P_prior: FloatArray, P_post: FloatArray, dx_out: FloatArray,
-                 store: bool) -> tuple[int, int]:
+                 store: bool, ob: int, k_slots: int, pr_slot: IntArray, pr_eph: IntArray,
+                 pr_iono: FloatArray, pr_slow2: FloatArray, bpar: FloatArray,
+                 bs2: FloatArray, bnom: FloatArray, owner: IntArray, owner_eph: IntArray,
+                 bt: FloatArray, bphi_out: FloatArray, iv_wu: FloatArray
+                 ) -> tuple[int, int]:
     """All GNSS updates of one aided epoch, the closed-loop reset and the new clone.
 
     TDCP (or Doppler) rows, then pseudorange rows, each scalar after its χ² test
     (:func:`mavpost.fusion.kalman.sequential_updates`); the estimate is fed back into
     ``x_nav``/``sens``; the clone (P rows/columns and ``clone``) is taken from the
     corrected state.  Records every row into ``rec_i`` (sat, kind, used, reason, slip)
-    and ``rec_f`` (innovation, its variance, σ) from index ``k``.  ``noise`` holds
-    (gate, σ²_mp, code inflation, model-error inflation).  With ``store``: P before
+    and ``rec_f`` (innovation, its variance, σ) from index ``k``.  ``noise[0]`` is the
+    χ² gate.  With ``store``: P before
     the update into ``P_prior``, P after it (before the clone) into ``P_post`` and the
     correction into ``dx_out`` (for the RTS smoother).  Returns (next record, rows used).
+
+    Range-bias states (:mod:`mavpost.fusion.rangebias`) from index ``ob``: ``k_slots``
+    slots, per pseudorange row its slot, ephemeris record, Klobuchar delay and slow-bias
+    variance; ``bpar`` their τ and σ²; ``bs2``, ``bnom``, ``owner``, ``owner_eph`` the
+    block's stationary variances, nominal values and slot owners (updated in place);
+    ``bt[0]`` the time they were last propagated to; ``bphi_out`` receives their
+    transition since then.  ``iv_wu`` (TDCP rows, 13): λ and the satellite dipole axes
+    x̂_s, ŷ_s at both epochs for the wind-up (no rows: no wind-up correction).
     """
     m = P.shape[0]
-    gate, mp2, infl, infl_b = noise[0], noise[1], noise[2], noise[3]
+    gate = noise[0]
+    a, b = pr_start[e], pr_start[e + 1]
+    rb.decay(P, bnom, ob, k_slots, t_e - bt[0] if math.isfinite(bt[0]) else 0.0, bpar,
+             bs2, bphi_out)
+    bt[0] = t_e
+    rb.prepare_rows(P, bnom, ob, k_slots, pr_slot[a:b], pr_sat[a:b], pr_eph[a:b],
+                    pr_slow2[a:b], bpar, bs2, owner, owner_eph, bphi_out)
     if store:
         for i in range(m):
             for j in range(m):
@@ -638,7 +716,6 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
     for i in range(m):
         dx[i] = 0.0
     n_used = 0
-    a, b = pr_start[e], pr_start[e + 1]
     S = b - a
     if use_tdcp:
         for j in range(a, b):
@@ -657,6 +734,17 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
             zh, g0m, g1 = tdcp_kernel(_rows3(clone[0:3], St), _rows3(r_a, St),
                                       np.full(St, sens[6] - clone[3]), iv_rs0[c0:c1],
                                       iv_rs1[c0:c1], iv_ddts[c0:c1], iv_ddelay[c0:c1])
+            if iv_wu.shape[0] > 0:  # carrier-phase wind-up at the attitude of both epochs
+                wu = iv_wu[c0:c1]
+                dw = windup_change_rows(
+                    clone[0:3], _antenna_axes(clone[4:13].reshape(3, 3),
+                                              clone[16:25].reshape(3, 3)),
+                    r_a, _antenna_axes(Cne, Cnb), iv_rs0[c0:c1],
+                    np.ascontiguousarray(wu[:, 1:4]), np.ascontiguousarray(wu[:, 4:7]),
+                    iv_rs1[c0:c1], np.ascontiguousarray(wu[:, 7:10]),
+                    np.ascontiguousarray(wu[:, 10:13]))
+                for j in range(St):
+                    zh[j] += wu[j, 0] * dw[j]
             H = np.zeros((St, m))
             antenna_rows_into(g1, Cne, l_n, dt_x, H)
             clone_rows_into(-g0m, clone[4:13].reshape(3, 3), clone[13:16], n, H)
@@ -692,20 +780,19 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
                                    pr_delay[a:b])
         H = np.zeros((S, m))
         antenna_rows_into(g, Cne, l_n, dt_x, H)
+        rb.rows_into(H, ob, k_slots, pr_slot[a:b], pr_iono[a:b], bnom, zh)
         r = np.empty(S)
-        r_gate = np.empty(S)
         slip = np.empty(S, dtype=np.int64)
         for j in range(S):
-            sw2 = white_sig[pr_row[a + j]] ** 2
-            sm2 = max(pr_sig[a + j] ** 2 - sw2, 0.0)
-            r_gate[j] = sw2 + mp2 + sm2
-            r[j] = sw2 + mp2 * infl + sm2 * infl_b
+            r[j] = white_sig[pr_row[a + j]] ** 2
             slip[j] = 1 if tab_slip[pr_row[a + j]] != 0 else 0
-        k, nu = _update_rows(P, dx, H, pr_z[a:b] - zh, r, r_gate, gate, u, pr_sat[a:b],
+        k, nu = _update_rows(P, dx, H, pr_z[a:b] - zh, r, r, gate, u, pr_sat[a:b],
                              slip, np.sqrt(r), KIND_PR, rec_i, rec_f, k)
         n_used += nu
     # closed-loop reset
     _apply_kernel(x_nav, sens, dx, n)
+    for i in range(bnom.size):
+        bnom[i] += dx[ob + i]
     if not yaw_free:
         for j in range(m):
             P[8, j] = 0.0
@@ -727,6 +814,7 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
     clone[3] = sens[6]
     clone[4:13] = Cne.reshape(9)
     clone[13:16] = l_n
+    clone[16:25] = Cnb.reshape(9)
     return k, n_used
 
 
@@ -753,7 +841,11 @@ def run_aided_epochs(e0: int, e1: int, t_ep: FloatArray, withheld: npt.NDArray[n
                rec_i: IntArray, rec_f: FloatArray, rec_t: FloatArray,
                st_prior: FloatArray, st_post: FloatArray, st_dx: FloatArray,
                st_phi: FloatArray, ep_t: FloatArray, ep_i: IntArray, ep_n: IntArray,
-               ep_seg: IntArray) -> None:
+               ep_seg: IntArray, ob: int, k_slots: int, pr_slot: IntArray,
+               pr_eph: IntArray, pr_iono: FloatArray, pr_slow2: FloatArray,
+               bpar: FloatArray, bs2: FloatArray, bnom: FloatArray, owner: IntArray,
+               owner_eph: IntArray, bt: FloatArray, st_bphi: FloatArray,
+               iv_wu: FloatArray) -> None:
     """Epochs e0 … e1−1 once the heading is known: propagate to each epoch, then its
     updates (:func:`epoch_kernel`), or record it as withheld (outage).  The loop
     :func:`run_filter` runs in Python before the heading is known, compiled: the
@@ -793,7 +885,8 @@ def run_aided_epochs(e0: int, e1: int, t_ep: FloatArray, withheld: npt.NDArray[n
             pr_sat, pr_z, pr_rs, pr_dts, pr_delay, pr_sig, iv_start, iv_sat, iv_z,
             iv_rs0, iv_rs1, iv_ddts, iv_ddelay, iv_sig, dp_start, dp_sat, dp_z, dp_rs,
             dp_vs, dp_dtsr, dp_sig, rec_i, rec_f, k_rec, st_prior[j_st], st_post[j_st],
-            st_dx[j_st], store)
+            st_dx[j_st], store, ob, k_slots, pr_slot, pr_eph, pr_iono, pr_slow2, bpar, bs2,
+            bnom, owner, owner_eph, bt, st_bphi[j_st], iv_wu)
         for k in range(k0, k_rec):
             rec_t[k] = t_e
         if store:

@@ -15,7 +15,10 @@ selection), is: y_{k+1} = A_k y_k + [w_k; 0] with
 
     A_k = [[Φ_{k+1}, 0], [S, 0]]    (the clone is taken, then the filter states move),
 
-and every measurement of epoch k+1 depends on y_{k+1} only.  P⁻ and P⁺ above are
+and every measurement of epoch k+1 depends on y_{k+1} only.  The range-bias states
+after the clone (:mod:`mavpost.fusion.rangebias`, ``store.bias_phi``) add their own
+diagonal block to A: b_{k+1} = diag(φ_{k+1}) b_k + w_b, with φ = 0 where a slot was
+reset (its new value independent of the old).  P⁻ and P⁺ above are
 exactly the covariances of y, so the textbook RTS recursion holds on it.
 
 **Closed loop.**  After each epoch the correction is fed back into the nominal
@@ -101,7 +104,10 @@ def smooth_errors(store: ForwardStore) -> tuple[FloatArray, FloatArray, FloatArr
         if store.segment[k + 1] != store.segment[k]:
             continue  # the covariance was reset between k and k+1: k ends a segment
         A[:n, :n] = store.phi[k + 1]
-        A[n:, :n] = S
+        A[n:n + S.shape[0], :n] = S
+        if store.bias_phi is not None:  # range-bias states: diag(φ), 0 where reset
+            nb = store.bias_phi.shape[1]
+            A[m - nb:, m - nb:] = np.diag(store.bias_phi[k + 1])
         G = _gain(store.P_post[k], A, store.P_prior[k + 1])
         e_post[k] = G @ (e_post[k + 1] + store.dx[k + 1])
         P_s[k] = store.P_post[k] + G @ (P_s[k + 1] - store.P_prior[k + 1]) @ G.T

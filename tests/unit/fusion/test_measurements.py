@@ -185,3 +185,29 @@ def test_filter_mapping_of_the_shared_tdcp_model() -> None:
         np.testing.assert_allclose(H[:, blk], Jk[:, blk], rtol=1e-5, atol=2e-6)
     np.testing.assert_allclose(H[:, lay.cpos], Jc[:, POS], rtol=1e-5, atol=2e-6)
     np.testing.assert_allclose(H[:, lay.catt], Jc[:, ATT], rtol=1e-5, atol=2e-6)
+
+
+def test_compiled_windup_change_equals_the_gnss_layer_model() -> None:
+    from mavpost.fusion.measurements import windup_change_rows
+    from mavpost.geo.rotations import C_from_euler
+    from mavpost.gnss.windup import C_BA_UP, satellite_axes, sun_position_e, windup_change_cycles
+
+    rng = np.random.default_rng(4)
+    t0, t1 = 1.4e9, 1.4e9 + 0.25
+    r_a0 = np.array([3.9e6, 0.7e6, 4.95e6])
+    r_a1 = r_a0 + np.array([4.0, -3.0, 1.0])
+    u = rng.normal(size=(6, 3))
+    r_s0 = r_a0 + 2.2e7 * u / np.linalg.norm(u, axis=1)[:, None]
+    r_s1 = r_s0 + rng.normal(size=(6, 3)) * 800.0
+    # a banked, turning airframe: yaw changes by 12° in the interval
+    C_ne = np.array([[-0.6, -0.1, 0.79], [-0.18, 0.98, 0.0], [-0.78, -0.14, -0.61]])
+    C_ne = np.linalg.qr(C_ne)[0]
+    C_ea0 = C_ne.T @ C_from_euler(np.radians(55.0), 0.05, 0.3) @ C_BA_UP
+    C_ea1 = C_ne.T @ C_from_euler(np.radians(57.0), 0.04, 0.3 + np.radians(12.0)) @ C_BA_UP
+    x0, y0 = satellite_axes(r_s0, sun_position_e(np.full(6, t0)))
+    x1, y1 = satellite_axes(r_s1, sun_position_e(np.full(6, t1)))
+    got = windup_change_rows(r_a0, np.ascontiguousarray(C_ea0), r_a1,
+                             np.ascontiguousarray(C_ea1), r_s0, x0, y0, r_s1, x1, y1)
+    want = windup_change_cycles(r_a0, C_ea0, r_s0, t0, r_a1, C_ea1, r_s1, t1)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert np.abs(got).max() > 0.01  # the turn winds the phase measurably
