@@ -24,12 +24,22 @@ TOML keys (every key; an unknown key is an error):
   multipath, a Gauss–Markov state per satellite in the tightly-coupled filters
   (:mod:`mavpost.fusion.rangebias`; a patch antenna's C/A-code multipath is of the order
   of a metre and decorrelates within tens of seconds on a moving vehicle);
+  ``code_multipath_from_log`` [true; false once the profile gives
+  ``code_multipath_sigma_m``]: the tightly-coupled filters measure the multipath σ
+  from the log's own code-minus-carrier along each carrier track
+  (:func:`mavpost.fusion.rangebias.multipath_from_log`) and use
+  ``code_multipath_sigma_m`` only when the log has too few long tracks;
   ``orbit_error_tau_s`` [7200.0]: correlation time of each satellite's broadcast
   orbit/clock and residual troposphere error (a state per satellite, σ from the GNSS
   layer's SISRE/URA term; broadcast ephemerides are renewed every 2 h);
   ``iono_residual_tau_s`` [1800.0]: correlation time of the residual ionosphere, one
   state common to all satellites as a relative error of the Klobuchar delay (σ the GNSS
   layer's ``iono_frac``);
+  ``iono_common_share`` [0.5]: the share of the residual ionosphere's variance
+  (``iono_frac`` · I)² carried by that common state; the rest is each satellite's own,
+  in its orbit/clock state (the Klobuchar model misses gradients that differ between
+  pierce points; no published figure splits the two for one receiver, so the neutral
+  half is the default and benchmarks/bench_filter_consistency.py shows the sensitivity);
   ``code_bias_tau_s`` [120.0]: the ``loose`` and ``gnss`` variants, which inflate
   the variance of their correlated code errors by 2τ/Δt instead, use this τ for the
   model errors (broadcast orbit and clock, residual atmosphere);
@@ -116,10 +126,11 @@ _GNSS_KEYS = {
     "doppler_sigma_mps": "doppler_sigma_mps",
 }
 _FILTER_KEYS = ("code_multipath_sigma_m", "code_multipath_tau_s", "code_bias_tau_s",
-                "orbit_error_tau_s", "iono_residual_tau_s",
+                "orbit_error_tau_s", "iono_residual_tau_s", "iono_common_share",
                 "clock_h0", "clock_h_minus2",
                 "temp_rate_degc_per_s", "heading_speed_mps", "heading_sigma_deg",
                 "gate_probability", "elev_mask_deg")
+_FILTER_BOOL_KEYS = ("code_multipath_from_log",)
 _MODEL_KEYS = ("elev_mask_deg", "systems", "iono")
 _OPTIONAL_DATASHEET = {"gyro_scale_factor_pct", "acc_scale_factor_pct", "gyro_misalignment_deg",
                        "rate_hz", "doppler_sigma_mps"}
@@ -168,6 +179,7 @@ class FilterConfig:
     code_bias_tau_s: float = 120.0
     orbit_error_tau_s: float = 7200.0
     iono_residual_tau_s: float = 1800.0
+    iono_common_share: float = 0.5
     clock_h0: float = 2e-19
     clock_h_minus2: float = 2e-20
     temp_rate_degc_per_s: float = 0.02
@@ -175,6 +187,7 @@ class FilterConfig:
     heading_sigma_deg: float = 3.0
     gate_probability: float = 1e-3
     phase_windup: bool = True
+    code_multipath_from_log: bool = True
     gnss: GnssModelConfig = field(default_factory=GnssModelConfig)
 
     def __post_init__(self) -> None:
@@ -186,6 +199,9 @@ class FilterConfig:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"filter.{name} = {getattr(self, name)}: a correlation "
                                   "time must be a positive number of seconds")
+        if not 0.0 <= self.iono_common_share <= 1.0:
+            raise ConfigError(f"filter.iono_common_share = {self.iono_common_share}: give a "
+                              "share between 0 and 1")
         if self.variant in ONE_CLOCK_VARIANTS and len(self.gnss.systems) != 1:
             raise ConfigError(
                 f"the {self.variant} filter estimates one receiver clock and no bias "
@@ -271,6 +287,12 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
                     values[name] = parse_systems(v) if name == "systems" else v
                     where[name] = str(p)
                     continue
+                if sect == "filter" and name in _FILTER_BOOL_KEYS:
+                    if not isinstance(v, bool):
+                        raise ConfigError(f"{p}: filter.{name} = {v!r}: give true or false")
+                    values[name] = v
+                    where[name] = str(p)
+                    continue
                 if sect == "filter":
                     ok, target = name in _FILTER_KEYS, name
                 else:
@@ -290,6 +312,8 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
     if variant != "gnss" and missing:
         raise ConfigError(f"the log carries no datasheet figures for {', '.join(missing)}; "
                           "give them in a profile with --config FILE.toml (see README)")
+    if "code_multipath_sigma_m" in values and "code_multipath_from_log" not in values:
+        values["code_multipath_from_log"] = False  # the user's figure wins over the estimate
     if systems is not None:
         values["systems"] = parse_systems(systems)
     if elev_mask_deg is not None:

@@ -244,12 +244,19 @@ def run_filter(log: FlightLog, config: FilterConfig,
     iono_frac = config.gnss.iono_frac
     pr_iono = np.ascontiguousarray(np.nan_to_num(tab.iono_m[pr.row]), dtype=np.float64)
     pr_eph = np.ascontiguousarray(tab.eph_row[pr.row], dtype=np.int64)
+    share = config.iono_common_share
     pr_slow2 = np.maximum(pr.sigma_m ** 2 - gn.white_sigma_m[pr.row] ** 2
-                          - (iono_frac * pr_iono) ** 2, 0.0)
+                          - share * (iono_frac * pr_iono) ** 2, 0.0)
     pr_slow2 = np.ascontiguousarray(np.nan_to_num(pr_slow2), dtype=np.float64)
+    sig_mp, mp_source, mp_c = config.code_multipath_sigma_m, "profile", math.nan
+    if config.code_multipath_from_log:
+        est, mp_c, _ = rb.multipath_from_log(
+            tab.t_rx_s, tab.pr_m - tab.cp_cyc * tab.lam_m, rb.carrier_tracks(tab.prev, tab.slip),
+            gn.white_sigma_m, config.code_multipath_tau_s)
+        if math.isfinite(est):
+            sig_mp, mp_source = est, "log (code minus carrier)"
     bpar = np.array([config.iono_residual_tau_s, config.orbit_error_tau_s,
-                     config.code_multipath_tau_s, iono_frac ** 2,
-                     config.code_multipath_sigma_m ** 2])
+                     config.code_multipath_tau_s, share * iono_frac ** 2, sig_mp ** 2])
     bs2 = np.zeros(nb)
     bs2[0] = bpar[3]
     bnom = np.zeros(nb)
@@ -497,8 +504,9 @@ def run_filter(log: FlightLog, config: FilterConfig,
             "outages_s": [list(o) for o in outages],
             "pseudorange_errors": {
                 "model": "range-bias states", "slots": k_slots,
-                "iono_scale_sigma": iono_frac, "iono_residual_tau_s": bpar[0],
-                "orbit_error_tau_s": bpar[1], "code_multipath_sigma_m": math.sqrt(bpar[4]),
+                "iono_scale_sigma": math.sqrt(bpar[3]), "iono_common_share": share, "iono_residual_tau_s": bpar[0],
+                "orbit_error_tau_s": bpar[1], "code_multipath_sigma_m": sig_mp,
+                "code_multipath_source": mp_source, "code_white_excess_m2": mp_c,
                 "code_multipath_tau_s": bpar[2],
                 "iono_scale_at_end": float(bnom[0]),
                 "iono_scale_sigma_at_end": math.sqrt(max(P[ob, ob], 0.0))},

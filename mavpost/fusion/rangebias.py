@@ -16,22 +16,25 @@ Klobuchar ionosphere I_s, Saastamoinen troposphere, Sagnac), still carries
   antenna's multipath keeps for minutes);
 * b_s — the slowly varying **model error** of that satellite: broadcast orbit and clock
   (signal-in-space range error) and residual troposphere, σ_b from the GNSS layer's σ
-  model (:func:`mavpost.gnss.corrected.code_sigma_m`: its σ² minus the white and the
-  ionosphere parts, i.e. the SISRE/URA term and ``tropo_frac`` · T), first-order
+  model (:func:`mavpost.gnss.corrected.code_sigma_m`: its σ² minus the white part and
+  the common share of the ionosphere's, i.e. the SISRE/URA term, ``tropo_frac`` · T and
+  the satellite's own share of the residual ionosphere, below), first-order
   Gauss–Markov with τ_b = ``filter.orbit_error_tau_s`` [7200 s]: GPS broadcast
   ephemerides are uploaded every 2 hours and fitted over 4 (IS-GPS-200, fit interval
   flag 0), so their error changes over hours, not seconds;
 * α I_s — the **residual ionosphere**, one state common to all satellites: the error of
   the Klobuchar model as a relative scale α of its own slant delay I_s (the model's
   geometry — obliquity and pierce point — is right to first order, its amplitude is
-  not), σ_α = the layer's ``iono_frac`` (0.5: Klobuchar removes about half of the
-  delay, RMS; Klobuchar 1987, IEEE TAES 23(3)), Gauss–Markov with
+  not), of the layer's ``iono_frac`` (0.5: Klobuchar removes about half of the
+  delay, RMS; Klobuchar 1987, IEEE TAES 23(3)) the common share below, Gauss–Markov with
   τ_α = ``filter.iono_residual_tau_s`` [1800 s] (residual ionosphere errors are
   correlated over about half an hour, the figure GNSS/INS texts use for them, e.g.
   Groves 2013, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
   Systems*, 2nd ed., ch. 9).  It is common because
-  one receiver sees one ionosphere; what is not common (the model's local errors per
-  pierce point) is smaller and left in b_s's envelope.
+  one receiver sees one ionosphere; what is not common (the model's errors that differ
+  between pierce points) is each satellite's own: the residual variance (iono_frac I_s)²
+  is split, ``filter.iono_common_share`` [0.5] of it on α (σ_α² = share · iono_frac²),
+  the rest added to b_s.
 
 **States.**  After the filter states and the TDCP clone (:mod:`mavpost.fusion.states`)
 come 1 + 2K states: α, then b of K satellite slots, then m of the same slots.  A slot
@@ -203,4 +206,95 @@ def rows_into(H: np.ndarray, ob: int, k_slots: int, slot: np.ndarray, iono: np.n
         zh[j] += bnom[0] * iono[j] + bnom[1 + k] + bnom[1 + k_slots + k]
 
 
-__all__ = ["NPAR", "assign_slots", "decay", "n_bias", "prepare_rows", "reset", "rows_into"]
+def carrier_tracks(prev: IntArray, slip: npt.ArrayLike) -> IntArray:
+    """(M,) track number of each row of a corrected table: a row continues the track of
+    ``prev`` (the same satellite's row at the previous epoch, −1: none) unless its carrier
+    slipped (``slip`` ≠ 0)."""
+    prev = np.asarray(prev, dtype=np.int64)
+    sl = np.asarray(slip) != 0
+    out = np.empty(prev.size, dtype=np.int64)
+    nt = 0
+    for i in range(prev.size):  # rows are in epoch order: prev[i] < i
+        p = prev[i]
+        if p >= 0 and not sl[i]:
+            out[i] = out[p]
+        else:
+            out[i] = nt
+            nt += 1
+    return out
+
+
+def multipath_from_log(t_s: FloatArray, cmc_m: FloatArray, track: IntArray,
+                       white_sigma_m: FloatArray, tau_s: float
+                       ) -> tuple[float, float, int]:
+    """The code multipath σ of a log from its code-minus-carrier (CMC), m.
+
+    CMC = P − λΦ = (code multipath + white code noise) − (phase terms, mm) + 2I + N λ:
+    along one carrier track the ambiguity is constant and the ionosphere changes by
+    centimetres per minute, so its structure function over a lag L,
+
+        D(L)/2 = E[(CMC(t+L) − CMC(t))²]/2 = σ_w² + σ_mp² (1 − exp(−L/τ)),
+
+    separates the white noise (present at every lag; the datasheet's σ_w of each pair
+    is subtracted, a constant c is left free for its error) from the Gauss–Markov
+    multipath of correlation time τ.  Fitted by least squares over lags from one epoch
+    to 3τ, each lag weighted by its number of pairs; differences beyond 8 robust σ of
+    their lag (code outliers; differences scaled by their pairs' white σ) are left out.
+
+    Args:
+        t_s: (M,) row times; cmc_m: (M,) P − λΦ (NaN: missing); track: (M,) carrier
+            track (:func:`carrier_tracks`); white_sigma_m: (M,) datasheet white σ.
+        tau_s: the multipath correlation time, s.
+    Returns:
+        (σ_mp, c, pairs): the multipath σ (NaN when fewer than 200 pairs reach
+        lags ≥ τ), the white-noise excess c (m², may be negative) and the number of
+        pairs used.
+    """
+    ok = np.isfinite(cmc_m) & np.isfinite(white_sigma_m) & np.isfinite(t_s)
+    idx = np.flatnonzero(ok)
+    if idx.size < 10:
+        return math.nan, math.nan, 0
+    dt = float(np.median(np.diff(np.unique(np.round(t_s[idx], 3)))))
+    if not dt > 0:
+        return math.nan, math.nan, 0
+    k_ep = np.round(t_s[idx] / dt).astype(np.int64)
+    key = track[idx] * (int(k_ep.max() - k_ep.min()) + 2) + (k_ep - k_ep.min())
+    order = np.argsort(key, kind="stable")
+    key_s, row_s = key[order], idx[order]
+    lags = np.unique(np.round(np.r_[1, 2, 4, 8, np.geomspace(max(dt, 0.5), 3 * tau_s, 12)
+                                    / dt]).astype(np.int64))
+    rows_a, rows_y, rows_w = [], [], []
+    n_pairs = 0
+    n_long = 0
+    for lag in lags[lags >= 1]:
+        j = np.searchsorted(key_s, key_s + lag)
+        hit = (j < key_s.size)
+        hit[hit] &= key_s[j[hit]] == key_s[hit] + lag
+        a, b = row_s[hit], row_s[j[hit]]
+        if a.size < 20:
+            continue
+        d = cmc_m[b] - cmc_m[a]
+        zn = d / np.sqrt(white_sigma_m[a] ** 2 + white_sigma_m[b] ** 2)
+        med = float(np.median(zn))
+        mad = 1.4826 * float(np.median(np.abs(zn - med)))
+        keep = np.abs(zn - med) <= 8.0 * max(mad, 1e-3)
+        d, a, b = d[keep], a[keep], b[keep]
+        y = 0.5 * float(np.mean(d * d)) - 0.5 * float(np.mean(white_sigma_m[a] ** 2
+                                                              + white_sigma_m[b] ** 2))
+        L = lag * dt
+        rows_a.append([1.0, 1.0 - math.exp(-L / tau_s)])
+        rows_y.append(y)
+        rows_w.append(float(d.size))
+        n_pairs += d.size
+        if L >= tau_s:
+            n_long += d.size
+    if len(rows_y) < 3 or n_long < 200:
+        return math.nan, math.nan, n_pairs
+    A = np.asarray(rows_a)
+    w = np.sqrt(np.asarray(rows_w))
+    sol = np.linalg.lstsq(A * w[:, None], np.asarray(rows_y) * w, rcond=None)[0]
+    return math.sqrt(max(float(sol[1]), 0.0)), float(sol[0]), n_pairs
+
+
+__all__ = ["NPAR", "assign_slots", "carrier_tracks", "decay", "multipath_from_log", "n_bias",
+           "prepare_rows", "reset", "rows_into"]

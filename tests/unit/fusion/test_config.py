@@ -54,3 +54,25 @@ def test_missing_datasheet_figures_are_named() -> None:
         load_config("tdcp20", specs)
     with pytest.raises(ConfigError, match="not known"):
         load_config("eskf", SPECS)
+
+
+def test_range_bias_keys(tmp_path: Path) -> None:
+    c = load_config("tdcp20", SPECS)
+    assert c.code_multipath_from_log and c.orbit_error_tau_s == 7200.0
+    assert c.iono_residual_tau_s == 1800.0 and c.iono_common_share == 0.5
+    p = tmp_path / "f.toml"
+    # giving the multipath σ means using it: the log's estimate is then not taken
+    p.write_text("[filter]\ncode_multipath_sigma_m = 2.0\niono_residual_tau_s = 900\n")
+    c = load_config("tdcp20", SPECS, p)
+    assert not c.code_multipath_from_log and c.iono_residual_tau_s == 900.0
+    p.write_text("[filter]\ncode_multipath_sigma_m = 2.0\ncode_multipath_from_log = true\n")
+    assert load_config("tdcp20", SPECS, p).code_multipath_from_log
+    p.write_text("[filter]\ncode_multipath_from_log = 1\n")
+    with pytest.raises(ConfigError, match="true or false"):
+        load_config("tdcp20", SPECS, p)
+    p.write_text("[filter]\niono_common_share = 1.5\n")
+    with pytest.raises(ConfigError, match="between 0 and 1"):
+        load_config("tdcp20", SPECS, p)
+    p.write_text("[filter]\norbit_error_tau_s = 0\n")
+    with pytest.raises(ConfigError, match="positive number of seconds"):
+        load_config("tdcp20", SPECS, p)

@@ -141,3 +141,37 @@ def test_pseudorange_row_of_the_block_by_finite_differences() -> None:
         fd = (z(x0 + d) - z(x0 - d)) / 2e-3
         assert math.isclose(H[0, ob + i], fd, abs_tol=1e-6)
     assert H[0, ob] == 4.2 and H[0, ob + 1 + 1] == 1.0 and H[0, ob + 1 + k + 1] == 1.0
+
+
+def test_multipath_sigma_is_recovered_from_code_minus_carrier() -> None:
+    # 6 tracks of 400 s at 4 Hz: CMC = ambiguity + GM multipath (σ 1.5 m, τ 30 s) +
+    # white code noise (σ 0.8–1.6 m, known) + a slow ionosphere ramp (2I, 1 cm/s)
+    rng = np.random.default_rng(21)
+    dt, n, sig, tau = 0.25, 1600, 1.5, 30.0
+    t_all, cmc_all, tr_all, w_all = [], [], [], []
+    ph = math.exp(-dt / tau)
+    for k in range(6):
+        mp = np.empty(n)
+        mp[0] = rng.normal() * sig
+        for i in range(1, n):
+            mp[i] = ph * mp[i - 1] + rng.normal() * sig * math.sqrt(1 - ph * ph)
+        w = np.full(n, 0.8 + 0.16 * k)
+        t = 1000.0 + dt * np.arange(n)
+        cmc_all.append(rng.integers(-1e6, 1e6) * 0.19 + mp + rng.normal(size=n) * w
+                       + 0.01 * (t - t[0]))
+        t_all.append(t)
+        tr_all.append(np.full(n, k))
+        w_all.append(w)
+    cmc = np.concatenate(cmc_all)
+    cmc[17] += 50.0  # a code outlier does not spoil it
+    s, c, pairs = rb.multipath_from_log(np.concatenate(t_all), cmc, np.concatenate(tr_all),
+                                        np.concatenate(w_all), tau)
+    assert pairs > 10000
+    assert abs(s - sig) < 0.25 * sig  # 6 tracks of ~13 τ each: a few % to 20 % scatter
+    assert abs(c) < 0.3
+
+
+def test_tracks_break_at_slips_and_new_satellites() -> None:
+    prev = np.array([-1, -1, 0, 1, 2, -1, 4], dtype=np.int64)
+    slip = np.array([0, 0, 0, 1, 0, 0, 0])
+    assert rb.carrier_tracks(prev, slip).tolist() == [0, 1, 0, 2, 0, 3, 0]
