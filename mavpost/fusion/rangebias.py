@@ -286,7 +286,7 @@ def multipath_from_log(t_s: FloatArray, cmc_m: FloatArray, track: IntArray,
         rows_y.append(y)
         rows_w.append(float(d.size))
         n_pairs += d.size
-        if L >= tau_s:
+        if tau_s <= L:
             n_long += d.size
     if len(rows_y) < 3 or n_long < 200:
         return math.nan, math.nan, n_pairs
