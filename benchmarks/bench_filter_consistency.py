@@ -20,11 +20,17 @@ read here only), and reports
   measurements table's ``innovation``² / ``innovation_var``, finite rows), per kind
   (``pr``, ``tdcp``, ``doppler``): share inside [χ²₀.₀₂₅(1), χ²₀.₉₇₅(1)] =
   [0.00098, 5.02], mean (1 when consistent) and the share above the band.  The
-  pseudorange's R is inflated by the filter (2τ/Δt, time-correlated code errors
-  treated as white), so its NIS is expected to be small; see RESULTS.md.
+  pseudorange's time-correlated errors are filter states
+  (:mod:`mavpost.fusion.rangebias`), so its NIS should be χ²(1) too.
+* the velocity and position RMS against the truth over all flights.
+
+A variant may carry filter-key overrides, ``tdcp20@code_multipath_tau_s=10``: the
+sensitivity to the correlation times is shown that way (``--section`` writes it into
+its own part of RESULTS.md), on the same flights when ``--flights DIR`` keeps them.
 
     python benchmarks/bench_filter_consistency.py [--seeds 10] [--jobs 2]
-        [--variants tdcp20,tdcp17] [--full] [--write]
+        [--variants tdcp20,tdcp17] [--full] [--flights DIR] [--cache DIR]
+        [--section NAME] [--write]
 
 Runs each seed in its own process (``--jobs``); the machine is shared, so the time is
 indicative only.
@@ -188,6 +194,9 @@ def main() -> None:
                     help="folder keeping each seed's counts (a rerun skips seeds done)")
     ap.add_argument("--flights", type=Path, default=None,
                     help="folder keeping the simulated flights (a rerun reads them back)")
+    ap.add_argument("--section", default="filter-consistency",
+                    help="RESULTS.md section to write (e.g. filter-consistency-tau for a "
+                         "sensitivity run)")
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     variants = tuple(args.variants.split(","))
@@ -247,16 +256,26 @@ def main() -> None:
             nis_lines.append(f"| {v} | {kind} | {n} | {_pct(a['in'], n)} | "
                              f"{_pct(a['lo'], n)} | {_pct(a['hi'], n)} | "
                              f"{a['sum'] / n:.3f} |")
+    err_lines = ["| variant | velocity RMS N / E / D m/s | position RMS N / E / D m |",
+                 "|---|---|---|"]
+    for v in variants:
+        ne = sum(r[v]["n_err"] for r in recs)
+        vr = np.sqrt(np.sum([r[v]["vel_ss"] for r in recs], axis=0) / ne)
+        pr = np.sqrt(np.sum([r[v]["pos_ss"] for r in recs], axis=0) / ne)
+        err_lines.append(f"| {v} | " + " / ".join(f"{x:.3f}" for x in vr) + " | "
+                         + " / ".join(f"{x:.2f}" for x in pr) + " |")
     run_s = {v: float(np.mean([r[v]["t_run_s"] for r in recs])) for v in variants}
     t_sim = float(np.mean([r["t_sim_s"] for r in recs]))
     text = "\n".join([
-        "<!-- filter-consistency:start -->",
+        f"<!-- {args.section}:start -->",
         "## Forward filter consistency over simulated flights "
         "(`benchmarks/bench_filter_consistency.py`)", "",
         f"Machine: {machine()}.  ",
         f"Command: `python benchmarks/bench_filter_consistency.py --seeds {args.seeds} "
         f"--first-seed {args.first_seed} --jobs {args.jobs} --variants {args.variants}"
-        f"{' --full' if args.full else ''} --write`.  {len(recs)} flights, seeds "
+        f"{' --full' if args.full else ''}"
+        f"{'' if args.section == 'filter-consistency' else ' --section ' + args.section}"
+        " --write`.  {len(recs)} flights, seeds "
         f"{seeds[0]}–{seeds[-1]}, {dur:.0f} s each "
         f"({PROFILE_WORDS[args.full]}); "
         "the filter on the log's datasheet figures; errors against truth.npz at 10 Hz "
@@ -267,11 +286,11 @@ def main() -> None:
         + ", ".join(f"{v} {t:.1f} s" for v, t in run_s.items())
         + f" (this invocation {wall / 60:.1f} min wall; seeds in --cache are not rerun).",
         "",
-        *nees_lines, "", *nis_lines, "<!-- filter-consistency:end -->"])
+        *nees_lines, "", *nis_lines, "", "Errors against the truth over all flights "
+        "(same epochs as the NEES):", "", *err_lines, f"<!-- {args.section}:end -->"])
     print(text)
     if args.write:
-        write_section("<!-- filter-consistency:start -->", "<!-- filter-consistency:end -->",
-                      text)
+        write_section(f"<!-- {args.section}:start -->", f"<!-- {args.section}:end -->", text)
 
 
 if __name__ == "__main__":

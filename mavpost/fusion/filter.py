@@ -340,6 +340,8 @@ def run_filter(log: FlightLog, config: FilterConfig,
     if layout.gyro_drift:
         sig0[GDRIFT] = sig_sens0[GDRIFT]
     P[:n, :n] = np.diag(sig0 ** 2)
+    if static:
+        level_correlation(P, C0)
     P[ob, ob] = bs2[0]
 
     # --- outputs ------------------------------------------------------------------
@@ -437,6 +439,12 @@ def run_filter(log: FlightLog, config: FilterConfig,
                 lat, lon, _ = (float(a) for a in lla_from_ecef(gi.r_e[ge]))
                 r_b = gi.r_e[ge] - C_ne_of(lat, lon).T @ (Cn @ lever)
                 x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b)]
+                # keep what the static period taught about tilt and sensor biases (their
+                # correlation included), the tilt turned with the heading; the rest anew
+                keep = np.r_[6, 7, 9:15, 17:n].astype(np.int64)
+                Rh = np.eye(n)
+                Rh[6:8, 6:8] = R[0:2, 0:2]
+                P_keep = (Rh @ P[:n, :n] @ Rh.T)[np.ix_(keep, keep)]
                 P[:n, :] = 0.0
                 P[:, :n] = 0.0
                 sig_r = sig0.copy()
@@ -448,6 +456,9 @@ def run_filter(log: FlightLog, config: FilterConfig,
                 sig_r[BG] = sig_last[9:12]
                 sig_r[BA] = sig_last[12:15]
                 P[:n, :n] = np.diag(sig_r ** 2)
+                P[np.ix_(keep, keep)] = P_keep
+                P[6, 6] += 1e-4
+                P[7, 7] += 1e-4
                 yaw_free = True
                 coasting = False
                 clone_epoch = -10
@@ -574,6 +585,25 @@ def _nominal(x_nav: FloatArray, sens: FloatArray, lever: FloatArray, t_e: float,
         for j in range(3):
             r_a[i] += Cne[j, i] * (x_nav[3 + j] * dt_x + l_n[j])
     return dt_x
+
+
+def level_correlation(P: FloatArray, C_nb: FloatArray) -> None:
+    """Tilt errors of a levelling are the accelerometer bias errors over g.
+
+    At rest the levelled attitude makes the measured specific force consistent, so
+    δv̇ = −[f_n×] δψ − Ĉ δb_a = 0 with f_n = (0, 0, −g): δψ_N = (Ĉ δb_a)_E / g,
+    δψ_E = −(Ĉ δb_a)_N / g.  P's tilt block and its cross-covariance with the
+    accelerometer bias (its block of P as set) are set accordingly, so that aiding at
+    rest, which sees only the sum, does not shrink either.
+    """
+    g = 9.81
+    M = np.zeros((2, 3))
+    M[0] = C_nb[1] / g
+    M[1] = -C_nb[0] / g
+    Sb = P[BA, BA]
+    P[6:8, 6:8] = M @ Sb @ M.T
+    P[6:8, BA] = M @ Sb
+    P[BA, 6:8] = (M @ Sb).T
 
 
 @njit(cache=True)

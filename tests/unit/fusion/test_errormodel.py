@@ -199,3 +199,31 @@ def test_covariance_over_the_gnss_interval_matches_per_sample_in_a_60_degree_tur
     assert corr.max() < bound
     # the chained transition is the product of the per-sample ones to the same order
     assert np.abs(phib - phis).max() <= bound * np.abs(phis - np.eye(n)).max()
+
+
+def test_levelling_tilt_is_correlated_with_the_accelerometer_bias_so_rest_does_not_shrink_it(
+) -> None:
+    # at rest the filter sees δv̇ = −[f_n×] δψ − Ĉ δb_a = 0: after levelling that sum is
+    # zero by construction, so a zero-velocity-rate observation of it carries nothing
+    from mavpost.fusion.filter import level_correlation
+    from mavpost.fusion.kalman import innovation_variance, joseph_update
+    from mavpost.ins import strapdown as sd
+
+    C = C_from_euler(0.03, -0.02, 0.0)
+    n = 17
+    P = np.diag(np.r_[np.ones(6), np.full(3, 1e-2), np.full(3, 1e-6), np.full(3, 0.2 ** 2),
+                      1.0, 1.0])
+    level_correlation(P, C)
+    assert np.isclose(np.sqrt(P[6, 6]), 0.2 / 9.81, rtol=1e-2)
+    F = np.zeros((n, n))
+    fill_F(sd.NavState.from_euler(0.0, 0.9, 0.2, 100.0, [0, 0, 0], 0.03, -0.02, 0.0)
+           .to_array(), C.T @ np.array([0.0, 0.0, -9.81]), n, F)
+    before = np.diag(P).copy()
+    u = np.zeros(n)
+    for i in (3, 4):  # the horizontal velocity-rate rows of F
+        h = F[i].copy()
+        h[0:6] = 0.0
+        s = innovation_variance(P, h, 1e-8, u)
+        joseph_update(P, np.zeros(n), h, 0.0, 1e-8, s, u)
+    np.testing.assert_allclose(np.diag(P)[6:8], before[6:8], rtol=1e-3)
+    np.testing.assert_allclose(np.diag(P)[12:15], before[12:15], rtol=1e-3)
