@@ -75,13 +75,34 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def _gain(P_post: FloatArray, A: FloatArray, P_prior_next: FloatArray) -> FloatArray:
-    """G = P⁺ Aᵀ (P⁻)⁻¹ by a Cholesky solve (least squares if P⁻ is singular)."""
-    rhs = A @ P_post  # (P⁻)⁻¹ A P⁺ = Gᵀ since both covariances are symmetric
-    try:
-        c = scipy.linalg.cho_factor(P_prior_next, check_finite=False)
-        return np.asarray(scipy.linalg.cho_solve(c, rhs, check_finite=False).T)
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
-        return np.asarray(np.linalg.lstsq(P_prior_next, rhs, rcond=1e-12)[0].T)
+    """G = P⁺ Aᵀ (P⁻)⁻¹, solved on the states P⁻ gives a variance (a state held at zero —
+    a range-bias slot not yet used, the yaw before the heading — has a zero row and
+    column and gets no gain), in units of each state's σ (P⁻ spans 1e-11 for a gyro bias
+    to 1e3 for the clock, and a position and its clone differ by little more than the
+    interval's process noise): Cholesky of the correlation matrix (with 1e-9 added to
+    its unit diagonal when rounding has left it just short of definite), else its
+    eigen-decomposition with eigenvalues below 1e-12 of the largest left out."""
+    d = np.diag(P_prior_next)
+    act = np.flatnonzero(d > 0.0)
+    G = np.zeros_like(P_post)
+    if act.size == 0:
+        return G
+    s = np.sqrt(d[act])
+    rhs = (A @ P_post)[act] / s[:, None]  # (P⁻)⁻¹ A P⁺ = Gᵀ: both covariances symmetric
+    Pn = P_prior_next[np.ix_(act, act)] / np.outer(s, s)
+    for jitter in (0.0, 1e-9):  # rounding leaves P⁻ a few 1e-10 short of definite
+        try:
+            c = scipy.linalg.cho_factor(Pn + jitter * np.eye(act.size), check_finite=False)
+            X = scipy.linalg.cho_solve(c, rhs, check_finite=False)
+            break
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+            continue
+    else:
+        w, V = np.linalg.eigh(0.5 * (Pn + Pn.T))
+        keep = w > 1e-12 * w.max()
+        X = V[:, keep] @ ((V[:, keep].T @ rhs) / w[keep][:, None])
+    G[:, act] = (X / s[:, None]).T
+    return G
 
 
 def smooth_errors(store: ForwardStore) -> tuple[FloatArray, FloatArray, FloatArray]:
