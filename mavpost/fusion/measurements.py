@@ -181,6 +181,16 @@ def _dipole_angle(k: np.ndarray, xs: np.ndarray, ys: np.ndarray, xr: np.ndarray,
 
 
 @njit(cache=True)
+def _line_of_sight(r_a: np.ndarray, r_s: np.ndarray, k: np.ndarray) -> None:
+    """k ← the unit vector satellite → receiver."""
+    for i in range(3):
+        k[i] = r_a[i] - r_s[i]
+    nk = math.sqrt(k[0] ** 2 + k[1] ** 2 + k[2] ** 2)
+    for i in range(3):
+        k[i] /= nk
+
+
+@njit(cache=True)
 def windup_change_rows(r_a0: np.ndarray, C_ea0: np.ndarray, r_a1: np.ndarray,
                        C_ea1: np.ndarray, r_s0: np.ndarray, x_s0: np.ndarray,
                        y_s0: np.ndarray, r_s1: np.ndarray, x_s1: np.ndarray,
@@ -201,17 +211,9 @@ def windup_change_rows(r_a0: np.ndarray, C_ea0: np.ndarray, r_a1: np.ndarray,
     xr0, yr0 = C_ea0[:, 0].copy(), C_ea0[:, 1].copy()
     xr1, yr1 = C_ea1[:, 0].copy(), C_ea1[:, 1].copy()
     for j in range(S):
-        for i in range(3):
-            k[i] = r_a0[i] - r_s0[j, i]
-        nk = math.sqrt(k[0] ** 2 + k[1] ** 2 + k[2] ** 2)
-        for i in range(3):
-            k[i] /= nk
+        _line_of_sight(r_a0, r_s0[j], k)
         a0 = _dipole_angle(k, x_s0[j], y_s0[j], xr0, yr0)
-        for i in range(3):
-            k[i] = r_a1[i] - r_s1[j, i]
-        nk = math.sqrt(k[0] ** 2 + k[1] ** 2 + k[2] ** 2)
-        for i in range(3):
-            k[i] /= nk
+        _line_of_sight(r_a1, r_s1[j], k)
         a1 = _dipole_angle(k, x_s1[j], y_s1[j], xr1, yr1)
         d = (a1 - a0) / (2.0 * math.pi)
         out[j] = d - math.ceil(d - 0.5)
