@@ -79,8 +79,9 @@ def _gain(P_post: FloatArray, A: FloatArray, P_prior_next: FloatArray) -> FloatA
     a range-bias slot not yet used, the yaw before the heading — has a zero row and
     column and gets no gain), in units of each state's σ (P⁻ spans 1e-11 for a gyro bias
     to 1e3 for the clock, and a position and its clone differ by little more than the
-    interval's process noise): Cholesky of the correlation matrix (with 1e-9 added to
-    its unit diagonal when rounding has left it just short of definite), else its
+    interval's process noise): Cholesky of the correlation matrix (with 1e-8 added to
+    its unit diagonal, then 1e-7, when rounding has left it just short of definite: a
+    position and its clone differ by a variance near 1e-9 of theirs), else its
     eigen-decomposition with eigenvalues below 1e-12 of the largest left out."""
     d = np.diag(P_prior_next)
     act = np.flatnonzero(d > 0.0)
@@ -90,7 +91,7 @@ def _gain(P_post: FloatArray, A: FloatArray, P_prior_next: FloatArray) -> FloatA
     s = np.sqrt(d[act])
     rhs = (A @ P_post)[act] / s[:, None]  # (P⁻)⁻¹ A P⁺ = Gᵀ: both covariances symmetric
     Pn = P_prior_next[np.ix_(act, act)] / np.outer(s, s)
-    for jitter in (0.0, 1e-9):  # rounding leaves P⁻ a few 1e-10 short of definite
+    for jitter in (0.0, 1e-8, 1e-7):  # rounding leaves P⁻ a few 1e-9 short of definite
         try:
             c = scipy.linalg.cho_factor(Pn + jitter * np.eye(act.size), check_finite=False)
             X = scipy.linalg.cho_solve(c, rhs, check_finite=False)
