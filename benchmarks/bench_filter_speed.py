@@ -96,8 +96,8 @@ def main() -> None:
 
     def run_core() -> tuple[float, int]:
         P = np.eye(m) * 1e-2
-        P[nst:, :] = P[CLONE_IDX, :]
-        P[:, nst:] = P[:, CLONE_IDX]
+        P[nst:ob, :] = P[CLONE_IDX, :]
+        P[:, nst:ob] = P[:, CLONE_IDX]
         x, sens = x0.copy(), np.zeros(11)
         dx, uu, clone, w_b = np.zeros(m), np.zeros(m), np.zeros(NCLONE_F), np.zeros(3)
         rec_i = np.zeros((cap, 5), dtype=np.int64)
