@@ -20,11 +20,17 @@ read here only), and reports
   measurements table's ``innovation``² / ``innovation_var``, finite rows), per kind
   (``pr``, ``tdcp``, ``doppler``): share inside [χ²₀.₀₂₅(1), χ²₀.₉₇₅(1)] =
   [0.00098, 5.02], mean (1 when consistent) and the share above the band.  The
-  pseudorange's R is inflated by the filter (2τ/Δt, time-correlated code errors
-  treated as white), so its NIS is expected to be small; see RESULTS.md.
+  pseudorange's time-correlated errors are filter states
+  (:mod:`mavpost.fusion.rangebias`), so its NIS should be χ²(1) too.
+* the velocity and position RMS against the truth over all flights.
+
+A variant may carry filter-key overrides, ``tdcp20@code_multipath_tau_s=10``: the
+sensitivity to the correlation times is shown that way (``--section`` writes it into
+its own part of RESULTS.md), on the same flights when ``--flights DIR`` keeps them.
 
     python benchmarks/bench_filter_consistency.py [--seeds 10] [--jobs 2]
-        [--variants tdcp20,tdcp17] [--full] [--write]
+        [--variants tdcp20,tdcp17] [--full] [--flights DIR] [--cache DIR]
+        [--section NAME] [--write]
 
 Runs each seed in its own process (``--jobs``); the machine is shared, so the time is
 indicative only.
@@ -87,25 +93,56 @@ def _stats_nis(m: Any, kind: str) -> dict[str, Any]:
             "sum": float(np.sum(nis)), "used": int(k["used"].sum()), "rows": len(k)}
 
 
-def one_seed(seed: int, variants: tuple[str, ...], full: bool) -> dict[str, Any]:
-    """Simulate one flight, run the variants, return NEES/NIS counts per variant."""
+def _flight(seed: int, full: bool, keep: Path | None) -> tuple[Any, dict[str, Any], float]:
+    """The simulated flight of a seed as a log read back from its files, its truth and
+    the simulation time (0 when taken from ``keep``, the folder keeping the flights)."""
     from mavpost.formats.registry import open_log
+    from mavpost.sim.flight import simulate_flight
+
+    def read(folder: Path) -> tuple[Any, dict[str, Any]]:
+        log = open_log([folder / "flight.mcap", folder / "flight.obs", folder / "flight.nav"])
+        return log, dict(np.load(folder / "truth.npz"))
+
+    if keep is not None:
+        folder = keep / f"{seed}_{'full' if full else 'short'}"
+        if (folder / "done").exists():
+            log, z = read(folder)
+            return log, z, 0.0
+        t = time.perf_counter()
+        simulate_flight(_sim_config(full), seed, folder, progress=False)
+        t_sim = time.perf_counter() - t
+        (folder / "done").write_text("")
+        log, z = read(folder)
+        return log, z, t_sim
+    with tempfile.TemporaryDirectory(prefix=f"consistency{seed}_") as tmp:
+        t = time.perf_counter()
+        simulate_flight(_sim_config(full), seed, Path(tmp), progress=False)
+        t_sim = time.perf_counter() - t
+        log, z = read(Path(tmp))
+    return log, z, t_sim
+
+
+def one_seed(seed: int, variants: tuple[str, ...], full: bool, keep: Path | None = None,
+             overrides: tuple[tuple[str, float], ...] = ()) -> dict[str, Any]:
+    """Simulate one flight (or take it from ``keep``), run the variants (each a name,
+    optionally ``name@key=value,...`` with filter-key overrides), return NEES/NIS counts
+    and the error RMS per variant."""
+    from dataclasses import replace
+
     from mavpost.fusion.config import load_config
     from mavpost.fusion.filter import run_filter
-    from mavpost.sim.flight import simulate_flight
     from tests.flights import truth_errors
 
     out: dict[str, Any] = {"seed": seed}
-    with tempfile.TemporaryDirectory(prefix=f"consistency{seed}_") as tmp:
-        t = time.perf_counter()
-        p = simulate_flight(_sim_config(full), seed, Path(tmp) / "f", progress=False)
-        out["t_sim_s"] = time.perf_counter() - t
-        log = open_log([p.mcap, p.obs, p.nav])
-        z = dict(np.load(p.truth_npz))
+    log, z, out["t_sim_s"] = _flight(seed, full, keep)
     out["duration_s"] = float(z["traj_t_gps_s"][-1] - z["traj_t_gps_s"][0])
     for v in variants:
         t = time.perf_counter()
-        res = run_filter(log, load_config(v, log.meta.sensor_specs))
+        name, _, extra = v.partition("@")
+        kw = dict(overrides)
+        kw.update({a.split("=")[0]: float(a.split("=")[1]) for a in extra.split(",") if a})
+        cfg = replace(load_config(name, log.meta.sensor_specs), **kw)
+        res = run_filter(log, cfg)
         t_run = time.perf_counter() - t
         tab = res.solution.table
         t_from = float(res.config["t_heading_valid_gps_s"]) - float(z["traj_t_gps_s"][0])
@@ -118,7 +155,10 @@ def one_seed(seed: int, variants: tuple[str, ...], full: bool) -> dict[str, Any]
         vs = tab[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()[j[ok]]
         s = {"att": (np.radians(e["att_deg"]), np.radians(e["att_sigma_deg"])),
              "vel": (e["vel"], vs), "pos": (e["pos"], e["pos_sigma"])}
-        rec: dict[str, Any] = {"t_run_s": t_run}
+        rec: dict[str, Any] = {"t_run_s": t_run,
+                               "pos_ss": np.sum(e["pos"] ** 2, axis=0).tolist(),
+                               "vel_ss": np.sum(e["vel"] ** 2, axis=0).tolist(),
+                               "n_err": len(e["pos"])}
         for b in BLOCKS:
             rec[b] = _stats_nees(*s[b])
         for kind in ("pr", "tdcp", "doppler"):
@@ -152,6 +192,11 @@ def main() -> None:
                     help="the sample flight's 14-minute profile instead of the 5.5-minute one")
     ap.add_argument("--cache", type=Path, default=None,
                     help="folder keeping each seed's counts (a rerun skips seeds done)")
+    ap.add_argument("--flights", type=Path, default=None,
+                    help="folder keeping the simulated flights (a rerun reads them back)")
+    ap.add_argument("--section", default="filter-consistency",
+                    help="RESULTS.md section to write (e.g. filter-consistency-tau for a "
+                         "sensitivity run)")
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     variants = tuple(args.variants.split(","))
@@ -172,7 +217,7 @@ def main() -> None:
     if args.cache is not None:
         args.cache.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-        futs = [ex.submit(one_seed, s, variants, args.full) for s in todo]
+        futs = [ex.submit(one_seed, s, variants, args.full, args.flights) for s in todo]
         for f in futs:
             r = f.result()
             c = cached(r["seed"])
@@ -211,16 +256,26 @@ def main() -> None:
             nis_lines.append(f"| {v} | {kind} | {n} | {_pct(a['in'], n)} | "
                              f"{_pct(a['lo'], n)} | {_pct(a['hi'], n)} | "
                              f"{a['sum'] / n:.3f} |")
+    err_lines = ["| variant | velocity RMS N / E / D m/s | position RMS N / E / D m |",
+                 "|---|---|---|"]
+    for v in variants:
+        ne = sum(r[v]["n_err"] for r in recs)
+        vr = np.sqrt(np.sum([r[v]["vel_ss"] for r in recs], axis=0) / ne)
+        pr = np.sqrt(np.sum([r[v]["pos_ss"] for r in recs], axis=0) / ne)
+        err_lines.append(f"| {v} | " + " / ".join(f"{x:.3f}" for x in vr) + " | "
+                         + " / ".join(f"{x:.2f}" for x in pr) + " |")
     run_s = {v: float(np.mean([r[v]["t_run_s"] for r in recs])) for v in variants}
     t_sim = float(np.mean([r["t_sim_s"] for r in recs]))
     text = "\n".join([
-        "<!-- filter-consistency:start -->",
+        f"<!-- {args.section}:start -->",
         "## Forward filter consistency over simulated flights "
         "(`benchmarks/bench_filter_consistency.py`)", "",
         f"Machine: {machine()}.  ",
         f"Command: `python benchmarks/bench_filter_consistency.py --seeds {args.seeds} "
         f"--first-seed {args.first_seed} --jobs {args.jobs} --variants {args.variants}"
-        f"{' --full' if args.full else ''} --write`.  {len(recs)} flights, seeds "
+        f"{' --full' if args.full else ''}"
+        f"{'' if args.section == 'filter-consistency' else ' --section ' + args.section}"
+        " --write`.  {len(recs)} flights, seeds "
         f"{seeds[0]}–{seeds[-1]}, {dur:.0f} s each "
         f"({PROFILE_WORDS[args.full]}); "
         "the filter on the log's datasheet figures; errors against truth.npz at 10 Hz "
@@ -231,11 +286,11 @@ def main() -> None:
         + ", ".join(f"{v} {t:.1f} s" for v, t in run_s.items())
         + f" (this invocation {wall / 60:.1f} min wall; seeds in --cache are not rerun).",
         "",
-        *nees_lines, "", *nis_lines, "<!-- filter-consistency:end -->"])
+        *nees_lines, "", *nis_lines, "", "Errors against the truth over all flights "
+        "(same epochs as the NEES):", "", *err_lines, f"<!-- {args.section}:end -->"])
     print(text)
     if args.write:
-        write_section("<!-- filter-consistency:start -->", "<!-- filter-consistency:end -->",
-                      text)
+        write_section(f"<!-- {args.section}:start -->", f"<!-- {args.section}:end -->", text)
 
 
 if __name__ == "__main__":

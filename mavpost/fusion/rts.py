@@ -15,7 +15,10 @@ selection), is: y_{k+1} = A_k y_k + [w_k; 0] with
 
     A_k = [[Φ_{k+1}, 0], [S, 0]]    (the clone is taken, then the filter states move),
 
-and every measurement of epoch k+1 depends on y_{k+1} only.  P⁻ and P⁺ above are
+and every measurement of epoch k+1 depends on y_{k+1} only.  The range-bias states
+after the clone (:mod:`mavpost.fusion.rangebias`, ``store.bias_phi``) add their own
+diagonal block to A: b_{k+1} = diag(φ_{k+1}) b_k + w_b, with φ = 0 where a slot was
+reset (its new value independent of the old).  P⁻ and P⁺ above are
 exactly the covariances of y, so the textbook RTS recursion holds on it.
 
 **Closed loop.**  After each epoch the correction is fed back into the nominal
@@ -72,13 +75,35 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def _gain(P_post: FloatArray, A: FloatArray, P_prior_next: FloatArray) -> FloatArray:
-    """G = P⁺ Aᵀ (P⁻)⁻¹ by a Cholesky solve (least squares if P⁻ is singular)."""
-    rhs = A @ P_post  # (P⁻)⁻¹ A P⁺ = Gᵀ since both covariances are symmetric
-    try:
-        c = scipy.linalg.cho_factor(P_prior_next, check_finite=False)
-        return np.asarray(scipy.linalg.cho_solve(c, rhs, check_finite=False).T)
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
-        return np.asarray(np.linalg.lstsq(P_prior_next, rhs, rcond=1e-12)[0].T)
+    """G = P⁺ Aᵀ (P⁻)⁻¹, solved on the states P⁻ gives a variance (a state held at zero —
+    a range-bias slot not yet used, the yaw before the heading — has a zero row and
+    column and gets no gain), in units of each state's σ (P⁻ spans 1e-11 for a gyro bias
+    to 1e3 for the clock, and a position and its clone differ by little more than the
+    interval's process noise): Cholesky of the correlation matrix (with 1e-8 added to
+    its unit diagonal, then 1e-7, when rounding has left it just short of definite: a
+    position and its clone differ by a variance near 1e-9 of theirs), else its
+    eigen-decomposition with eigenvalues below 1e-12 of the largest left out."""
+    d = np.diag(P_prior_next)
+    act = np.flatnonzero(d > 0.0)
+    G = np.zeros_like(P_post)
+    if act.size == 0:
+        return G
+    s = np.sqrt(d[act])
+    rhs = (A @ P_post)[act] / s[:, None]  # (P⁻)⁻¹ A P⁺ = Gᵀ: both covariances symmetric
+    Pn = P_prior_next[np.ix_(act, act)] / np.outer(s, s)
+    for jitter in (0.0, 1e-8, 1e-7):  # rounding leaves P⁻ a few 1e-9 short of definite
+        try:
+            c = scipy.linalg.cho_factor(Pn + jitter * np.eye(act.size), check_finite=False)
+            X = scipy.linalg.cho_solve(c, rhs, check_finite=False)
+            break
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+            continue
+    else:
+        w, V = np.linalg.eigh(0.5 * (Pn + Pn.T))
+        keep = w > 1e-12 * w.max()
+        X = V[:, keep] @ ((V[:, keep].T @ rhs) / w[keep][:, None])
+    G[:, act] = (X / s[:, None]).T
+    return G
 
 
 def smooth_errors(store: ForwardStore) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -101,7 +126,10 @@ def smooth_errors(store: ForwardStore) -> tuple[FloatArray, FloatArray, FloatArr
         if store.segment[k + 1] != store.segment[k]:
             continue  # the covariance was reset between k and k+1: k ends a segment
         A[:n, :n] = store.phi[k + 1]
-        A[n:, :n] = S
+        A[n:n + S.shape[0], :n] = S
+        if store.bias_phi is not None:  # range-bias states: diag(φ), 0 where reset
+            nb = store.bias_phi.shape[1]
+            A[m - nb:, m - nb:] = np.diag(store.bias_phi[k + 1])
         G = _gain(store.P_post[k], A, store.P_prior[k + 1])
         e_post[k] = G @ (e_post[k + 1] + store.dx[k + 1])
         P_s[k] = store.P_post[k] + G @ (P_s[k + 1] - store.P_prior[k + 1]) @ G.T
