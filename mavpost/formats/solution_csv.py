@@ -48,6 +48,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError
 from mavpost.fileio import atomic_output, jsonable, sidecar_path
 from mavpost.formats._io import open_bytes
+from mavpost.formats.csvtext import write_csv_to
 from mavpost.formats.notes import cut_line_warning
 from mavpost.geo.time import week_tow
 from mavpost.log import NAV_SOLUTION, FlightLog, Metadata, NavSolution
@@ -132,8 +133,8 @@ def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
             "columns": _column_docs(list(out))}
     text = json.dumps(meta, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
     with atomic_output(target) as tmp, atomic_output(side) as tmp_side:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            pd.DataFrame(out).to_csv(f, index=False, na_rep="nan", lineterminator="\n")
+        with open(tmp, "wb") as f:
+            write_csv_to(f, out)
         tmp_side.write_text(text, encoding="utf-8")
     return target
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mavpost.errors import ConfigError
-from mavpost.fileio import atomic_output
+from mavpost.formats.csvtext import write_csv
 from mavpost.fusion.filter import FilterResult
 
 SUFFIXES = (".csv", ".mcap")
@@ -36,8 +36,7 @@ def write_result(path: str | Path, result: FilterResult) -> tuple[Path, Path]:
     """Write the solution and the measurement records; returns both paths."""
     p = check_output_path(path)
     mp = measurements_path(p)
-    with atomic_output(mp) as tmp:
-        result.measurements.to_csv(tmp, index=False, na_rep="nan", lineterminator="\n")
+    write_csv(mp, result.measurements)
     if p.suffix.lower() == ".csv":
         from mavpost.formats.solution_csv import write_solution_csv
 
