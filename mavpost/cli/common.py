@@ -109,10 +109,10 @@ def reader_options(f: Callable[..., Any]) -> Callable[..., Any]:
 def reader_options_from(imu_mapping: str | None, imu_axes: str | None,
                         imu_mount_rpy: str | None, topics: tuple[str, ...]) -> dict[str, Any]:
     """The registry's reader options (``open_log(..., options=)``) from the CLI values."""
-    from mavpost.formats.imu_csv import DEFAULT_MAPPING, load_mapping, with_mounting
-
     out: dict[str, Any] = {}
     if imu_mapping or imu_axes or imu_mount_rpy:
+        from mavpost.formats.imu_csv import DEFAULT_MAPPING, load_mapping, with_mounting
+
         if imu_axes and imu_mount_rpy:
             raise ConfigError("give --imu-axes or --imu-mount-rpy, not both")
         mapping = load_mapping(imu_mapping) if imu_mapping else DEFAULT_MAPPING

@@ -190,6 +190,9 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
     FilterConfig(variant=filter_name, gnss=filter_gnss_model(
         {k: (parse_systems(v) if k == "systems" else v) for k, v in gnss.items()
          if v is not None}))
+    if filter_name != "loose":  # only the loose filter uses a stored reference solution
+        options = {**options, "mcap": {**options.get("mcap", {}),
+                                       "skip": ("reference", "laser")}}
     with Progress("process log", 3 if smoother == "none" else 4, progress) as bar:
         with bar.step(f"reading {len(paths)} input{'s' if len(paths) > 1 else ''}"):
             log = open_log(paths, options, mixed_receivers=mixed_receivers)

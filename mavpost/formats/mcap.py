@@ -868,29 +868,39 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
             out[key], o = string(b, o)
         return out, end
 
+    record = struct.Struct("<BQ").unpack_from
+    message = struct.Struct("<BQHIQ").unpack_from  # a record header and a message's
+    adders: dict[int, tuple[Callable[[int], None], Callable[[int], None],
+                            Callable[[bytes], None]]] = {}
+
     def walk(b: bytes, o: int, end: int, top: bool) -> bool:
         while o < end:
-            op, ln = unpack("<BQ", b, o)
+            if o + 23 <= end:
+                op, ln, cid, sq, lt = message(b, o)
+            else:
+                op, ln = record(b, o)
             o += 9
             c = o
             o += ln
             if o > end:
                 return False
             if op == 0x05:  # Message
-                cid, sq, lt = unpack("<HIQ", b, c)
-                ch = chans.get(cid)
-                if ch is None:
+                if ln < 22:
                     return False
-                ch.seq.append(sq)
-                ch.ns.append(lt)
-                ch.data.append(b[c + 22:o])
+                add = adders.get(cid)
+                if add is None:
+                    return False
+                add[0](sq)
+                add[1](lt)
+                add[2](b[c + 22:o])
             elif op == 0x04:  # Channel
                 cid, sid = unpack("<HH", b, c)
                 topic, c2 = string(b, c + 4)
                 _, c2 = string(b, c2)
                 md, _ = str_map(b, c2)
                 if cid not in chans:
-                    chans[cid] = _Chan(topic, schemas.get(sid, ""), md)
+                    chans[cid] = ch = _Chan(topic, schemas.get(sid, ""), md)
+                    adders[cid] = (ch.seq.append, ch.ns.append, ch.data.append)
             elif op == 0x03:  # Schema
                 (sid,) = unpack("<H", b, c)
                 schemas[sid], _ = string(b, c + 2)
@@ -1002,10 +1012,38 @@ def _trim_to_complete_time(chans: Mapping[str, _Chan]) -> int | None:
     return max((max(c.ns) for c in chans.values() if c.ns), default=None)
 
 
+_DECODE = json.JSONDecoder().raw_decode
+
+
+def _json_messages(data: Sequence[bytes]) -> list[Any]:
+    """``[json.loads(d) for d in data]``, faster: ASCII messages joined by line breaks are
+    decoded in one text, each value required to end exactly where its message ends (so a
+    message holds one JSON value and nothing else, as ``json.loads`` requires: a line
+    break cannot be inside a JSON string); anything else (whitespace around a value,
+    non-ASCII text, bad JSON) goes the plain way, which also raises the error."""
+    joined = b"\n".join(data)
+    if joined.isascii():
+        text = joined.decode("ascii")
+        out: list[Any] = []
+        pos = 0
+        try:
+            for ln in map(len, data):
+                obj, stop = _DECODE(text, pos)
+                if stop != pos + ln:
+                    break
+                out.append(obj)
+                pos = stop + 1
+            else:
+                return out
+        except ValueError:
+            pass
+    return [json.loads(d) for d in data]
+
+
 def _json_rows(path: Path, ch: _Chan) -> tuple[np.ndarray, list[dict[str, Any]]]:
     seq, _, data = ch.ordered()
     try:
-        return seq, [json.loads(d) for d in data]
+        return seq, _json_messages(data)
     except (ValueError, UnicodeDecodeError) as err:
         raise FormatError(path, f"topic {ch.topic}", f"bad JSON message: {err}") from err
 
@@ -1148,9 +1186,15 @@ def _meta_from_json(d: Mapping[str, Any], path: Path) -> Metadata:
     )
 
 
-def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
+def read_mcap(path: str | Path, *, skip: Sequence[str] = ()
+              ) -> tuple[FlightLog, dict[str, NavSolution]]:
     """Read an MCAP file written by :func:`write_mcap`.
 
+    Args:
+        path: the file.
+        skip: tables of the log not to decode, left None: ``"reference"``, ``"laser"``
+            (a caller that does not use them saves their decoding, the reference
+            solution's JSON messages being a third of the sample flight's read time).
     Returns:
         ``(log, solutions)``: the FlightLog (reference solution in ``log.reference``)
         and the other solutions by the keys they were written with.
@@ -1211,9 +1255,9 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                 ch = chans.get(tp.topic)
                 rows = _json_rows(p, ch)[1] if ch is not None else []
                 fields[tp.attr] = _restore_table(rows, tables[tp.attr])
-        if "laser" in tables:
+        if "laser" in tables and "laser" not in skip:
             fields["laser"] = _read_laser(p, chans, tables["laser"])
-        if "reference" in tables:
+        if "reference" in tables and "reference" not in skip:
             fields["reference"] = _read_solution(p, chans, "/reference", tables["reference"])
         solutions = {key: _read_solution(p, chans, info["topic"], info)
                      for key, info in tables.get("solutions", {}).items()}
@@ -1229,6 +1273,10 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     return log, solutions
 
 
-def read(path: str | Path) -> FlightLog:
-    """The FlightLog of a mavpost MCAP file (further solutions dropped; see :func:`read_mcap`)."""
-    return read_mcap(path)[0]
+def read(path: str | Path, *, skip: Sequence[str] = ()) -> FlightLog:
+    """The FlightLog of a mavpost MCAP file (further solutions dropped; ``skip``: see
+    :func:`read_mcap`)."""
+    unknown = set(skip) - {"reference", "laser"}
+    if unknown:
+        raise ValueError(f"read: cannot skip {sorted(unknown)}")
+    return read_mcap(path, skip=skip)[0]

@@ -1,0 +1,194 @@
+"""The whole ``mavpost process log`` of the sample flight, in fresh processes, against a peer.
+
+Times the command a user runs, reading and writing included::
+
+    mavpost process log sample_data/flight.mcap sample_data/flight.obs sample_data/flight.nav \\
+        -o OUT.csv            (and -o OUT.mcap)
+
+each run a fresh ``python -m mavpost`` process (``--no-progress``), with ``PYTHONPATH`` at
+this checkout (A) or at a peer checkout (B, default: commit 3c49b2f, exported with
+``git archive`` into a temporary folder).  Per run: wall time, CPU time (user + system,
+from ``os.wait4``), the peak resident size, and the load average before and after (the
+machine is shared: the ratio A/B of runs taken in turn is the figure to trust, and the
+CPU seconds before the wall clock).
+
+Compiled kernels (numba) are cached on disk; each checkout gets its own cache folder
+(``NUMBA_CACHE_DIR``).  ``--cold`` first runs each command once with an empty cache (what
+a fresh install's first run costs: compiling), then the warm runs follow with the cache
+filled.  A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are
+compared byte for byte (the speed work must not change a number).
+
+    python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--peer REV]
+        [--peer-path DIR] [--no-mcap]
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from benchmarks._common import machine, write_section
+
+ROOT = Path(__file__).resolve().parents[1]
+INPUTS = ["sample_data/flight.mcap", "sample_data/flight.obs", "sample_data/flight.nav"]
+START, END = "<!-- process-log-speed:start -->", "<!-- process-log-speed:end -->"
+
+
+@dataclass(frozen=True)
+class Run:
+    """One process: wall and CPU seconds, peak resident MiB, load averages, exit code."""
+
+    wall_s: float
+    cpu_s: float
+    peak_mib: float
+    load_before: float
+    load_after: float
+    rc: int
+
+
+def run(argv: list[str], code: Path, cache: Path, cwd: Path) -> Run:
+    """``argv`` in a fresh process with ``PYTHONPATH=code`` and its numba cache at ``cache``."""
+    env = {**os.environ, "PYTHONPATH": str(code), "NUMBA_CACHE_DIR": str(cache)}
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    assert proc.stderr is not None
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        sys.stderr.write(err.decode(errors="replace"))
+    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024, load0,
+               os.getloadavg()[0], proc.returncode)
+
+
+def command(out: Path) -> list[str]:
+    return [sys.executable, "-m", "mavpost", "process", "log", *INPUTS, "-o", str(out),
+            "--no-progress"]
+
+
+def export_peer(rev: str, dest: Path) -> Path:
+    """The tree of ``rev`` (this repository) in ``dest`` (``git archive``, no worktree)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "mavpost"],
+                             check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest
+
+
+def median(xs: list[float]) -> float:
+    s = sorted(xs)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+def fmt(runs: list[Run]) -> str:
+    """'median (min–max)' of wall, CPU, peak and the load range."""
+    w = [r.wall_s for r in runs]
+    c = [r.cpu_s for r in runs]
+    loads = [x for r in runs for x in (r.load_before, r.load_after)]
+    return (f"{median(w):.1f} ({min(w):.1f}–{max(w):.1f}) | {median(c):.1f} "
+            f"({min(c):.1f}–{max(c):.1f}) | {max(r.peak_mib for r in runs):.0f} | "
+            f"{min(loads):.1f}–{max(loads):.1f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--write", action="store_true", help="write the RESULTS.md section")
+    ap.add_argument("--runs", type=int, default=3, help="warm runs of each command")
+    ap.add_argument("--cold", action="store_true",
+                    help="first one run of each with an empty compile cache")
+    ap.add_argument("--peer", default="3c49b2f", help="git revision of the peer (B)")
+    ap.add_argument("--peer-path", type=Path, default=None,
+                    help="an existing checkout to use as the peer instead of --peer")
+    ap.add_argument("--no-mcap", action="store_true", help="skip the -o OUT.mcap runs")
+    args = ap.parse_args()
+
+    work = Path(tempfile.mkdtemp(prefix="mavpost-bench-process-"))
+    try:
+        if args.peer_path is not None:
+            peer, peer_name = args.peer_path.resolve(), str(args.peer_path)
+        else:
+            peer, peer_name = export_peer(args.peer, work / "peer"), f"commit {args.peer}"
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "mavpost"],
+                               capture_output=True, text=True).stdout.strip()
+        a_name = f"this checkout ({head}{' + uncommitted changes' if dirty else ''})"
+        cache_a, cache_b = work / "numba-a", work / "numba-b"
+        kinds = ["csv"] if args.no_mcap else ["csv", "mcap"]
+        cold: dict[tuple[str, str], Run] = {}
+        warm: dict[tuple[str, str], list[Run]] = {}
+        if not args.cold:  # fill the caches first (not counted)
+            for code, cache in ((ROOT, cache_a), (peer, cache_b)):
+                run(command(work / "w.csv"), code, cache, ROOT)
+        for kind in kinds:
+            for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
+                if args.cold and kind == "csv":
+                    shutil.rmtree(cache, ignore_errors=True)
+                    cold[(who, kind)] = r = run(command(work / f"{who}.{kind}"), code, cache,
+                                                ROOT)
+                    print(f"cold {who} {kind}: {r}", flush=True)
+            for i in range(args.runs):  # A B A B ...: pairs share the machine's state
+                for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
+                    r = run(command(work / f"{who}.{kind}"), code, cache, ROOT)
+                    warm.setdefault((who, kind), []).append(r)
+                    print(f"warm {who} {kind} {i + 1}: {r}", flush=True)
+        helps = [run([sys.executable, "-m", "mavpost", "--help"], ROOT, cache_a, ROOT)
+                 for _ in range(3)]
+        same = all(filecmp.cmp(work / f"A{s}", work / f"B{s}", shallow=False)
+                   for s in (".csv", ".measurements.csv"))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    cmd = ("mavpost process log sample_data/flight.mcap sample_data/flight.obs "
+           "sample_data/flight.nav -o OUT.csv --no-progress")
+    lines = [START, "## `process log` of the sample flight, whole command "
+             "(`benchmarks/bench_process_log.py`)", "",
+             f"Machine: {machine()}.  ",
+             f"Command timed: `{cmd}` (default filter tdcp20, reading and writing included; "
+             f"also with `-o OUT.mcap`), each run a fresh process.  A = {a_name}, B = the "
+             f"peer, {peer_name}; runs in turn A B A B; numba cache per checkout.  ",
+             f"Re-run: `python benchmarks/bench_process_log.py --write"
+             f"{' --cold' if args.cold else ''} --runs {args.runs}`.", "",
+             "| run | wall s median (min–max) | CPU s median (min–max) | peak MiB | "
+             "load average |", "|---|---|---|---|---|"]
+    for kind in kinds:
+        for who in ("A", "B"):
+            if (who, kind) in cold:
+                lines.append(f"| {who} -o OUT.{kind}, empty compile cache (1 run) | "
+                             f"{fmt([cold[(who, kind)]])} |")
+            lines.append(f"| {who} -o OUT.{kind}, warm cache ({args.runs} runs) | "
+                         f"{fmt(warm[(who, kind)])} |")
+    lines.append(f"| A `mavpost --help` (3 runs) | {fmt(helps)} |")
+    lines.append("")
+    for kind in kinds:
+        ra = [a.wall_s / b.wall_s for a, b in zip(warm[("A", kind)], warm[("B", kind)],
+                                                   strict=True)]
+        rc = [a.cpu_s / b.cpu_s for a, b in zip(warm[("A", kind)], warm[("B", kind)],
+                                                 strict=True)]
+        lines.append(f"A/B, -o OUT.{kind}, pair by pair: wall {median(ra):.2f} "
+                     f"({min(ra):.2f}–{max(ra):.2f}), CPU {median(rc):.2f} "
+                     f"({min(rc):.2f}–{max(rc):.2f}).  ")
+    lines.append(f"Solution and measurement CSV of A and B byte-identical: "
+                 f"{'yes' if same else 'NO'}.  Exit codes: "
+                 f"{sorted({r.rc for rs in warm.values() for r in rs})}.")
+    lines.append(END)
+    text = "\n".join(lines)
+    print(text)
+    if args.write:
+        write_section(START, END, text)
+
+
+if __name__ == "__main__":
+    main()
