@@ -12,13 +12,12 @@ from ``os.wait4``), the peak resident size, and the load average before and afte
 machine is shared: the ratio A/B of runs taken in turn is the figure to trust, and the
 CPU seconds before the wall clock).
 
-Compiled kernels (numba) are cached on disk; each checkout gets its own cache folder
-(``NUMBA_CACHE_DIR``).  ``--cold`` first runs each command once with an empty cache (what
-a fresh install's first run costs: compiling), then the warm runs follow with the cache
-filled.  A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are
+Compiled kernels (numba) are cached on disk; each checkout gets its own, new cache folder
+(``NUMBA_CACHE_DIR``), so the first run of each is with an empty cache (what a fresh
+install's first run costs: compiling) and the warm runs follow with the cache filled.  A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are
 compared byte for byte (the speed work must not change a number).
 
-    python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--peer REV]
+    python benchmarks/bench_process_log.py [--write] [--runs 3] [--peer REV]
         [--peer-path DIR] [--no-mcap]
 """
 
@@ -106,8 +105,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--write", action="store_true", help="write the RESULTS.md section")
     ap.add_argument("--runs", type=int, default=3, help="warm runs of each command")
-    ap.add_argument("--cold", action="store_true",
-                    help="first one run of each with an empty compile cache")
     ap.add_argument("--peer", default="3c49b2f", help="git revision of the peer (B)")
     ap.add_argument("--peer-path", type=Path, default=None,
                     help="an existing checkout to use as the peer instead of --peer")
@@ -129,16 +126,10 @@ def main() -> None:
         kinds = ["csv"] if args.no_mcap else ["csv", "mcap"]
         cold: dict[tuple[str, str], Run] = {}
         warm: dict[tuple[str, str], list[Run]] = {}
-        if not args.cold:  # fill the caches first (not counted)
-            for code, cache in ((ROOT, cache_a), (peer, cache_b)):
-                run(command(work / "w.csv"), code, cache, ROOT)
+        for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
+            cold[(who, "csv")] = r = run(command(work / f"{who}.csv"), code, cache, ROOT)
+            print(f"empty cache {who} csv: {r}", flush=True)
         for kind in kinds:
-            for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
-                if args.cold and kind == "csv":
-                    shutil.rmtree(cache, ignore_errors=True)
-                    cold[(who, kind)] = r = run(command(work / f"{who}.{kind}"), code, cache,
-                                                ROOT)
-                    print(f"cold {who} {kind}: {r}", flush=True)
             for i in range(args.runs):  # A B A B ...: pairs share the machine's state
                 for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
                     r = run(command(work / f"{who}.{kind}"), code, cache, ROOT)
@@ -159,8 +150,8 @@ def main() -> None:
              f"Command timed: `{cmd}` (default filter tdcp20, reading and writing included; "
              f"also with `-o OUT.mcap`), each run a fresh process.  A = {a_name}, B = the "
              f"peer, {peer_name}; runs in turn A B A B; numba cache per checkout.  ",
-             f"Re-run: `python benchmarks/bench_process_log.py --write"
-             f"{' --cold' if args.cold else ''} --runs {args.runs}`.", "",
+             f"Re-run: `python benchmarks/bench_process_log.py --write --runs {args.runs}"
+             f"{' --no-mcap' if args.no_mcap else ''}`.", "",
              "| run | wall s median (min–max) | CPU s median (min–max) | peak MiB | "
              "load average |", "|---|---|---|---|---|"]
     for kind in kinds:

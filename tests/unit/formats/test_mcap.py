@@ -318,3 +318,19 @@ def test_float64_ranges_round_to_float32(tmp_path: Path) -> None:
     back, _ = read_mcap(write_mcap(tmp_path / "r.mcap", log))
     np.testing.assert_array_equal(back.laser.ranges_m, r.astype(np.float32).astype(np.float64))
     assert np.max(np.abs(back.laser.ranges_m - r)) < 40.0 * 2**-24  # < 2.4 µm at 40 m
+
+
+def test_skip_leaves_out_only_the_named_tables(tmp_path: Path, logs: tuple) -> None:
+    log, sols = logs
+    path = write_mcap(tmp_path / "f.mcap", log, sols)
+    full = mc.read(path)
+    part = mc.read(path, skip=("reference", "laser"))
+    assert full.reference is not None and full.laser is not None
+    assert part.reference is None and part.laser is None
+    for name in TABLES:
+        a, b = getattr(full, name), getattr(part, name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            pd.testing.assert_frame_equal(a, b)
+    with pytest.raises(ValueError, match="cannot skip"):
+        mc.read(path, skip=("imu",))
