@@ -17,13 +17,14 @@ What this leaves out (measured by the accuracy benchmark's run times and RESULTS
 profile of ``process log``): the GNSS preprocessing before the filter (SPP, TDCP
 velocity, corrected table) and the solution table at the end.
 
-    python benchmarks/bench_filter_speed.py [--write] [--hours 1]
+    python benchmarks/bench_filter_speed.py [--write] [--hours 1] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import resource
 import time
 
@@ -44,6 +45,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--hours", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each loop (best kept)")
     args = ap.parse_args()
     n = int(args.hours * 3600 * 100)
     t = 1.4e9 + 0.01 * np.arange(1, n + 1)
@@ -84,7 +86,7 @@ def main() -> None:
     lever = np.zeros(3)
     cap = 3 * M + 16
 
-    def run_core() -> tuple[float, int]:
+    def run_core() -> tuple[float, float, int]:
         P = np.eye(m) * 1e-2
         P[nst:, :] = P[CLONE_IDX, :]
         P[:, nst:] = P[:, CLONE_IDX]
@@ -99,7 +101,7 @@ def main() -> None:
               np.zeros(E, dtype=np.int64)]
         ist = np.array([0, 0, 0, -10], dtype=np.int64)
         tst = np.array([1.4e9])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for e in range(0, E, 200):  # chunks, as run_filter (its progress bar)
             run_aided_epochs(
                 e, min(e + 200, E), t[ep_i], np.zeros(E, dtype=np.bool_), ist, tst, 0, nst,
@@ -111,35 +113,42 @@ def main() -> None:
                 empty_i, sat[:0], zeros_m[:0], rs_all[:0], rs_all[:0], zeros_m[:0],
                 zeros_m[:0], rec_i, rec_f, rec_t, st, st, st[:, 0], st[:, :nst, :nst],
                 *ep)
-        dt = time.perf_counter() - t0
-        return dt, int(rec_i[:int(ist[1]), 2].sum())
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        return dt, dc, int(rec_i[:int(ist[1]), 2].sum())
 
-    def run_strapdown() -> float:
-        t0 = time.perf_counter()
+    def run_strapdown() -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), time.process_time()
         sd._mechanise_kernel(t, w, f, 1.4e9, x0)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
     # compile (cached on disk after the first run)
     run_strapdown()
-    tf, used = min(run_core() for _ in range(2))
-    ts = min(run_strapdown() for _ in range(2))
-    with open("/proc/loadavg") as fh:
-        load = fh.read().split()[0]
+    load0 = os.getloadavg()[0]
+    core = [run_core() for _ in range(args.repeat)]
+    bare = [run_strapdown() for _ in range(args.repeat)]
+    tf, cf, used = min(core)
+    ts, cs = min(bare)
+    cf, cs = min(c[1] for c in core), min(b[1] for b in bare)
+    load = f"{load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
     mem_mb = (out_nav.nbytes + out_var.nbytes + out_sens.nbytes) / 1e6
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     text = "\n".join([
         "<!-- fusion-speed:start -->",
         "## Filter core throughput (`benchmarks/bench_filter_speed.py`)", "",
-        f"Machine: {machine()}; load average {load} at the end (shared with the other "
-        "engineers' jobs: the ratio is the figure to trust).  ",
+        f"Machine: {machine()}; load average {load} (shared with the other "
+        "engineers' jobs: the ratio and the CPU seconds are the figures to trust).  ",
         "Command: `python benchmarks/bench_filter_speed.py --write`.", "",
         f"{n} IMU samples (one hour at 100 Hz), 20 states + 7 clone states, GNSS at 4 Hz "
-        f"({E} epochs × {N_SAT} pseudoranges + {N_SAT} TDCP, {used} rows used), best of 2:",
-        "", "| loop | time s | IMU samples/s |", "|---|---|---|",
+        f"({E} epochs × {N_SAT} pseudoranges + {N_SAT} TDCP, {used} rows used), best of "
+        f"{args.repeat} (wall and CPU seconds of the process, each the best):",
+        "", "| loop | wall s | CPU s | IMU samples/s (wall) | IMU samples/s (CPU) |",
+        "|---|---|---|---|---|",
         f"| filter core: strapdown + covariance per interval + compiled epoch loop "
-        f"| {tf:.2f} | {n / tf:,.0f} |",
-        f"| strapdown alone (peer) | {ts:.2f} | {n / ts:,.0f} |", "",
-        f"Filter core / bare strapdown: {tf / ts:.2f}× the time.  Output arrays (state, "
+        f"| {tf:.2f} | {cf:.2f} | {n / tf:,.0f} | {n / cf:,.0f} |",
+        f"| strapdown alone (peer) | {ts:.2f} | {cs:.2f} | {n / ts:,.0f} | {n / cs:,.0f} |",
+        "",
+        f"Filter core / bare strapdown: {tf / ts:.2f}× the wall time, {cf / cs:.2f}× the CPU "
+        "time.  Output arrays (state, "
         f"variances, sensor states per sample): {mem_mb:.0f} MB; peak resident size of the "
         f"benchmark process {peak_mb:.0f} MB.",
         "<!-- fusion-speed:end -->"])

@@ -14,8 +14,9 @@ CPU seconds before the wall clock).
 
 Compiled kernels (numba) are cached on disk; each checkout gets its own, new cache folder
 (``NUMBA_CACHE_DIR``), so the first run of each is with an empty cache (what a fresh
-install's first run costs: compiling) and the warm runs follow with the cache filled.  A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are
-compared byte for byte (the speed work must not change a number).
+install's first run costs: compiling) and the warm runs follow with the cache filled.
+A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are compared
+byte for byte (the speed work must not change a number).
 
     python benchmarks/bench_process_log.py [--write] [--runs 3] [--peer REV]
         [--peer-path DIR] [--no-mcap]

@@ -74,8 +74,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from pyubx2 import UBXReader
-from pyubx2.exceptions import UBXStreamError
 
 from mavpost.errors import FormatError
 from mavpost.formats._io import open_bytes
@@ -183,6 +181,9 @@ def sniff(path: Path, head: bytes) -> bool:
 
 def _frames(path: Path, data: bytes, warnings: list[str]) -> Iterator[Any]:
     """Yield parsed UBX messages in file order; see the module docstring for errors."""
+    from pyubx2 import UBXReader  # here: sniffing (every log's) must not import pyubx2
+    from pyubx2.exceptions import UBXStreamError
+
     stream = io.BytesIO(data)
     reader = UBXReader(stream, protfilter=2, quitonerror=2, validate=1)
     end = 0  # end of the last complete frame
