@@ -840,12 +840,14 @@ class _Chan:
             [self.data[i] for i in order]
 
 
-def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
+def _scan_fast(f: BinaryIO, drop: frozenset[str] = frozenset()
+               ) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     """The records of a complete, well-formed MCAP file, walked with ``struct`` over the
     bytes (zstd/lz4 chunks decompressed and CRC-checked); None at the first thing that
     is not plain — cut, damaged or unknown — so that the caller reads the file with the
     mcap library and reports it.  About 30× faster than the library's record stream,
-    which builds a Python object per message."""
+    which builds a Python object per message.  The messages of the topics in ``drop``
+    are walked over (checked) but not kept."""
     import zlib
 
     buf = f.read()
@@ -872,6 +874,7 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     message = struct.Struct("<BQHIQ").unpack_from  # a record header and a message's
     adders: dict[int, tuple[Callable[[int], None], Callable[[int], None],
                             Callable[[bytes], None]]] = {}
+    dropped: set[int] = set()
 
     def walk(b: bytes, o: int, end: int, top: bool) -> bool:
         while o < end:
@@ -889,6 +892,8 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
                     return False
                 add = adders.get(cid)
                 if add is None:
+                    if cid in dropped:
+                        continue
                     return False
                 add[0](sq)
                 add[1](lt)
@@ -900,7 +905,10 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
                 md, _ = str_map(b, c2)
                 if cid not in chans:
                     chans[cid] = ch = _Chan(topic, schemas.get(sid, ""), md)
-                    adders[cid] = (ch.seq.append, ch.ns.append, ch.data.append)
+                    if topic in drop:
+                        dropped.add(cid)
+                    else:
+                        adders[cid] = (ch.seq.append, ch.ns.append, ch.data.append)
             elif op == 0x03:  # Schema
                 (sid,) = unpack("<H", b, c)
                 schemas[sid], _ = string(b, c + 2)
@@ -950,15 +958,16 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     return (meta, chans) if ok else None
 
 
-def _scan_records(path: Path, f: BinaryIO
+def _scan_records(path: Path, f: BinaryIO, drop: frozenset[str] = frozenset()
                   ) -> tuple[dict[str, str], dict[str, _Chan], int | None]:
     """Every message of the file by topic, the mavpost metadata record, and the byte where
-    the file ends inside a record (None when it is complete)."""
+    the file ends inside a record (None when it is complete).  The messages of the topics
+    in ``drop`` may be left out (their channels stay)."""
     from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
-    fast = _scan_fast(f)
+    fast = _scan_fast(f, drop)
     if fast is not None:
         return fast[0], {c.topic: c for c in fast[1].values()}, None
     f.seek(0)
@@ -1186,6 +1195,11 @@ def _meta_from_json(d: Mapping[str, Any], path: Path) -> Metadata:
     )
 
 
+_SKIP_TOPICS = {"reference": ("/reference", "/reference/fix"),
+                "laser": ("/laser/scan", "/laser/pose")}
+"""The topics of the tables read_mcap can skip."""
+
+
 def read_mcap(path: str | Path, *, skip: Sequence[str] = ()
               ) -> tuple[FlightLog, dict[str, NavSolution]]:
     """Read an MCAP file written by :func:`write_mcap`.
@@ -1218,7 +1232,8 @@ def read_mcap(path: str | Path, *, skip: Sequence[str] = ()
         if head != MAGIC:
             raise FormatError(p, "byte 0", f"not an MCAP file (first bytes {head!r})")
         f.seek(0)
-        meta, chans, cut = _scan_records(p, f)
+        meta, chans, cut = _scan_records(p, f, frozenset(
+            t for name in skip for t in _SKIP_TOPICS.get(name, ())))
     warnings: list[str] = []
     if cut is not None:
         if not any(c.ns for c in chans.values()):

@@ -22,7 +22,7 @@ def test_fast_walk_equals_the_library_stream(tmp_path: Path, compression: str | 
         fast = mcap_mod._scan_fast(f)
     assert fast is not None
     with monkeypatch.context() as mp, open(path, "rb") as f:
-        mp.setattr(mcap_mod, "_scan_fast", lambda f: None)
+        mp.setattr(mcap_mod, "_scan_fast", lambda f, drop=frozenset(): None)
         meta, chans, cut = mcap_mod._scan_records(path, f)
     assert cut is None and fast[0] == meta
     got = {c.topic: c for c in fast[1].values()}
