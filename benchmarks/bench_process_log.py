@@ -5,21 +5,23 @@ Times the command a user runs, reading and writing included::
     mavpost process log sample_data/flight.mcap sample_data/flight.obs sample_data/flight.nav \\
         -o OUT.csv            (and -o OUT.mcap)
 
-each run a fresh ``python -m mavpost`` process (``--no-progress``), with ``PYTHONPATH`` at
-this checkout (A) or at a peer checkout (B, default: commit 3c49b2f, exported with
-``git archive`` into a temporary folder).  Per run: wall time, CPU time (user + system,
-from ``os.wait4``), the peak resident size, and the load average before and after (the
+each run a fresh ``python -m mavpost`` process (``--no-progress``) started in a checkout
+exported with ``git archive`` (A: ``--a``, default HEAD, i.e. the committed code; B: the
+peer, ``--peer``, default commit 3c49b2f) into ``$TMPDIR/mavpost-bench-<commit>`` and
+kept there for the next invocation.  Per run: wall time, CPU time (user + system, from
+``os.wait4``), the peak resident size, and the load average before and after (the
 machine is shared: the ratio A/B of runs taken in turn is the figure to trust, and the
 CPU seconds before the wall clock).
 
-Compiled kernels (numba) are cached on disk; each checkout gets its own, new cache folder
-(``NUMBA_CACHE_DIR``), so the first run of each is with an empty cache (what a fresh
-install's first run costs: compiling) and the warm runs follow with the cache filled.
-A also runs ``mavpost --help`` (start-up).  The CSV outputs of A and B are compared
-byte for byte (the speed work must not change a number).
+Compiled kernels (numba) are cached on disk, in each export's ``__pycache__``.  Before the
+timed runs each command runs once to fill its cache; when that cache was empty (a new
+export: what a fresh install's first run costs, compiling included) that run is reported.
+``--cold`` adds one run of each with a new, empty cache (``NUMBA_CACHE_DIR``).  A also
+runs ``mavpost --help`` (start-up).  The solution and measurement CSV of A and B are
+compared byte for byte (the speed work must not change a number).
 
-    python benchmarks/bench_process_log.py [--write] [--runs 3] [--peer REV]
-        [--peer-path DIR] [--no-mcap]
+    python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--a REV]
+        [--peer REV] [--no-mcap]
 """
 
 from __future__ import annotations
@@ -54,12 +56,16 @@ class Run:
     rc: int
 
 
-def run(argv: list[str], code: Path, cache: Path, cwd: Path) -> Run:
-    """``argv`` in a fresh process with ``PYTHONPATH=code`` and its numba cache at ``cache``."""
-    env = {**os.environ, "PYTHONPATH": str(code), "NUMBA_CACHE_DIR": str(cache)}
+def run(argv: list[str], code: Path, cache: Path | None = None) -> Run:
+    """``argv`` in a fresh process started in ``code`` with ``PYTHONPATH=code``, its
+    numba cache at ``cache`` (None: the checkout's own ``__pycache__``)."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["PYTHONPATH"] = str(code)
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache)
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen(argv, cwd=code, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     assert proc.stderr is not None
     err = proc.stderr.read()
@@ -73,17 +79,29 @@ def run(argv: list[str], code: Path, cache: Path, cwd: Path) -> Run:
 
 
 def command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "mavpost", "process", "log", *INPUTS, "-o", str(out),
-            "--no-progress"]
+    return [sys.executable, "-m", "mavpost", "process", "log",
+            *[str(ROOT / p) for p in INPUTS], "-o", str(out), "--no-progress"]
 
 
-def export_peer(rev: str, dest: Path) -> Path:
-    """The tree of ``rev`` (this repository) in ``dest`` (``git archive``, no worktree)."""
-    dest.mkdir(parents=True, exist_ok=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "mavpost"],
-                             check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
-    return dest
+def export(rev: str) -> tuple[Path, str]:
+    """The package tree of commit ``rev`` in ``$TMPDIR/mavpost-bench-<commit>``
+    (``git archive``; reused when there), and the short commit."""
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", rev], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    dest = Path(tempfile.gettempdir()) / f"mavpost-bench-{sha}"
+    if not (dest / "mavpost" / "__init__.py").is_file():
+        part = Path(tempfile.mkdtemp(prefix=f"mavpost-bench-{sha}-"))
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", sha, "mavpost"],
+                                 check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(part)], input=archive, check=True)
+        shutil.rmtree(dest, ignore_errors=True)
+        part.rename(dest)
+    return dest, sha
+
+
+def cache_is_empty(code: Path) -> bool:
+    """True when no compiled kernel is cached in the checkout yet."""
+    return not any(code.glob("mavpost/**/__pycache__/*.nbi"))
 
 
 def median(xs: list[float]) -> float:
@@ -106,38 +124,39 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--write", action="store_true", help="write the RESULTS.md section")
     ap.add_argument("--runs", type=int, default=3, help="warm runs of each command")
+    ap.add_argument("--cold", action="store_true",
+                    help="also one run of each with a new, empty compile cache")
+    ap.add_argument("--a", default="HEAD", help="git revision of A (default HEAD)")
     ap.add_argument("--peer", default="3c49b2f", help="git revision of the peer (B)")
-    ap.add_argument("--peer-path", type=Path, default=None,
-                    help="an existing checkout to use as the peer instead of --peer")
     ap.add_argument("--no-mcap", action="store_true", help="skip the -o OUT.mcap runs")
     args = ap.parse_args()
 
     work = Path(tempfile.mkdtemp(prefix="mavpost-bench-process-"))
     try:
-        if args.peer_path is not None:
-            peer, peer_name = args.peer_path.resolve(), str(args.peer_path)
-        else:
-            peer, peer_name = export_peer(args.peer, work / "peer"), f"commit {args.peer}"
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "mavpost"],
-                               capture_output=True, text=True).stdout.strip()
-        a_name = f"this checkout ({head}{' + uncommitted changes' if dirty else ''})"
-        cache_a, cache_b = work / "numba-a", work / "numba-b"
+        (code_a, sha_a), (code_b, sha_b) = export(args.a), export(args.peer)
+        a_name, peer_name = f"commit {sha_a}", f"commit {sha_b}"
+        codes = (("A", code_a), ("B", code_b))
         kinds = ["csv"] if args.no_mcap else ["csv", "mcap"]
         cold: dict[tuple[str, str], Run] = {}
         warm: dict[tuple[str, str], list[Run]] = {}
-        for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
-            cold[(who, "csv")] = r = run(command(work / f"{who}.csv"), code, cache, ROOT)
-            print(f"empty cache {who} csv: {r}", flush=True)
+        for who, code in codes:
+            if args.cold:
+                cold[(who, "new cache")] = r = run(command(work / f"{who}.csv"), code,
+                                                   work / f"numba-{who}")
+                print(f"new empty cache {who}: {r}", flush=True)
+            empty = cache_is_empty(code)
+            r = run(command(work / f"{who}.csv"), code)  # fills the checkout's cache
+            if empty:
+                cold[(who, "first run")] = r
+            print(f"first run {who} (cache {'empty' if empty else 'filled'}): {r}",
+                  flush=True)
         for kind in kinds:
             for i in range(args.runs):  # A B A B ...: pairs share the machine's state
-                for who, code, cache in (("A", ROOT, cache_a), ("B", peer, cache_b)):
-                    r = run(command(work / f"{who}.{kind}"), code, cache, ROOT)
+                for who, code in codes:
+                    r = run(command(work / f"{who}.{kind}"), code)
                     warm.setdefault((who, kind), []).append(r)
                     print(f"warm {who} {kind} {i + 1}: {r}", flush=True)
-        helps = [run([sys.executable, "-m", "mavpost", "--help"], ROOT, cache_a, ROOT)
-                 for _ in range(3)]
+        helps = [run([sys.executable, "-m", "mavpost", "--help"], code_a) for _ in range(3)]
         same = all(filecmp.cmp(work / f"A{s}", work / f"B{s}", shallow=False)
                    for s in (".csv", ".measurements.csv"))
     finally:
@@ -149,17 +168,19 @@ def main() -> None:
              "(`benchmarks/bench_process_log.py`)", "",
              f"Machine: {machine()}.  ",
              f"Command timed: `{cmd}` (default filter tdcp20, reading and writing included; "
-             f"also with `-o OUT.mcap`), each run a fresh process.  A = {a_name}, B = the "
-             f"peer, {peer_name}; runs in turn A B A B; numba cache per checkout.  ",
+             f"also with `-o OUT.mcap`), each run a fresh process.  A = {a_name} (this "
+             f"branch), B = the peer, {peer_name}; runs in turn A B A B, each checkout "
+             "with its own compile cache.  ",
              f"Re-run: `python benchmarks/bench_process_log.py --write --runs {args.runs}"
-             f"{' --no-mcap' if args.no_mcap else ''}`.", "",
+             f"{' --cold' if args.cold else ''}{' --no-mcap' if args.no_mcap else ''}`.", "",
              "| run | wall s median (min–max) | CPU s median (min–max) | peak MiB | "
              "load average |", "|---|---|---|---|---|"]
+    for (who, what), r in sorted(cold.items()):
+        how = ("a new, empty compile cache" if what == "new cache"
+               else "first run of a new export: empty compile cache")
+        lines.append(f"| {who} -o OUT.csv, {how} (1 run) | {fmt([r])} |")
     for kind in kinds:
         for who in ("A", "B"):
-            if (who, kind) in cold:
-                lines.append(f"| {who} -o OUT.{kind}, empty compile cache (1 run) | "
-                             f"{fmt([cold[(who, kind)]])} |")
             lines.append(f"| {who} -o OUT.{kind}, warm cache ({args.runs} runs) | "
                          f"{fmt(warm[(who, kind)])} |")
     lines.append(f"| A `mavpost --help` (3 runs) | {fmt(helps)} |")
