@@ -9,7 +9,8 @@ header facts, :func:`sniff` for the format name.  Format modules (``mcap``, ``ri
 ``navmsg`` (broadcast navigation-message decoding, for any raw receiver format),
 ``notes`` (the warning channel: ``meta.extra["warnings"]``, one line each, and captured
 library chatter), ``timefit`` (mapping a logger's clock onto GPS time) and
-``signatures`` (naming a recognised format in an unknown-format error), and
+``signatures`` (naming a recognised format in an unknown-format error), ``csvtext``
+(compiled text of numeric tables: CSV lines and JSON rows, floats exact), and
 :mod:`mavpost.fileio` (atomic writes, JSON values) with the rest of the package.
 
 The readers of logs with many message types (UBX, ULog, DataFlash, ROS bags, NovAtel)

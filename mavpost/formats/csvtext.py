@@ -36,6 +36,7 @@ length the nearest to x is the one written (an exact tie to the even one), which
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from fractions import Fraction
@@ -201,14 +202,17 @@ def _put_text(buf: npt.NDArray[np.uint8], pos: int, text: bytes) -> int:
 @njit(cache=True)
 def _format_floats(x: npt.NDArray[np.float64], buf: npt.NDArray[np.uint8],
                    ends: npt.NDArray[np.int64], p_hi: npt.NDArray[np.float64],
-                   p_lo: npt.NDArray[np.float64]) -> int:
+                   p_lo: npt.NDArray[np.float64], null: bool) -> int:
     """Shortest round-trip text of each x[i] into buf, back to back; ends[i] is where
-    value i's text ends.  Returns the index of the first value left to Python, or -1."""
+    value i's text ends; ``null``: NaN and ±inf as ``null`` (JSON).  Returns the index of
+    the first value left to Python, or -1."""
     pos = 0
     digits = np.empty(20, np.uint8)
     for i in range(len(x)):
         v = x[i]
-        if v != v:
+        if null and not math.isfinite(v):
+            pos = _put_text(buf, pos, b"null")
+        elif v != v:
             pos = _put_text(buf, pos, b"nan")
         elif v == 0.0:
             pos = _put_text(buf, pos, b"-0.0" if math.copysign(1.0, v) < 0 else b"0.0")
@@ -288,37 +292,44 @@ def _format_ints(x: npt.NDArray[np.int64], buf: npt.NDArray[np.uint8],
 
 @njit(cache=True)
 def _join_rows(blob: npt.NDArray[np.uint8], starts: npt.NDArray[np.int64],
-               ends: npt.NDArray[np.int64], out: npt.NDArray[np.uint8]) -> int:
-    """Lay the cells (columns × rows, cell [j, i] = blob[starts[j, i]:ends[j, i]]) out as
-    CSV lines into out; returns the bytes written."""
+               ends: npt.NDArray[np.int64], pieces: npt.NDArray[np.uint8],
+               piece_ends: npt.NDArray[np.int64], out: npt.NDArray[np.uint8],
+               row_ends: npt.NDArray[np.int64]) -> int:
+    """Lay the cells (columns × rows, cell [j, i] = blob[starts[j, i]:ends[j, i]]) out
+    row by row into out, piece j before cell j and piece m after the last (a CSV line:
+    "", ",", ..., "\n"); row_ends[i] is where row i ends.  Returns the bytes written."""
     m, n = starts.shape
     pos = 0
     for i in range(n):
-        for j in range(m):
-            for k in range(starts[j, i], ends[j, i]):
-                out[pos] = blob[k]
+        for j in range(m + 1):
+            for k in range(piece_ends[j - 1] if j > 0 else 0, piece_ends[j]):
+                out[pos] = pieces[k]
                 pos += 1
-            out[pos] = 44 if j < m - 1 else 10  # ',' or '\n'
-            pos += 1
+            if j < m:
+                for k in range(starts[j, i], ends[j, i]):
+                    out[pos] = blob[k]
+                    pos += 1
+        row_ends[i] = pos
     return pos
 
 
 def format_floats(x: npt.ArrayLike) -> list[str]:
     """The text :func:`write_csv` writes for each value of ``x`` (floats), as strings."""
-    blob, ends = _float_cells(np.asarray(x, dtype=np.float64).ravel())
+    blob, ends = _float_cells(np.asarray(x, dtype=np.float64).ravel(), False)
     starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
     return [blob[s:e].tobytes().decode("ascii") for s, e in zip(starts, ends, strict=True)]
 
 
-def _float_cells(x: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.uint8],
-                                                       npt.NDArray[np.int64]]:
+def _float_cells(x: npt.NDArray[np.float64], null: bool) -> tuple[npt.NDArray[np.uint8],
+                                                                   npt.NDArray[np.int64]]:
     x = np.ascontiguousarray(x, dtype=np.float64)
     buf = np.empty(len(x) * _CELL, np.uint8)
     ends = np.empty(len(x), np.int64)
-    first = _format_floats(x, buf, ends, _P_HI, _P_LO)
+    first = _format_floats(x, buf, ends, _P_HI, _P_LO, null)
     if first < 0:
         return buf, ends
-    return _text_cells([repr(v) for v in x.tolist()])  # rare: exotic magnitudes
+    return _text_cells([  # rare: exotic magnitudes
+        "null" if null and not math.isfinite(v) else repr(v) for v in x.tolist()])
 
 
 def _int_cells(x: npt.NDArray[Any]) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
@@ -377,15 +388,18 @@ def _coded_cells(codes: npt.NDArray[np.int64], texts: list[str]) -> tuple[
     return buf, ends
 
 
-def _cells(col: Any) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
-    """Text of one column chunk: (bytes back to back, end of each value)."""
+def _cells(col: Any, js: bool = False) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
+    """Text of one column chunk: (bytes back to back, end of each value); ``js``: as JSON
+    values (non-finite floats null, booleans true/false, anything else a string)."""
     a = np.asarray(col)
     if a.dtype.kind == "f":
-        return _float_cells(a.astype(np.float64, copy=False))
+        return _float_cells(a.astype(np.float64, copy=False), js)
     if a.dtype.kind == "b":
-        return _coded_cells(a.astype(np.int64), ["False", "True"])
+        return _coded_cells(a.astype(np.int64), ["false", "true"] if js else ["False", "True"])
     if a.dtype.kind in "iu":
         return _int_cells(a)
+    if js:
+        return _text_cells([json.dumps(str(v), ensure_ascii=False) for v in a.tolist()])
     import pandas as pd  # its factorize is the fast way to code a text column
 
     codes, uniques = pd.factorize(a, use_na_sentinel=True)
@@ -412,19 +426,61 @@ def write_csv_to(f: IO[bytes], table: Any) -> None:
     if any(len(v) != n for v in cols.values()):
         raise ValueError("the columns of a CSV table must have equal lengths")
     arrays = [v if isinstance(v, np.ndarray) else np.asarray(v) for v in cols.values()]
+    pieces = ["", *[","] * (len(arrays) - 1), "\n"]
     for lo in range(0, n, _CHUNK_ROWS):
-        hi = min(n, lo + _CHUNK_ROWS)
-        parts = [_cells(a[lo:hi]) for a in arrays]
-        sizes = np.array([e[-1] for _, e in parts], np.int64)
-        base = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-        blob = np.concatenate([b[:size] for (b, _), size in zip(parts, sizes, strict=True)])
-        ends = np.stack([e + b0 for (_, e), b0 in zip(parts, base, strict=True)])
-        starts = np.empty_like(ends)
-        starts[:, 0] = base
-        starts[:, 1:] = ends[:, :-1]
-        out = np.empty(int(ends[:, -1].sum() - starts[:, 0].sum()) + ends.size, np.uint8)
-        used = _join_rows(blob, starts, ends, out)
-        f.write(out[:used].data)
+        out, _ = _chunk_text(arrays, lo, min(n, lo + _CHUNK_ROWS), pieces, False)
+        f.write(out.data)
+
+
+def _chunk_text(arrays: list[npt.NDArray[Any]], lo: int, hi: int, pieces: list[str],
+                js: bool) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
+    """Rows lo:hi of the columns laid out with the pieces around the cells (see
+    _join_rows): the text and where each row ends."""
+    parts = [_cells(a[lo:hi], js) for a in arrays]
+    sizes = np.array([e[-1] for _, e in parts], np.int64)
+    base = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    blob = np.concatenate([b[:size] for (b, _), size in zip(parts, sizes, strict=True)])
+    ends = np.stack([e + b0 for (_, e), b0 in zip(parts, base, strict=True)])
+    starts = np.empty_like(ends)
+    starts[:, 0] = base
+    starts[:, 1:] = ends[:, :-1]
+    pblob, pends = _text_cells(pieces)
+    out = np.empty(int(sizes.sum()) + (hi - lo) * int(pends[-1]), np.uint8)
+    row_ends = np.empty(hi - lo, np.int64)
+    used = _join_rows(blob, starts, ends, np.ascontiguousarray(pblob), pends, out, row_ends)
+    return out[:used], row_ends
+
+
+def template_rows(pieces: list[str], columns: list[Any]) -> list[bytes]:
+    """One text per row: ``pieces[0] + v0 + pieces[1] + v1 + ... + pieces[m]`` with the
+    values of the m ``columns`` (1-D arrays, equal lengths) as JSON values: the text of
+    ``json.dumps`` (floats the shortest exact text, NaN and ±inf ``null``), e.g. the
+    pieces ``['{"a":', ',"b":[', ']}']`` give JSON objects."""
+    if len(pieces) != len(columns) + 1:
+        raise ValueError("template_rows needs one piece more than columns")
+    arrays = [np.asarray(c) for c in columns]
+    n = len(arrays[0]) if arrays else 0
+    out: list[bytes] = []
+    for lo in range(0, n, _CHUNK_ROWS):
+        text, row_ends = _chunk_text(arrays, lo, min(n, lo + _CHUNK_ROWS), pieces, True)
+        raw = text.tobytes()
+        starts = [0, *row_ends[:-1].tolist()]
+        out += [raw[a:b] for a, b in zip(starts, row_ends.tolist(), strict=True)]
+    return out
+
+
+def json_rows(table: Any) -> list[bytes]:
+    """Each row of ``table`` (a DataFrame or a mapping name → 1-D array) as the compact
+    JSON object ``json.dumps(row, separators=(",", ":"), ensure_ascii=False)`` gives,
+    UTF-8 (floats the shortest exact text, NaN and ±inf ``null``, other values than
+    numbers and booleans as strings)."""
+    cols = _columns(table)
+    keys = [json.dumps(k, ensure_ascii=False) for k in cols]
+    if not keys:
+        n = len(table) if hasattr(table, "__len__") and not isinstance(table, Mapping) else 0
+        return [b"{}"] * n
+    pieces = ["{" + keys[0] + ":", *["," + k + ":" for k in keys[1:]], "}"]
+    return template_rows(pieces, list(cols.values()))
 
 
 def write_csv(path: str | Path, table: Any) -> Path:

@@ -102,6 +102,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError, SchemaError
 from mavpost.fileio import atomic_output, jsonable
 from mavpost.formats._io import compression_of, open_bytes
+from mavpost.formats.csvtext import json_rows, template_rows
 from mavpost.formats.notes import cut_warning
 from mavpost.log import (
     AIRSPEED,
@@ -480,7 +481,12 @@ def _dumps(obj: Any) -> bytes:
 
 
 def _row_payloads(df: pd.DataFrame) -> list[bytes]:
+    """One JSON object a row (what :func:`_dumps` gives for the row's dict of
+    :func:`_columns_as_lists` values); numeric tables through the compiled writer."""
     cols = [str(c) for c in df.columns]
+    if len(set(cols)) == len(cols) and all(
+            isinstance(df[c].dtype, np.dtype) and df[c].dtype.kind in "fiub" for c in df.columns):
+        return json_rows({str(c): df[c].to_numpy() for c in df.columns})
     return [_dumps(dict(zip(cols, vals, strict=True)))
             for vals in zip(*_columns_as_lists(df), strict=True)]
 
@@ -521,18 +527,16 @@ def _fix_payloads(sol: pd.DataFrame, ns: np.ndarray, lat: str, lon: str,
         cov[:, 0], cov[:, 4], cov[:, 8] = se**2, sn**2, sd**2  # ENU
         cov_type = np.where(np.isfinite(sn) & np.isfinite(se) & np.isfinite(sd), known, 0)
         cov[cov_type == 0] = 0.0
-    sec, nsec = np.divmod(ns, _NS)
-    out = []
-    for i in range(n):
-        out.append(_dumps({
-            "timestamp": {"sec": int(sec[i]), "nsec": int(nsec[i])},
-            "frame_id": FIX_FRAME_ID,
-            "latitude": jsonable(lat_deg[i]), "longitude": jsonable(lon_deg[i]),
-            "altitude": jsonable(h[i]),
-            "position_covariance": [jsonable(v) for v in cov[i]],
-            "position_covariance_type": int(cov_type[i]),
-        }))
-    return out
+    sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), _NS)
+    # the JSON of {"timestamp": {"sec", "nsec"}, "frame_id", "latitude", "longitude",
+    # "altitude", "position_covariance": [9], "position_covariance_type"}, compiled
+    pieces = ['{"timestamp":{"sec":', ',"nsec":',
+              '},"frame_id":' + json.dumps(FIX_FRAME_ID, ensure_ascii=False)
+              + ',"latitude":', ',"longitude":', ',"altitude":', ',"position_covariance":[',
+              *[","] * 8, '],"position_covariance_type":', "}"]
+    return template_rows(pieces, [sec, nsec, lat_deg, lon_deg, h,
+                                  *[cov[:, k] for k in range(9)],
+                                  np.asarray(cov_type, dtype=np.int64)])
 
 
 # --- writing ------------------------------------------------------------------------------
