@@ -22,6 +22,11 @@ compared byte for byte (the speed work must not change a number).
 
     python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--a REV]
         [--peer REV] [--no-mcap]
+
+``--writers``: instead, in this process, the filter's result of the sample flight written
+both ways — the two CSV files by pandas ``to_csv`` (what mavpost used before) and by
+:mod:`mavpost.formats.csvtext`, best of 3 each in turn, CPU seconds, bytes compared —
+and the MCAP solution file once (its own section).
 """
 
 from __future__ import annotations
@@ -42,6 +47,98 @@ from benchmarks._common import machine, write_section
 ROOT = Path(__file__).resolve().parents[1]
 INPUTS = ["sample_data/flight.mcap", "sample_data/flight.obs", "sample_data/flight.nav"]
 START, END = "<!-- process-log-speed:start -->", "<!-- process-log-speed:end -->"
+W_START, W_END = "<!-- process-log-writers:start -->", "<!-- process-log-writers:end -->"
+
+
+def writers(write: bool) -> None:
+    """The CSV writers compared in one process on the sample flight's filter result."""
+    from mavpost.formats.registry import open_log
+    from mavpost.fusion.config import load_config
+    from mavpost.fusion.filter import run_filter
+    from mavpost.fusion.output import write_result
+
+    log = open_log([ROOT / p for p in INPUTS])
+    res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs, None), [])
+    work = Path(tempfile.mkdtemp(prefix="mavpost-bench-writers-"))
+    cpu: dict[str, list[float]] = {"pandas": [], "csvtext": []}
+    load0 = os.getloadavg()[0]
+    try:
+        write_result(work / "new.csv", res)  # compiles once (cached)
+        for _ in range(3):
+            c0 = time.process_time()
+            write_result(work / "new.csv", res)
+            cpu["csvtext"].append(time.process_time() - c0)
+            c0 = time.process_time()
+            _pandas_write(work / "old.csv", res)
+            cpu["pandas"].append(time.process_time() - c0)
+        same = all(filecmp.cmp(work / f"new{x}", work / f"old{x}", shallow=False)
+                   for x in (".csv", ".measurements.csv"))
+        c0 = time.process_time()
+        write_result(work / "new.mcap", res)
+        mcap_cpu = time.process_time() - c0
+        sizes = {x: (work / f"new{x}").stat().st_size / 1e6 for x in (".csv", ".mcap")}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    n = len(res.solution.table)
+    text = "\n".join([
+        W_START, "## Writing the filter's result (`benchmarks/bench_process_log.py --writers`)",
+        "", f"Machine: {machine()}; load average {load0:.1f} at the start.  ",
+        f"The sample flight's tdcp20 result ({n} solution rows, "
+        f"{len(res.measurements)} measurement records), in one process, CPU seconds, best "
+        "of 3 taken in turn:", "",
+        "| writing | CPU s |", "|---|---|",
+        f"| solution CSV + measurements CSV, pandas `to_csv` (before) | "
+        f"{min(cpu['pandas']):.2f} |",
+        f"| the same files, `mavpost.formats.csvtext` (now) | {min(cpu['csvtext']):.2f} |",
+        f"| solution MCAP + measurements CSV, now (1 run) | {mcap_cpu:.2f} |", "",
+        f"Ratio now / before: {min(cpu['csvtext']) / min(cpu['pandas']):.2f}.  Files "
+        f"byte-identical to pandas': {'yes' if same else 'NO'}.  Sizes: CSV "
+        f"{sizes['.csv']:.1f} MB, MCAP {sizes['.mcap']:.1f} MB.", W_END])
+    print(text)
+    if write:
+        write_section(W_START, W_END, text)
+
+
+def _pandas_write(path: Path, res: object) -> None:
+    """The solution and measurement CSVs as mavpost wrote them with pandas before."""
+    import json as _json
+
+    import numpy as np
+    import pandas as pd
+
+    from mavpost.fileio import sidecar_path
+    from mavpost.formats import solution_csv as sc
+    from mavpost.fusion.output import measurements_path
+    from mavpost.geo.time import week_tow
+
+    sol = res.solution  # type: ignore[attr-defined]
+    res.measurements.to_csv(measurements_path(path), index=False,  # type: ignore[attr-defined]
+                            na_rep="nan", lineterminator="\n")
+    df = sol.table
+    t = df["t_gps_s"].to_numpy(np.float64)
+    week, tow = week_tow(t)
+    out = {"t_gps_s": t, "gps_week": np.asarray(week, dtype=np.int64),
+           "tow_s": np.asarray(tow, dtype=np.float64)}
+    core = [("lat_deg", "lat_sigma_m", "lat_rad", "pn_sigma_m", True),
+            ("lon_deg", "lon_sigma_m", "lon_rad", "pe_sigma_m", True),
+            ("h_m", "h_sigma_m", "h_m", "pd_sigma_m", False),
+            ("vn_mps", "vn_sigma_mps", "vn_mps", "vn_sigma_mps", False),
+            ("ve_mps", "ve_sigma_mps", "ve_mps", "ve_sigma_mps", False),
+            ("vd_mps", "vd_sigma_mps", "vd_mps", "vd_sigma_mps", False),
+            ("roll_deg", "roll_sigma_deg", "roll_rad", "roll_sigma_rad", True),
+            ("pitch_deg", "pitch_sigma_deg", "pitch_rad", "pitch_sigma_rad", True),
+            ("yaw_deg", "yaw_sigma_deg", "yaw_rad", "yaw_sigma_rad", True)]
+    table_cols = {"t_gps_s", *[c[2] for c in core], *[c[3] for c in core]}
+    for csv_v, csv_s, tab_v, tab_s, deg in core:
+        v = df[tab_v].to_numpy(np.float64)
+        sg = df[tab_s].to_numpy(np.float64) if tab_s in df.columns else np.full(len(df), np.nan)
+        out[csv_v] = np.degrees(v) if deg else v
+        out[csv_s] = np.degrees(sg) if csv_s.endswith("_deg") else sg
+    for c in df.columns:
+        if c not in table_cols:
+            out[str(c)] = df[c].to_numpy()
+    pd.DataFrame(out).to_csv(path, index=False, na_rep="nan", lineterminator="\n")
+    sidecar_path(path).write_text(_json.dumps({"csv": path.name, "via": sc.__name__}))
 
 
 @dataclass(frozen=True)
@@ -129,7 +226,12 @@ def main() -> None:
     ap.add_argument("--a", default="HEAD", help="git revision of A (default HEAD)")
     ap.add_argument("--peer", default="3c49b2f", help="git revision of the peer (B)")
     ap.add_argument("--no-mcap", action="store_true", help="skip the -o OUT.mcap runs")
+    ap.add_argument("--writers", action="store_true",
+                    help="only the in-process comparison of the writers (its own section)")
     args = ap.parse_args()
+    if args.writers:
+        writers(args.write)
+        return
 
     work = Path(tempfile.mkdtemp(prefix="mavpost-bench-process-"))
     try:
