@@ -101,44 +101,15 @@ def writers(write: bool) -> None:
 
 def _pandas_write(path: Path, res: object) -> None:
     """The solution and measurement CSVs as mavpost wrote them with pandas before."""
-    import json as _json
-
-    import numpy as np
     import pandas as pd
 
-    from mavpost.fileio import sidecar_path
-    from mavpost.formats import solution_csv as sc
+    from mavpost.formats.solution_csv import csv_columns
     from mavpost.fusion.output import measurements_path
-    from mavpost.geo.time import week_tow
 
-    sol = res.solution  # type: ignore[attr-defined]
     res.measurements.to_csv(measurements_path(path), index=False,  # type: ignore[attr-defined]
                             na_rep="nan", lineterminator="\n")
-    df = sol.table
-    t = df["t_gps_s"].to_numpy(np.float64)
-    week, tow = week_tow(t)
-    out = {"t_gps_s": t, "gps_week": np.asarray(week, dtype=np.int64),
-           "tow_s": np.asarray(tow, dtype=np.float64)}
-    core = [("lat_deg", "lat_sigma_m", "lat_rad", "pn_sigma_m", True),
-            ("lon_deg", "lon_sigma_m", "lon_rad", "pe_sigma_m", True),
-            ("h_m", "h_sigma_m", "h_m", "pd_sigma_m", False),
-            ("vn_mps", "vn_sigma_mps", "vn_mps", "vn_sigma_mps", False),
-            ("ve_mps", "ve_sigma_mps", "ve_mps", "ve_sigma_mps", False),
-            ("vd_mps", "vd_sigma_mps", "vd_mps", "vd_sigma_mps", False),
-            ("roll_deg", "roll_sigma_deg", "roll_rad", "roll_sigma_rad", True),
-            ("pitch_deg", "pitch_sigma_deg", "pitch_rad", "pitch_sigma_rad", True),
-            ("yaw_deg", "yaw_sigma_deg", "yaw_rad", "yaw_sigma_rad", True)]
-    table_cols = {"t_gps_s", *[c[2] for c in core], *[c[3] for c in core]}
-    for csv_v, csv_s, tab_v, tab_s, deg in core:
-        v = df[tab_v].to_numpy(np.float64)
-        sg = df[tab_s].to_numpy(np.float64) if tab_s in df.columns else np.full(len(df), np.nan)
-        out[csv_v] = np.degrees(v) if deg else v
-        out[csv_s] = np.degrees(sg) if csv_s.endswith("_deg") else sg
-    for c in df.columns:
-        if c not in table_cols:
-            out[str(c)] = df[c].to_numpy()
-    pd.DataFrame(out).to_csv(path, index=False, na_rep="nan", lineterminator="\n")
-    sidecar_path(path).write_text(_json.dumps({"csv": path.name, "via": sc.__name__}))
+    pd.DataFrame(csv_columns(res.solution)).to_csv(  # type: ignore[attr-defined]
+        path, index=False, na_rep="nan", lineterminator="\n")
 
 
 @dataclass(frozen=True)

@@ -105,14 +105,9 @@ def _column_docs(columns: list[str]) -> dict[str, str]:
     return out
 
 
-def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
-    """Write ``sol`` as a solution CSV and its sidecar (layout: module docstring).
-
-    Both files are written to temporary names and renamed when complete.
-
-    Returns:
-        the path of the CSV written.
-    """
+def csv_columns(sol: NavSolution) -> dict[str, Any]:
+    """The columns of ``sol`` as the solution CSV holds them (name → 1-D array, in
+    order: time, the core values each with its 1σ in degrees or metres, the rest)."""
     df = sol.table
     t = df["t_gps_s"].to_numpy(np.float64)
     week, tow = week_tow(t)
@@ -126,6 +121,19 @@ def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
     for c in df.columns:
         if c not in _TABLE_COLS and c not in _TIME_COLS:
             out[str(c)] = df[c].to_numpy()
+    return out
+
+
+def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
+    """Write ``sol`` as a solution CSV and its sidecar (layout: module docstring).
+
+    Both files are written to temporary names and renamed when complete.
+
+    Returns:
+        the path of the CSV written.
+    """
+    out = csv_columns(sol)
+    df = sol.table
     target = Path(path)
     side = sidecar_path(target)
     meta = {"mavpost": __version__, "solution": sol.name, "csv": target.name,
