@@ -102,6 +102,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError, SchemaError
 from mavpost.fileio import atomic_output, jsonable
 from mavpost.formats._io import compression_of, open_bytes
+from mavpost.formats.csvtext import json_rows, template_rows
 from mavpost.formats.notes import cut_warning
 from mavpost.log import (
     AIRSPEED,
@@ -480,7 +481,12 @@ def _dumps(obj: Any) -> bytes:
 
 
 def _row_payloads(df: pd.DataFrame) -> list[bytes]:
+    """One JSON object a row (what :func:`_dumps` gives for the row's dict of
+    :func:`_columns_as_lists` values); numeric tables through the compiled writer."""
     cols = [str(c) for c in df.columns]
+    if len(set(cols)) == len(cols) and all(
+            isinstance(df[c].dtype, np.dtype) and df[c].dtype.kind in "fiub" for c in df.columns):
+        return json_rows({str(c): df[c].to_numpy() for c in df.columns})
     return [_dumps(dict(zip(cols, vals, strict=True)))
             for vals in zip(*_columns_as_lists(df), strict=True)]
 
@@ -521,18 +527,16 @@ def _fix_payloads(sol: pd.DataFrame, ns: np.ndarray, lat: str, lon: str,
         cov[:, 0], cov[:, 4], cov[:, 8] = se**2, sn**2, sd**2  # ENU
         cov_type = np.where(np.isfinite(sn) & np.isfinite(se) & np.isfinite(sd), known, 0)
         cov[cov_type == 0] = 0.0
-    sec, nsec = np.divmod(ns, _NS)
-    out = []
-    for i in range(n):
-        out.append(_dumps({
-            "timestamp": {"sec": int(sec[i]), "nsec": int(nsec[i])},
-            "frame_id": FIX_FRAME_ID,
-            "latitude": jsonable(lat_deg[i]), "longitude": jsonable(lon_deg[i]),
-            "altitude": jsonable(h[i]),
-            "position_covariance": [jsonable(v) for v in cov[i]],
-            "position_covariance_type": int(cov_type[i]),
-        }))
-    return out
+    sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), _NS)
+    # the JSON of {"timestamp": {"sec", "nsec"}, "frame_id", "latitude", "longitude",
+    # "altitude", "position_covariance": [9], "position_covariance_type"}, compiled
+    pieces = ['{"timestamp":{"sec":', ',"nsec":',
+              '},"frame_id":' + json.dumps(FIX_FRAME_ID, ensure_ascii=False)
+              + ',"latitude":', ',"longitude":', ',"altitude":', ',"position_covariance":[',
+              *[","] * 8, '],"position_covariance_type":', "}"]
+    return template_rows(pieces, [sec, nsec, lat_deg, lon_deg, h,
+                                  *[cov[:, k] for k in range(9)],
+                                  np.asarray(cov_type, dtype=np.int64)])
 
 
 # --- writing ------------------------------------------------------------------------------
@@ -840,12 +844,14 @@ class _Chan:
             [self.data[i] for i in order]
 
 
-def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
+def _scan_fast(f: BinaryIO, drop: frozenset[str] = frozenset()
+               ) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     """The records of a complete, well-formed MCAP file, walked with ``struct`` over the
     bytes (zstd/lz4 chunks decompressed and CRC-checked); None at the first thing that
     is not plain — cut, damaged or unknown — so that the caller reads the file with the
     mcap library and reports it.  About 30× faster than the library's record stream,
-    which builds a Python object per message."""
+    which builds a Python object per message.  The messages of the topics in ``drop``
+    are walked over (checked) but not kept."""
     import zlib
 
     buf = f.read()
@@ -868,29 +874,45 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
             out[key], o = string(b, o)
         return out, end
 
+    record = struct.Struct("<BQ").unpack_from
+    message = struct.Struct("<BQHIQ").unpack_from  # a record header and a message's
+    adders: dict[int, tuple[Callable[[int], None], Callable[[int], None],
+                            Callable[[bytes], None]]] = {}
+    dropped: set[int] = set()
+
     def walk(b: bytes, o: int, end: int, top: bool) -> bool:
         while o < end:
-            op, ln = unpack("<BQ", b, o)
+            if o + 23 <= end:
+                op, ln, cid, sq, lt = message(b, o)
+            else:
+                op, ln = record(b, o)
             o += 9
             c = o
             o += ln
             if o > end:
                 return False
             if op == 0x05:  # Message
-                cid, sq, lt = unpack("<HIQ", b, c)
-                ch = chans.get(cid)
-                if ch is None:
+                if ln < 22:
                     return False
-                ch.seq.append(sq)
-                ch.ns.append(lt)
-                ch.data.append(b[c + 22:o])
+                add = adders.get(cid)
+                if add is None:
+                    if cid in dropped:
+                        continue
+                    return False
+                add[0](sq)
+                add[1](lt)
+                add[2](b[c + 22:o])
             elif op == 0x04:  # Channel
                 cid, sid = unpack("<HH", b, c)
                 topic, c2 = string(b, c + 4)
                 _, c2 = string(b, c2)
                 md, _ = str_map(b, c2)
                 if cid not in chans:
-                    chans[cid] = _Chan(topic, schemas.get(sid, ""), md)
+                    chans[cid] = ch = _Chan(topic, schemas.get(sid, ""), md)
+                    if topic in drop:
+                        dropped.add(cid)
+                    else:
+                        adders[cid] = (ch.seq.append, ch.ns.append, ch.data.append)
             elif op == 0x03:  # Schema
                 (sid,) = unpack("<H", b, c)
                 schemas[sid], _ = string(b, c + 2)
@@ -940,15 +962,16 @@ def _scan_fast(f: BinaryIO) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     return (meta, chans) if ok else None
 
 
-def _scan_records(path: Path, f: BinaryIO
+def _scan_records(path: Path, f: BinaryIO, drop: frozenset[str] = frozenset()
                   ) -> tuple[dict[str, str], dict[str, _Chan], int | None]:
     """Every message of the file by topic, the mavpost metadata record, and the byte where
-    the file ends inside a record (None when it is complete)."""
+    the file ends inside a record (None when it is complete).  The messages of the topics
+    in ``drop`` may be left out (their channels stay)."""
     from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
-    fast = _scan_fast(f)
+    fast = _scan_fast(f, drop)
     if fast is not None:
         return fast[0], {c.topic: c for c in fast[1].values()}, None
     f.seek(0)
@@ -1002,10 +1025,38 @@ def _trim_to_complete_time(chans: Mapping[str, _Chan]) -> int | None:
     return max((max(c.ns) for c in chans.values() if c.ns), default=None)
 
 
+_DECODE = json.JSONDecoder().raw_decode
+
+
+def _json_messages(data: Sequence[bytes]) -> list[Any]:
+    """``[json.loads(d) for d in data]``, faster: ASCII messages joined by line breaks are
+    decoded in one text, each value required to end exactly where its message ends (so a
+    message holds one JSON value and nothing else, as ``json.loads`` requires: a line
+    break cannot be inside a JSON string); anything else (whitespace around a value,
+    non-ASCII text, bad JSON) goes the plain way, which also raises the error."""
+    joined = b"\n".join(data)
+    if joined.isascii():
+        text = joined.decode("ascii")
+        out: list[Any] = []
+        pos = 0
+        try:
+            for ln in map(len, data):
+                obj, stop = _DECODE(text, pos)
+                if stop != pos + ln:
+                    break
+                out.append(obj)
+                pos = stop + 1
+            else:
+                return out
+        except ValueError:
+            pass
+    return [json.loads(d) for d in data]
+
+
 def _json_rows(path: Path, ch: _Chan) -> tuple[np.ndarray, list[dict[str, Any]]]:
     seq, _, data = ch.ordered()
     try:
-        return seq, [json.loads(d) for d in data]
+        return seq, _json_messages(data)
     except (ValueError, UnicodeDecodeError) as err:
         raise FormatError(path, f"topic {ch.topic}", f"bad JSON message: {err}") from err
 
@@ -1148,9 +1199,20 @@ def _meta_from_json(d: Mapping[str, Any], path: Path) -> Metadata:
     )
 
 
-def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
+_SKIP_TOPICS = {"reference": ("/reference", "/reference/fix"),
+                "laser": ("/laser/scan", "/laser/pose")}
+"""The topics of the tables read_mcap can skip."""
+
+
+def read_mcap(path: str | Path, *, skip: Sequence[str] = ()
+              ) -> tuple[FlightLog, dict[str, NavSolution]]:
     """Read an MCAP file written by :func:`write_mcap`.
 
+    Args:
+        path: the file.
+        skip: tables of the log not to decode, left None: ``"reference"``, ``"laser"``
+            (a caller that does not use them saves their decoding, the reference
+            solution's JSON messages being a third of the sample flight's read time).
     Returns:
         ``(log, solutions)``: the FlightLog (reference solution in ``log.reference``)
         and the other solutions by the keys they were written with.
@@ -1174,7 +1236,8 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
         if head != MAGIC:
             raise FormatError(p, "byte 0", f"not an MCAP file (first bytes {head!r})")
         f.seek(0)
-        meta, chans, cut = _scan_records(p, f)
+        meta, chans, cut = _scan_records(p, f, frozenset(
+            t for name in skip for t in _SKIP_TOPICS.get(name, ())))
     warnings: list[str] = []
     if cut is not None:
         if not any(c.ns for c in chans.values()):
@@ -1211,9 +1274,9 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
                 ch = chans.get(tp.topic)
                 rows = _json_rows(p, ch)[1] if ch is not None else []
                 fields[tp.attr] = _restore_table(rows, tables[tp.attr])
-        if "laser" in tables:
+        if "laser" in tables and "laser" not in skip:
             fields["laser"] = _read_laser(p, chans, tables["laser"])
-        if "reference" in tables:
+        if "reference" in tables and "reference" not in skip:
             fields["reference"] = _read_solution(p, chans, "/reference", tables["reference"])
         solutions = {key: _read_solution(p, chans, info["topic"], info)
                      for key, info in tables.get("solutions", {}).items()}
@@ -1229,6 +1292,10 @@ def read_mcap(path: str | Path) -> tuple[FlightLog, dict[str, NavSolution]]:
     return log, solutions
 
 
-def read(path: str | Path) -> FlightLog:
-    """The FlightLog of a mavpost MCAP file (further solutions dropped; see :func:`read_mcap`)."""
-    return read_mcap(path)[0]
+def read(path: str | Path, *, skip: Sequence[str] = ()) -> FlightLog:
+    """The FlightLog of a mavpost MCAP file (further solutions dropped; ``skip``: see
+    :func:`read_mcap`)."""
+    unknown = set(skip) - {"reference", "laser"}
+    if unknown:
+        raise ValueError(f"read: cannot skip {sorted(unknown)}")
+    return read_mcap(path, skip=skip)[0]

@@ -48,6 +48,7 @@ from mavpost import __version__
 from mavpost.errors import FormatError
 from mavpost.fileio import atomic_output, jsonable, sidecar_path
 from mavpost.formats._io import open_bytes
+from mavpost.formats.csvtext import write_csv_to
 from mavpost.formats.notes import cut_line_warning
 from mavpost.geo.time import week_tow
 from mavpost.log import NAV_SOLUTION, FlightLog, Metadata, NavSolution
@@ -104,14 +105,9 @@ def _column_docs(columns: list[str]) -> dict[str, str]:
     return out
 
 
-def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
-    """Write ``sol`` as a solution CSV and its sidecar (layout: module docstring).
-
-    Both files are written to temporary names and renamed when complete.
-
-    Returns:
-        the path of the CSV written.
-    """
+def csv_columns(sol: NavSolution) -> dict[str, Any]:
+    """The columns of ``sol`` as the solution CSV holds them (name → 1-D array, in
+    order: time, the core values each with its 1σ in degrees or metres, the rest)."""
     df = sol.table
     t = df["t_gps_s"].to_numpy(np.float64)
     week, tow = week_tow(t)
@@ -125,6 +121,19 @@ def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
     for c in df.columns:
         if c not in _TABLE_COLS and c not in _TIME_COLS:
             out[str(c)] = df[c].to_numpy()
+    return out
+
+
+def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
+    """Write ``sol`` as a solution CSV and its sidecar (layout: module docstring).
+
+    Both files are written to temporary names and renamed when complete.
+
+    Returns:
+        the path of the CSV written.
+    """
+    out = csv_columns(sol)
+    df = sol.table
     target = Path(path)
     side = sidecar_path(target)
     meta = {"mavpost": __version__, "solution": sol.name, "csv": target.name,
@@ -132,8 +141,8 @@ def write_solution_csv(path: str | Path, sol: NavSolution) -> Path:
             "columns": _column_docs(list(out))}
     text = json.dumps(meta, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
     with atomic_output(target) as tmp, atomic_output(side) as tmp_side:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            pd.DataFrame(out).to_csv(f, index=False, na_rep="nan", lineterminator="\n")
+        with open(tmp, "wb") as f:
+            write_csv_to(f, out)
         tmp_side.write_text(text, encoding="utf-8")
     return target
 
