@@ -76,7 +76,6 @@ from mavpost.fusion.measurements import (
     antenna_rows_into,
     clone_rows_into,
     velocity_rows_into,
-    windup_change_rows,
 )
 from mavpost.fusion.states import ATT, BA, BG, CLK, DRIFT, GDRIFT, POS, VEL, StateLayout
 from mavpost.geo.frames import C_ne as C_ne_of
@@ -91,7 +90,7 @@ from mavpost.gnss.models import doppler_kernel, pseudorange_kernel, tdcp_kernel
 from mavpost.gnss.pipeline import GnssConfig, velocity_at_epochs
 from mavpost.gnss.spp import SppConfig, spp_log
 from mavpost.gnss.tdcp import velocity_tdcp
-from mavpost.gnss.windup import C_BA_UP, satellite_axes, sun_position_e
+from mavpost.gnss.windup import C_BA_UP, satellite_axes, sun_position_e, windup_change_kernel
 from mavpost.ins import strapdown as sd
 from mavpost.ins.alignment import level
 from mavpost.log import IMU_ACC, IMU_GYRO, FlightLog, NavSolution
@@ -774,7 +773,7 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
                                       iv_rs1[c0:c1], iv_ddts[c0:c1], iv_ddelay[c0:c1])
             if iv_wu.shape[0] > 0:  # carrier-phase wind-up at the attitude of both epochs
                 wu = iv_wu[c0:c1]
-                dw = windup_change_rows(
+                dw = windup_change_kernel(
                     clone[0:3], _antenna_axes(clone[4:13].reshape(3, 3),
                                               clone[16:25].reshape(3, 3)),
                     r_a, _antenna_axes(Cne, Cnb), iv_rs0[c0:c1],

@@ -41,8 +41,6 @@ clock at both epochs): tests/unit/fusion/test_measurements.py.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -157,68 +155,5 @@ def velocity_rows_into(g_v_e: np.ndarray, C_ne: np.ndarray, v_lever_n: np.ndarra
         H[j, DRIFT] = 1.0
 
 
-@njit(cache=True)
-def _dipole_angle(k: np.ndarray, xs: np.ndarray, ys: np.ndarray, xr: np.ndarray,
-                  yr: np.ndarray) -> float:
-    """Wind-up angle of one line of sight k̂ (satellite → receiver), rad (Wu et al.)."""
-    kxs = k[0] * xs[0] + k[1] * xs[1] + k[2] * xs[2]
-    kxr = k[0] * xr[0] + k[1] * xr[1] + k[2] * xr[2]
-    ds = np.empty(3)
-    dr = np.empty(3)
-    ds[0] = xs[0] - k[0] * kxs - (k[1] * ys[2] - k[2] * ys[1])
-    ds[1] = xs[1] - k[1] * kxs - (k[2] * ys[0] - k[0] * ys[2])
-    ds[2] = xs[2] - k[2] * kxs - (k[0] * ys[1] - k[1] * ys[0])
-    dr[0] = xr[0] - k[0] * kxr + (k[1] * yr[2] - k[2] * yr[1])
-    dr[1] = xr[1] - k[1] * kxr + (k[2] * yr[0] - k[0] * yr[2])
-    dr[2] = xr[2] - k[2] * kxr + (k[0] * yr[1] - k[1] * yr[0])
-    c = ds[0] * dr[0] + ds[1] * dr[1] + ds[2] * dr[2]
-    nn = math.sqrt((ds[0] ** 2 + ds[1] ** 2 + ds[2] ** 2) * (dr[0] ** 2 + dr[1] ** 2
-                                                            + dr[2] ** 2))
-    zeta = (k[0] * (ds[1] * dr[2] - ds[2] * dr[1]) + k[1] * (ds[2] * dr[0] - ds[0] * dr[2])
-            + k[2] * (ds[0] * dr[1] - ds[1] * dr[0]))
-    a = math.acos(max(-1.0, min(1.0, c / nn)))
-    return a if zeta >= 0.0 else -a
-
-
-@njit(cache=True)
-def _line_of_sight(r_a: np.ndarray, r_s: np.ndarray, k: np.ndarray) -> None:
-    """k ← the unit vector satellite → receiver."""
-    for i in range(3):
-        k[i] = r_a[i] - r_s[i]
-    nk = math.sqrt(k[0] ** 2 + k[1] ** 2 + k[2] ** 2)
-    for i in range(3):
-        k[i] /= nk
-
-
-@njit(cache=True)
-def windup_change_rows(r_a0: np.ndarray, C_ea0: np.ndarray, r_a1: np.ndarray,
-                       C_ea1: np.ndarray, r_s0: np.ndarray, x_s0: np.ndarray,
-                       y_s0: np.ndarray, r_s1: np.ndarray, x_s1: np.ndarray,
-                       y_s1: np.ndarray) -> np.ndarray:
-    """(S,) carrier-phase wind-up change w₁ − w₀ of TDCP rows, cycles, in (−½, ½].
-
-    The model and conventions of :mod:`mavpost.gnss.windup` (Wu et al. 1993; a phase
-    model adds λ·w), compiled so that the filter's epoch kernel can evaluate it at its
-    own attitude of both epochs: r_a0, r_a1 (3,) antenna ECEF; C_ea0, C_ea1 (3, 3)
-    antenna axes → ECEF; r_s*, x_s*, y_s* (S, 3) satellite positions and dipole axes
-    (:func:`mavpost.gnss.windup.satellite_axes`) at each epoch.  Equal to
-    :func:`mavpost.gnss.windup.windup_change_cycles` (tests/unit/fusion/test_measurements.py);
-    the GNSS layer's own compiled form, once it has one, is the one to call.
-    """
-    S = r_s0.shape[0]
-    out = np.empty(S)
-    k = np.empty(3)
-    xr0, yr0 = C_ea0[:, 0].copy(), C_ea0[:, 1].copy()
-    xr1, yr1 = C_ea1[:, 0].copy(), C_ea1[:, 1].copy()
-    for j in range(S):
-        _line_of_sight(r_a0, r_s0[j], k)
-        a0 = _dipole_angle(k, x_s0[j], y_s0[j], xr0, yr0)
-        _line_of_sight(r_a1, r_s1[j], k)
-        a1 = _dipole_angle(k, x_s1[j], y_s1[j], xr1, yr1)
-        d = (a1 - a0) / (2.0 * math.pi)
-        out[j] = d - math.ceil(d - 0.5)
-    return out
-
-
 __all__ = ["add_clone_rows", "antenna_rows", "antenna_rows_into", "clone_rows_into",
-           "velocity_rows", "velocity_rows_into", "windup_change_rows"]
+           "velocity_rows", "velocity_rows_into"]

@@ -188,9 +188,15 @@ def test_filter_mapping_of_the_shared_tdcp_model() -> None:
 
 
 def test_compiled_windup_change_equals_the_gnss_layer_model() -> None:
-    from mavpost.fusion.measurements import windup_change_rows
+    """The kernel the filter's epoch loop calls, at a turning airframe's two attitudes."""
     from mavpost.geo.rotations import C_from_euler
-    from mavpost.gnss.windup import C_BA_UP, satellite_axes, sun_position_e, windup_change_cycles
+    from mavpost.gnss.windup import (
+        C_BA_UP,
+        satellite_axes,
+        sun_position_e,
+        windup_change_cycles,
+        windup_change_kernel,
+    )
 
     rng = np.random.default_rng(4)
     t0, t1 = 1.4e9, 1.4e9 + 0.25
@@ -206,8 +212,8 @@ def test_compiled_windup_change_equals_the_gnss_layer_model() -> None:
     C_ea1 = C_ne.T @ C_from_euler(np.radians(57.0), 0.04, 0.3 + np.radians(12.0)) @ C_BA_UP
     x0, y0 = satellite_axes(r_s0, sun_position_e(np.full(6, t0)))
     x1, y1 = satellite_axes(r_s1, sun_position_e(np.full(6, t1)))
-    got = windup_change_rows(r_a0, np.ascontiguousarray(C_ea0), r_a1,
-                             np.ascontiguousarray(C_ea1), r_s0, x0, y0, r_s1, x1, y1)
+    got = windup_change_kernel(r_a0, np.ascontiguousarray(C_ea0), r_a1,
+                               np.ascontiguousarray(C_ea1), r_s0, x0, y0, r_s1, x1, y1)
     want = windup_change_cycles(r_a0, C_ea0, r_s0, t0, r_a1, C_ea1, r_s1, t1)
     np.testing.assert_allclose(got, want, atol=1e-12)
     assert np.abs(got).max() > 0.01  # the turn winds the phase measurably
