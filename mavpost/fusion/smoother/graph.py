@@ -140,17 +140,40 @@ def imu_segments(imu: pd.DataFrame, t_epoch: FloatArray, tol_s: float = 1e-6) ->
     return ImuSegments(k.astype(np.int64), w[j], f[j], b - a)
 
 
+def rotation_compensated_force(seg: ImuSegments, bias: FloatArray) -> FloatArray:
+    """(M, 3) specific force of each piece with the rotation of the body during the piece.
+
+    gtsam's preintegration steps the velocity with the attitude at the start of each
+    piece (ΔV += ΔR_k f Δt), while a sample is the mean of a specific force turning with
+    the body at the (bias-corrected) rate ω over Δt: ∫ Exp(ωτ) f dτ = (f + ½ Δt ω×f) Δt
+    to first order.  Left out, the difference is a velocity drift of ½ Δt ω×f — in a 60°
+    turn (ψ̇ = 0.5 rad/s, 2 g) 0.04 m/s² along the body x axis at 100 Hz, an along-track
+    accelerometer bias of 4 mg.  Returned: f + ½ Δt (ω − b_g)×(f − b_a), with the biases
+    ``bias`` ((E−1, 6) accelerometer, gyro, per epoch interval) at which the
+    preintegration is linearised (gtsam subtracts b_a again).
+    """
+    b = bias[seg.interval - 1]
+    w = seg.omega_ib_b - b[:, 3:]
+    f = seg.f_ib_b - b[:, :3]
+    return np.asarray(seg.f_ib_b + 0.5 * seg.dt_s[:, None] * np.cross(w, f))
+
+
 def preintegrate(seg: ImuSegments, n_epoch: int,
                  params: Sequence[gtsam.PreintegrationCombinedParams],
                  biases: Sequence[gtsam.imuBias.ConstantBias]
                  ) -> list[gtsam.PreintegratedCombinedMeasurements]:
-    """One preintegration per epoch interval k = 1..E−1 (index k−1 in the list)."""
+    """One preintegration per epoch interval k = 1..E−1 (index k−1 in the list), the
+    specific force compensated for the rotation within each piece
+    (:func:`rotation_compensated_force`)."""
     out = []
     starts = np.searchsorted(seg.interval, np.arange(1, n_epoch + 1))
+    b = (np.stack([bb.vector() for bb in biases[:n_epoch - 1]]) if n_epoch > 1
+         else np.zeros((0, 6)))
+    f_c = rotation_compensated_force(seg, b) if len(seg.dt_s) else seg.f_ib_b
     for k in range(1, n_epoch):
         pim = gtsam.PreintegratedCombinedMeasurements(params[k - 1], biases[k - 1])
         for i in range(starts[k - 1], starts[k]):
-            pim.integrateMeasurement(seg.f_ib_b[i], seg.omega_ib_b[i], float(seg.dt_s[i]))
+            pim.integrateMeasurement(f_c[i], seg.omega_ib_b[i], float(seg.dt_s[i]))
         out.append(pim)
     return out
 

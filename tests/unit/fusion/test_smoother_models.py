@@ -3,15 +3,17 @@ the GNSS model Jacobians against finite differences."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import gtsam
 import numpy as np
+import pandas as pd
 import pytest
 
 from mavpost.errors import ConfigError
 from mavpost.fusion.smoother.config import noise_figures
-from mavpost.fusion.smoother.graph import imu_params, robust_weights
+from mavpost.fusion.smoother.graph import imu_params, imu_segments, preintegrate, robust_weights
 from mavpost.fusion.smoother.measurements import (
     LocalFrame,
     PseudorangeRows,
@@ -24,6 +26,7 @@ from mavpost.geo.rotations import C_from_euler, C_from_rotvec
 from mavpost.geo.wgs84 import gravity_e, omega_ie_e
 from mavpost.gnss.ephemeris import geometric_range
 from mavpost.ins.strapdown import NavState, mechanise
+from mavpost.log import IMU_ACC, IMU_GYRO
 
 
 def test_noise_figures_come_from_the_datasheet_keys() -> None:
@@ -71,6 +74,8 @@ def _ideal_flight(duration_s: float = 10.0):
 
 @pytest.mark.parametrize("coriolis", [True, False])
 def test_combined_imu_factor_with_earth_rate_is_exact_on_ideal_data(coriolis: bool) -> None:
+    """The smoother's preintegration (rotation-compensated specific force, Earth rate as
+    Coriolis) reproduces the strapdown's exact solution of constant rates."""
     t, w, f, nav = _ideal_flight()
     r_e = np.asarray(ecef_from_lla(nav.lat_rad, nav.lon_rad, nav.h_m)).reshape(-1, 3)
     frame = LocalFrame.at(r_e[0])
@@ -80,13 +85,19 @@ def test_combined_imu_factor_with_earth_rate_is_exact_on_ideal_data(coriolis: bo
     nf = noise_figures({})
     w_ie = frame.C_we @ omega_ie_e() if coriolis else np.zeros(3)
     zero = gtsam.imuBias.ConstantBias()
+    rows = np.arange(0, len(t) - 24, 25)  # 4 Hz epochs: rows of nav (row 0 = t0)
+    t_nav = np.r_[t[0] - 0.01, t]
+    t_ep = t_nav[rows]
+    # a sample at t0 marks the start (the one at t_j covers (t_j−1, t_j])
+    imu = pd.DataFrame({"t_gps_s": t_nav, **{c: np.r_[w[:1, i], w[:, i]] for i, c in
+                                            enumerate(IMU_GYRO)},
+                        **{c: np.r_[f[:1, i], f[:, i]] for i, c in enumerate(IMU_ACC)}})
+    seg = imu_segments(imu, t_ep)
+    params = [imu_params(nf, frame.C_we @ np.asarray(gravity_e(0.5 * (r_e[a] + r_e[b])))
+                         .reshape(3), w_ie) for a, b in itertools.pairwise(rows)]
+    pims = preintegrate(seg, len(rows), params, [zero] * (len(rows) - 1))
     errs = []
-    for k0 in range(0, len(t) - 25, 25):  # 4 Hz epochs: rows k0 and k0 + 25 of nav
-        k1 = k0 + 25
-        g_w = frame.C_we @ np.asarray(gravity_e(0.5 * (r_e[k0] + r_e[k1]))).reshape(3)
-        pim = gtsam.PreintegratedCombinedMeasurements(imu_params(nf, g_w, w_ie), zero)
-        for j in range(k0, k1):  # sample j covers (t_j-1, t_j] = nav rows j → j+1
-            pim.integrateMeasurement(f[j], w[j], 0.01)
+    for (k0, k1), pim in zip(itertools.pairwise(rows), pims, strict=True):
         fac = gtsam.CombinedImuFactor(1, 2, 3, 4, 5, 6, pim)
         v = gtsam.Values()
         v.insert(1, gtsam.Pose3(gtsam.Rot3(C_wb[k0]), p_w[k0]))
@@ -98,14 +109,15 @@ def test_combined_imu_factor_with_earth_rate_is_exact_on_ideal_data(coriolis: bo
         errs.append(fac.unwhitenedError(v))
     e = np.abs(np.asarray(errs))
     rot, pos, vel = e[:, 0:3].max(), e[:, 3:6].max(), e[:, 6:9].max()
-    # Coriolis over 0.25 s at 22 m/s: 2Ω×v ≈ 3e-3 m/s² → 8e-4 m/s, 1e-4 m.  With it the
-    # rotation is exact and what remains is a constant 3.4e-4 m/s per interval in w
-    # (0.46σ of the factor's own velocity noise, 150 µg/√Hz over 0.25 s = 7.4e-4 m/s;
-    # see benchmarks/RESULTS.md): an open finding, bounded here.
+    # Coriolis over 0.25 s at 22 m/s: 2Ω×v ≈ 3e-3 m/s² → 8e-4 m/s, 1e-4 m.  Without the
+    # rotation compensation gtsam's first-order step leaves ½ Δt ω×f (here 3.4e-4 m/s
+    # per interval); with it what remains is second order in Δt (4e-7 m/s; the bounds
+    # are 1/70 and 1/30 of the uncompensated error, 1/150 of the factor's own velocity
+    # noise, 7.4e-4 m/s).
     if coriolis:
-        assert rot < 1e-9 and vel < 4e-4 and pos < 5e-5, (rot, vel, pos)
+        assert rot < 1e-9 and vel < 5e-6 and pos < 1e-6, (rot, vel, pos)
     else:
-        assert rot > 1e-6 and vel > 8e-4 and pos > 1e-4, (rot, vel, pos)
+        assert rot > 1e-6 and vel > 5e-4 and pos > 5e-5, (rot, vel, pos)
 
 
 def _poses(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
