@@ -218,7 +218,7 @@ def _process_filter(paths: tuple[str, ...], filter_name: str, output: str, smoot
             from mavpost.fusion.smoother import run_smoother
 
             with bar.step("GTSAM smoother"):
-                res = run_smoother(log, filter_result=result, outages=windows)
+                res = run_smoother(log, filter_result=result, outages=windows, gnss=cfg.gnss)
             with bar.step("writing"):
                 sol_path, meas_path = write_result(output, res)  # type: ignore[arg-type]
             m = res.measurements

@@ -63,9 +63,11 @@ from mavpost.fusion.smoother.measurements import (
 from mavpost.fusion.smoother.seed import Seed, seed_biases, seed_from_filter, seed_from_gnss
 from mavpost.fusion.smoother.solution import measurement_records, solution_table
 from mavpost.geo.rotations import C_from_euler
+from mavpost.gnss.config import GnssModelConfig
 from mavpost.log import FlightLog, NavSolution
 
 if TYPE_CHECKING:
+    from mavpost.fusion.config import FilterConfig
     from mavpost.fusion.filter import FilterResult
 
 FloatArray = npt.NDArray[np.float64]
@@ -135,6 +137,7 @@ def _window(log: FlightLog, t_start: float | None, t_end: float | None) -> Fligh
 
 def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
                  seed: Seed | None = None, filter_result: FilterResult | None = None,
+                 gnss: GnssModelConfig | None = None,
                  t_start_gps_s: float | None = None,
                  t_end_gps_s: float | None = None,
                  outages: Sequence[tuple[float, float]] = (),
@@ -149,6 +152,10 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
             ``filter_result`` when given, else from a run of the forward filter
             (``tdcp20``), else (a log the filter cannot start on) :func:`seed_from_gnss`.
         filter_result: a forward filter's result on the same log, to seed from.
+        gnss: the GNSS measurement model (systems, signals, mask, atmosphere, σ), the
+            forward filter's ``FilterConfig.gnss``; None: the one
+            :func:`~mavpost.fusion.config.load_config` gives the ``tdcp20`` filter
+            from the log's datasheet figures (the model of the default seed).
         outages: (start, duration) in s from the log start: GNSS withheld there (the
             graph then has no epoch in the outage; the IMU factor spans it).
         t_start_gps_s, t_end_gps_s: smooth only this window of the log.
@@ -157,15 +164,25 @@ def run_smoother(log: FlightLog, config: SmootherConfig | None = None, *,
         DataError: no IMU, no GNSS observations or ephemerides, or no overlap.
     """
     cfg = config or SmootherConfig()
+    fcfg = filter_config(log, gnss)
     held = _absolute(log, outages)
     if cfg.solver == "window":
-        return _run_windows(_window(log, t_start_gps_s, t_end_gps_s), cfg, filter_result,
-                            progress, outages, held)
-    return _run_batch(log, cfg, seed, filter_result, t_start_gps_s, t_end_gps_s, progress,
-                      held_gps_s=held)
+        return _run_windows(_window(log, t_start_gps_s, t_end_gps_s), cfg, fcfg,
+                            filter_result, progress, outages, held)
+    return _run_batch(log, cfg, fcfg, seed, filter_result, t_start_gps_s, t_end_gps_s,
+                      progress, held_gps_s=held)
 
 
-def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
+def filter_config(log: FlightLog, gnss: GnssModelConfig | None = None) -> FilterConfig:
+    """The ``tdcp20`` filter configuration from the log's datasheet figures, with the
+    GNSS model ``gnss`` when given: the seed's filter and the smoother's GNSS factors."""
+    from mavpost.fusion.config import load_config
+
+    cfg = load_config("tdcp20", log.meta.sensor_specs)
+    return cfg if gnss is None else dataclasses.replace(cfg, gnss=gnss)
+
+
+def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Seed | None,
                filter_result: FilterResult | None, t_start_gps_s: float | None,
                t_end_gps_s: float | None, progress: Callable[[int, float], None] | None,
                handover: SmootherResult | None = None,
@@ -208,7 +225,7 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
                               noise.acc_bias_sigma_mps2)
     if seed is None:
         seed = default_seed(held.replace(gnss_obs=obs_held), t_ep_all,
-                            noise.acc_bias_sigma_mps2)
+                            noise.acc_bias_sigma_mps2, fcfg)
     if handover is not None:
         seed = _handover(seed, handover)
     times["seed"] = time.perf_counter() - t0
@@ -216,10 +233,7 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
     t1 = time.perf_counter()
     r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
     rows = gnss_rows(obs_held, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
-                     t_epochs=t_ep_all,
-                     code_sigma_zenith_m=noise.code_sigma_zenith_m,
-                     phase_sigma_m=noise.phase_sigma_m, elev_mask_deg=cfg.elev_mask_deg,
-                     block_s=cfg.range_bias_block_s)
+                     t_epochs=t_ep_all, model=fcfg.gnss, block_s=cfg.range_bias_block_s)
     if rows.t_epoch_gps_s.size != seed.t_gps_s.size or np.max(
             np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
         seed = _resample_seed(seed, rows.t_epoch_gps_s)
@@ -255,19 +269,19 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, seed: Seed | None,
     t4 = time.perf_counter()
     marg = marginals(prob, values) if cfg.marginals else None
     times["marginals"] = time.perf_counter() - t4
-    result = _assemble(prob, values, seed, rows, frame, marg, cfg, stats, times)
+    result = _assemble(prob, values, seed, rows, frame, marg, cfg, stats, times, fcfg.gnss)
     times["total"] = time.perf_counter() - t0
     return result
 
 
-def default_seed(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float) -> Seed:
-    """The forward filter's solution (``tdcp20``, the log's datasheet figures) as the
-    seed; the GNSS-only seed where the filter cannot run on the log."""
-    from mavpost.fusion.config import load_config
+def default_seed(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float,
+                 fcfg: FilterConfig) -> Seed:
+    """The forward filter's solution (configuration ``fcfg``) as the seed; the GNSS-only
+    seed where the filter cannot run on the log."""
     from mavpost.fusion.filter import run_filter
 
     try:
-        res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs))
+        res = run_filter(log, fcfg)
         return seed_from_filter(res, t_gps_s)
     except MavpostError:
         return seed_from_gnss(log, t_gps_s, acc_bias_sigma_mps2)
@@ -301,7 +315,8 @@ def _handover(seed: Seed, prev: SmootherResult) -> Seed:
                                source=seed.source + "; held by the previous window")
 
 
-def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResult | None,
+def _run_windows(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig,
+                 filter_result: FilterResult | None,
                  progress: Callable[[int, float], None] | None,
                  outages: Sequence[tuple[float, float]] = (),
                  held_gps_s: Sequence[tuple[float, float]] = ()) -> SmootherResult:
@@ -312,12 +327,10 @@ def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResul
     t_imu = log.imu["t_gps_s"].to_numpy(dtype=np.float64)
     ta, tb = float(t_imu[0]), float(t_imu[-1])
     if cfg.seed == "filter" and filter_result is None:
-        from mavpost.fusion.config import load_config
         from mavpost.fusion.filter import run_filter
 
         try:
-            filter_result = run_filter(log, load_config("tdcp20", log.meta.sensor_specs),
-                                       outages)
+            filter_result = run_filter(log, fcfg, outages)
         except MavpostError:
             filter_result = None
     batch = dataclasses.replace(cfg, solver="batch", seed="gnss" if filter_result is None
@@ -331,8 +344,8 @@ def _run_windows(log: FlightLog, cfg: SmootherConfig, filter_result: FilterResul
     while True:
         s1 = min(s0 + cfg.window_s, tb)
         last = s1 >= tb - 1e-6
-        res = _run_batch(log, batch, None, filter_result, s0, s1, progress, handover=prev,
-                         held_gps_s=held_gps_s)
+        res = _run_batch(log, batch, fcfg, None, filter_result, s0, s1, progress,
+                         handover=prev, held_gps_s=held_gps_s)
         t = res.solution.table["t_gps_s"].to_numpy()
         lo = -np.inf if prev is None else s0 + half
         hi = np.inf if last else s1 - half
@@ -374,7 +387,8 @@ def _resample_seed(seed: Seed, t: FloatArray) -> Seed:
 
 def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
               frame: LocalFrame, marg: Marginal | None, cfg: SmootherConfig,
-              stats: SolveStats, times: dict[str, float]) -> SmootherResult:
+              stats: SolveStats, times: dict[str, float], gnss_model: GnssModelConfig
+              ) -> SmootherResult:
     n_ep = rows.t_epoch_gps_s.size
     st = extract(values, n_ep, rows.n_bias)
     r_e = frame.to_e(st.p_w)
@@ -400,6 +414,7 @@ def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
     used_pr = np.bincount(pr.ep[prob.pr_w > 0], minlength=n_ep)
     config: dict[str, Any] = {
         "filter": "gtsam", "point": "imu", "smoother": dataclasses.asdict(cfg),
+        "gnss": dataclasses.asdict(gnss_model),
         "seed": seed.source, "heading_valid_gps_s": seed.heading_valid_gps_s,
         "noise_figures": dict(prob.noise.specs),
         "frame_origin_e_m": frame.r0_e_m.tolist(),

@@ -29,11 +29,12 @@ IMU (continuous-time densities, as gtsam's preintegration wants them):
   0.08 °/s and 6 mg, eight and twelve times its in-run bias instability;
 * turn-on bias ``imu.gyro_bias_dps``, ``imu.acc_bias_mg``: 1σ of the bias prior.
 
-GNSS: code white noise at zenith ``gnss.code_sigma_zenith_m`` (σ = a / sin el, with the
-broadcast URA and the residual ionosphere/troposphere fractions of the GNSS layer's σ
-model as slowly varying per-satellite range biases), carrier phase ``gnss.phase_sigma_m``;
-receiver clock oscillator ``clock.h0``, ``clock.h_minus2`` (Allan parameters, s²/s and
-s²/s³) and frequency offset bound ``clock.freq_offset_max``.
+GNSS: the σ of the pseudoranges and carrier phases come from the forward filter's GNSS
+measurement model (``FilterConfig.gnss``: the datasheet's white noise at zenith, the
+broadcast orbit/clock error and the residual ionosphere/troposphere fractions), one
+configuration for the filter and the smoother.  Receiver clock oscillator:
+``clock.h0``, ``clock.h_minus2`` (Allan parameters, s²/s and s²/s³) and frequency
+offset bound ``clock.freq_offset_max``.
 """
 
 from __future__ import annotations
@@ -64,13 +65,11 @@ DEFAULT_SPECS: dict[str, float] = {
     "imu.acc_scale_factor_pct": 0.0,
     "imu.gyro_misalignment_deg": 0.0,
     "imu.acc_misalignment_deg": 0.0,
-    "gnss.code_sigma_zenith_m": 1.0,
-    "gnss.phase_sigma_m": 0.003,
     "clock.h0": 2e-19,
     "clock.h_minus2": 2e-20,
     "clock.freq_offset_max": 1e-7,
 }
-"""Figures of a generic MEMS IMU, L1 receiver and TCXO, used for a key the log lacks
+"""Figures of a generic MEMS IMU and TCXO, used for a key the log lacks
 (a figure the datasheet does not give is 0 for the temperature coefficients, scale
 factors and misalignments)."""
 
@@ -86,8 +85,6 @@ class NoiseFigures:
         acc_bias_rw_psd: accelerometer bias random-walk density, (m/s²)²/s.
         gyro_bias_sigma_rps: 1σ of the gyro bias prior, rad/s.
         acc_bias_sigma_mps2: 1σ of the accelerometer bias prior, m/s².
-        code_sigma_zenith_m: code white noise at zenith, m.
-        phase_sigma_m: carrier phase white noise, m.
         clock_sf: clock phase noise density c²·h0/2, m²/s.
         clock_sg: clock frequency noise density c²·2π²·h₋₂, m²/s³.
         clock_drift_sigma_mps: 1σ of the clock drift prior, m/s.
@@ -102,8 +99,6 @@ class NoiseFigures:
     acc_bias_rw_psd: float
     gyro_bias_sigma_rps: float
     acc_bias_sigma_mps2: float
-    code_sigma_zenith_m: float
-    phase_sigma_m: float
     clock_sf: float
     clock_sg: float
     clock_drift_sigma_mps: float
@@ -155,8 +150,6 @@ def noise_figures(sensor_specs: Mapping[str, float], temp_span_degc: float = 0.0
         acc_bias_rw_psd=gm_a + temp_a,
         gyro_bias_sigma_rps=specs["imu.gyro_bias_dps"] * d2r,
         acc_bias_sigma_mps2=specs["imu.acc_bias_mg"] * mg,
-        code_sigma_zenith_m=specs["gnss.code_sigma_zenith_m"],
-        phase_sigma_m=specs["gnss.phase_sigma_m"],
         clock_sf=c * c * specs["clock.h0"] / 2.0,
         clock_sg=c * c * 2.0 * math.pi**2 * specs["clock.h_minus2"],
         clock_drift_sigma_mps=c * specs["clock.freq_offset_max"],
@@ -209,7 +202,6 @@ class SmootherConfig:
         reject_k: a measurement whose residual exceeds this many σ at the solution
             is rejected (weight 0); between ``kernel_k`` and ``reject_k`` it is
             down-weighted by the kernel.
-        elev_mask_deg: elevation mask for the GNSS factors.
         use_tdcp: add time-differenced carrier-phase factors.
         use_pseudorange: add pseudorange factors.
         phase_windup: the TDCP model includes the carrier-phase wind-up of the antenna
@@ -234,7 +226,6 @@ class SmootherConfig:
     kernel: str = "huber"
     kernel_k: float = 2.5
     reject_k: float = 6.0
-    elev_mask_deg: float = 10.0
     use_tdcp: bool = True
     use_pseudorange: bool = True
     phase_windup: bool = True

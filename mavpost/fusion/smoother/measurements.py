@@ -178,8 +178,7 @@ class GnssRows:
 
 def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, object],
               seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, seed_clk_m: FloatArray, *,
-              code_sigma_zenith_m: float, phase_sigma_m: float, elev_mask_deg: float = 10.0,
-              block_s: float = 60.0, systems: tuple[str, ...] = ("G",),
+              model: GnssModelConfig, block_s: float = 60.0,
               t_epochs: FloatArray | None = None) -> GnssRows:
     """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
@@ -188,10 +187,10 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
         iono: broadcast ionosphere coefficients (Klobuchar when GPS α/β are there).
         seed_t_gps_s, seed_r_ant_e_m, seed_clk_m: (K,) times, (K, 3) ECEF antenna positions
             and (K,) receiver clocks (m) of the seed, for elevation, atmosphere and σ.
-        code_sigma_zenith_m, phase_sigma_m: datasheet noise figures (white parts of the
-            σ model: code b/sin el, phase a).
-        elev_mask_deg: elevation mask; block_s: range-bias block length (0: none).
-        systems: constellations; the first one's clock is the receiver clock.
+        model: the GNSS measurement model (the forward filter's ``FilterConfig.gnss``:
+            systems, signals, mask, atmosphere, σ model with the datasheet's white
+            noise); the first system's clock is the receiver clock.
+        block_s: range-bias block length (0: none).
         t_epochs: the graph's epochs (a superset of the observations' epochs, e.g. with
             the epochs of a GNSS outage); None: the observations' epochs.  A TDCP pair
             is kept only between consecutive graph epochs.
@@ -200,8 +199,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     """
     if eph is None or len(eph) == 0:
         raise DataError("the smoother needs broadcast ephemerides: give the navigation file")
-    cfg = GnssModelConfig(systems=systems, elev_mask_deg=elev_mask_deg, code_a_m=0.0,
-                          code_b_m=code_sigma_zenith_m, phase_a_m=phase_sigma_m, phase_b_m=0.0)
+    cfg = model
     obs = obs.sort_values(["t_gps_s", "sat"], kind="stable").reset_index(drop=True)
     jumps = detect_clock_jumps(obs)
     obs = repair_clock_jumps(obs, jumps)
