@@ -5,10 +5,11 @@
 every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
 
 * The graph (:mod:`.graph`): pose, velocity, IMU bias and receiver clock per GNSS epoch,
-  ``CombinedImuFactor`` from the IMU samples in between (Earth rate as Coriolis), clock
-  process, pseudorange and TDCP factors (:mod:`.measurements`) with robust weights,
-  priors from the initial alignment.  Every covariance comes from the datasheet
-  (:mod:`.config`).
+  the IMU's scale factors and misalignments for the flight, ``ImuFactor`` from the IMU
+  samples in between (Earth rate as Coriolis), bias and clock processes, pseudorange
+  and TDCP factors (:mod:`.measurements`) with robust weights, priors from the initial
+  alignment.  Every covariance comes from the datasheet (:mod:`.config`); the GNSS
+  model (σ, mask, atmosphere) is the forward filter's ``FilterConfig.gnss``.
 * The solver: Levenberg-Marquardt over the whole flight driven from Python (gtsam
   linearises its own factors and solves the damped sparse system), seeded by
   :mod:`.seed`; marginal covariances give the 1σ (the position's with the consider
@@ -16,7 +17,7 @@ every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
   :func:`.measurements.slow_error_covariance`); ``solver="window"`` smooths long
   flights in overlapping windows, each held at its start by the previous window's
   marginals, so memory is bounded by the window.
-* Gyro drift: the bias random walk of the IMU factor, with a density that includes the
+* Gyro drift: the bias random walk between epochs, with a density that includes the
   temperature-driven bias change the datasheet allows over the logged temperature
   span, instead of extra bias-rate states (see :mod:`.config`): a ramp of the full
   datasheet size costs the random walk one σ², so the smoother follows it; on the
@@ -45,6 +46,7 @@ from mavpost.fusion.smoother.graph import (
     Marginal,
     Problem,
     SolveStats,
+    bias_walk,
     extract,
     gravity_params,
     imu_segments,
@@ -242,13 +244,15 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
 
     t2 = time.perf_counter()
     seg = imu_segments(log.imu, rows.t_epoch_gps_s)
-    params = gravity_params(seed, frame, noise, seg)
+    params = gravity_params(seed, frame, noise)
+    walk = bias_walk(seg, rows.t_epoch_gps_s, noise)
     n_ep = rows.t_epoch_gps_s.size
     b_seed = seed_biases(seed)
     pims = preintegrate(seg, n_ep, params,
                         [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in b_seed[:-1]])
-    prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
-    values = initial_values(seed, frame, rows.n_bias)
+    prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows, walk),
+                   walk)
+    values = initial_values(seed, frame, rows.n_bias, prob.has_scale)
     times["build"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
@@ -259,7 +263,8 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
     if np.max(np.abs(st.bias - b_seed)) > 0.0:
         biases = [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in st.bias[:-1]]
         pims = preintegrate(seg, n_ep, params, biases)
-        prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows))
+        prob = Problem(rows, frame, noise, cfg, l_ba, pims,
+                       priors(seed, frame, noise, rows, walk), walk)
         values, stats2 = levenberg_marquardt(prob, values, cfg, progress)
         stats = SolveStats(stats.iterations + stats2.iterations, stats.cost_start,
                            stats2.cost_end, stats2.factorisation,

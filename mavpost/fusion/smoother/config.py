@@ -20,13 +20,14 @@ IMU (continuous-time densities, as gtsam's preintegration wants them):
   that supports this choice);
 * scale factor and axis misalignment (``imu.gyro_scale_factor_pct``,
   ``imu.gyro_misalignment_deg``, ``imu.acc_scale_factor_pct``,
-  ``imu.acc_misalignment_deg``): an error δω = (S + M) ω, constant for the flight, that
-  the IMU factor cannot hold as a state.  It acts as a bias that changes whenever the
-  rate (specific force) changes: from one epoch interval to the next by (S + M) Δω,
-  with per-axis variance σ_s² Δω_i² + σ_m² Σ_{j≠i} Δω_j².  That variance is added to the
-  interval's bias random walk (:func:`~mavpost.fusion.smoother.graph.rate_change_variance`);
-  in a 60° turn (40 °/s, 2 g) the 0.2 % / 0.1° of the sample flight's datasheet are
-  0.08 °/s and 6 mg, eight and twelve times its in-run bias instability;
+  ``imu.acc_misalignment_deg``): an error δω = E ω (E = S + M), constant for the
+  flight.  It acts as a bias that changes whenever the rate (specific force) changes,
+  from one epoch interval to the next by E Δω̄; the graph holds the 18 elements of E_g
+  and E_a as one variable with the datasheet's 1σ as prior and puts E Δx̄ into the bias
+  process (:class:`~mavpost.fusion.smoother.graph.BiasWalk`), so the same error returns
+  with the same rate.  In a 60° turn (40 °/s, 2 g) the 0.2 % / 0.1° of the sample
+  flight's datasheet are 0.08 °/s and 6 mg, eight and twelve times its in-run bias
+  instability;
 * turn-on bias ``imu.gyro_bias_dps``, ``imu.acc_bias_mg``: 1σ of the bias prior.
 
 GNSS: the σ of the pseudoranges and carrier phases come from the forward filter's GNSS

@@ -2,17 +2,21 @@
 
 Variables per GNSS epoch k: pose X_k (C_wb, p_wb_w: gtsam Pose3), velocity V_k (v_eb_w),
 IMU bias B_k (gtsam ConstantBias: accelerometer, gyro), receiver clock K_k (bias m, drift
-m/s); per satellite and block j a range bias S_j (m).
+m/s); per satellite and block j a range bias S_j (m); for the flight the IMU's scale
+factors and misalignments m (:data:`M_KEY`).
 
 Factors:
 
-* ``CombinedImuFactor`` between consecutive epochs from the IMU samples preintegrated
-  over the interval (gtsam NED parameters, Earth rate in w as Coriolis — exact in an
-  Earth-fixed frame; gravity per interval from the WGS84 field at the seed position,
-  rotated into w, so the direction change of gravity away from the origin is modelled;
-  bias random walk inside the factor, densities from the datasheet);
+* ``ImuFactor`` between consecutive epochs from the IMU samples preintegrated over the
+  interval (gtsam NED parameters, Earth rate in w as Coriolis — exact in an Earth-fixed
+  frame; gravity per interval from the WGS84 field at the seed position, rotated into
+  w, so the direction change of gravity away from the origin is modelled; the specific
+  force compensated for the rotation within each sample, :func:`rotation_compensated_force`);
+* the bias process between consecutive epochs (:class:`BiasWalk`: random walk of the
+  datasheet's in-run instability and temperature drift, plus the change of the scale
+  factor and misalignment error with the rates; linear, whitened here);
 * priors: pose, velocity and bias at the first epoch from the initial alignment, clock
-  at the first epoch, range biases;
+  at the first epoch, range biases, scale factors and misalignments (datasheet);
 * the two-state clock process between consecutive epochs (linear, whitened here);
 * pseudorange and TDCP factors (:mod:`.measurements`), vectorised per epoch, each
   measurement with its own robust weight (iteratively reweighted: Huber or Cauchy on
@@ -81,29 +85,29 @@ def S(j: int) -> int:
     return int(gtsam.symbol("s", j))
 
 
+M_KEY = int(gtsam.symbol("m", 0))
+"""Key of the IMU scale-factor and misalignment errors: (18,) the rows of E_a then E_g
+(3 × 3 each, δf = E_a f, δω = E_g ω; diagonal: scale factor, off-diagonal:
+misalignment)."""
+M_DIM = 18
+
+
 # --- IMU preintegration ---------------------------------------------------------------
 
 
 def imu_params(noise: NoiseFigures, gravity_w: FloatArray, omega_ie_w: FloatArray,
-               integration_sigma_m: float = 1e-6, extra_gyro_rw_psd: FloatArray | None = None,
-               extra_acc_rw_psd: FloatArray | None = None
-               ) -> gtsam.PreintegrationCombinedParams:
+               integration_sigma_m: float = 1e-6) -> gtsam.PreintegrationParams:
     """Preintegration parameters: gravity vector and Earth rate in w, datasheet noise.
 
     ``integration_sigma_m`` stands for the discretisation error of the preintegration
     (m/√s), which ideal data show to be far below every sensor error (see the tests).
-    ``extra_gyro_rw_psd``, ``extra_acc_rw_psd``: (3,) per-axis bias random-walk density
-    added for this interval ((rad/s)²/s, (m/s²)²/s; see :func:`rate_change_variance`).
+    The bias random walk is a separate factor (:meth:`Problem.bias_residual`).
     """
-    p = gtsam.PreintegrationCombinedParams(np.asarray(gravity_w, dtype=np.float64))
+    p = gtsam.PreintegrationParams(np.asarray(gravity_w, dtype=np.float64))
     eye = np.eye(3)
-    xg = np.zeros(3) if extra_gyro_rw_psd is None else np.asarray(extra_gyro_rw_psd)
-    xa = np.zeros(3) if extra_acc_rw_psd is None else np.asarray(extra_acc_rw_psd)
     p.setGyroscopeCovariance(noise.gyro_psd * eye)
     p.setAccelerometerCovariance(noise.acc_psd * eye)
     p.setIntegrationCovariance(integration_sigma_m**2 * eye)
-    p.setBiasOmegaCovariance(np.diag(noise.gyro_bias_rw_psd + xg))
-    p.setBiasAccCovariance(np.diag(noise.acc_bias_rw_psd + xa))
     p.setOmegaCoriolis(np.asarray(omega_ie_w, dtype=np.float64))
     return p
 
@@ -159,9 +163,9 @@ def rotation_compensated_force(seg: ImuSegments, bias: FloatArray) -> FloatArray
 
 
 def preintegrate(seg: ImuSegments, n_epoch: int,
-                 params: Sequence[gtsam.PreintegrationCombinedParams],
+                 params: Sequence[gtsam.PreintegrationParams],
                  biases: Sequence[gtsam.imuBias.ConstantBias]
-                 ) -> list[gtsam.PreintegratedCombinedMeasurements]:
+                 ) -> list[gtsam.PreintegratedImuMeasurements]:
     """One preintegration per epoch interval k = 1..E−1 (index k−1 in the list), the
     specific force compensated for the rotation within each piece
     (:func:`rotation_compensated_force`)."""
@@ -171,7 +175,7 @@ def preintegrate(seg: ImuSegments, n_epoch: int,
          else np.zeros((0, 6)))
     f_c = rotation_compensated_force(seg, b) if len(seg.dt_s) else seg.f_ib_b
     for k in range(1, n_epoch):
-        pim = gtsam.PreintegratedCombinedMeasurements(params[k - 1], biases[k - 1])
+        pim = gtsam.PreintegratedImuMeasurements(params[k - 1], biases[k - 1])
         for i in range(starts[k - 1], starts[k]):
             pim.integrateMeasurement(f_c[i], seg.omega_ib_b[i], float(seg.dt_s[i]))
         out.append(pim)
@@ -252,6 +256,7 @@ class GraphState:
     bias: FloatArray      # (E, 6) accelerometer, gyro
     clk: FloatArray       # (E, 2)
     rbias: FloatArray     # (n_bias,)
+    scale: FloatArray     # (18,) scale factor and misalignment (zeros: not estimated)
 
 
 def extract(values: gtsam.Values, n_epoch: int, n_bias: int) -> GraphState:
@@ -269,7 +274,80 @@ def extract(values: gtsam.Values, n_epoch: int, n_bias: int) -> GraphState:
         b[k] = values.atConstantBias(B(k)).vector()
         c[k] = values.atVector(K(k))
     rb = np.array([values.atVector(S(j))[0] for j in range(n_bias)])
-    return GraphState(C, p, v, b, c, rb)
+    m = values.atVector(M_KEY) if values.exists(M_KEY) else np.zeros(M_DIM)
+    return GraphState(C, p, v, b, c, rb, np.asarray(m, dtype=np.float64))
+
+
+@dataclass(frozen=True, eq=False)
+class BiasWalk:
+    """The IMU bias process between consecutive epochs.
+
+    The bias B_{k−1} of epoch k−1 is the one the IMU factor of the interval (k−1, k]
+    uses; from one interval to the next it changes by a random walk (in-run instability
+    and temperature drift, datasheet densities) plus the change of the scale-factor and
+    misalignment error E x (x the specific force or rate, E constant for the flight)
+    with the interval mean of x:
+
+        B_k − B_{k−1} − A_k m = w_k,   w_k ~ N(0, diag(sigma_k²)),
+
+    with m the (18,) elements of E_a and E_g (:data:`M_KEY`) and A_k = blockdiag(
+    I₃ ⊗ Δf̄ᵀ, I₃ ⊗ Δω̄ᵀ), Δx̄ the change of the interval means.  A scale-factor error
+    is then the same error at every return of the same rate — a random walk of its
+    changes would let the bias of the static phase drift away from the flight's by far
+    less than the datasheet allows when the specific force changes over many epochs.
+
+    Attributes:
+        sigma: (E−1, 6) 1σ of w_k (accelerometer then gyro).
+        regressor: (E−1, 6, 18) A_k; None: no scale-factor state (figures all 0).
+        prior_sigma: (18,) datasheet 1σ of m (scale factor on the diagonals,
+            misalignment off them).
+    """
+
+    sigma: FloatArray
+    regressor: FloatArray | None
+    prior_sigma: FloatArray
+
+
+def interval_means(seg: ImuSegments, n_epoch: int) -> tuple[FloatArray, FloatArray]:
+    """(E−1, 3) time-weighted means of the rate and the specific force per interval."""
+    n = max(n_epoch - 1, 0)
+    k = seg.interval - 1
+    w = seg.dt_s
+    tot = np.maximum(np.bincount(k, weights=w, minlength=n)[:n], 1e-12)[:, None]
+
+    def mean(x: FloatArray) -> FloatArray:
+        return np.stack([np.bincount(k, weights=w * x[:, i], minlength=n)[:n]
+                         for i in range(3)], axis=1) / tot
+
+    return mean(seg.omega_ib_b), mean(seg.f_ib_b)
+
+
+def bias_walk(seg: ImuSegments, t_epoch: FloatArray, noise: NoiseFigures) -> BiasWalk:
+    """The bias process of the graph (:class:`BiasWalk`) from the datasheet figures."""
+    n = len(t_epoch) - 1
+    dt = np.diff(t_epoch)
+    # B_{k−1} holds over interval k, B_k over k + 1: their centres are this far apart
+    dt_next = np.r_[dt[1:], dt[-1:]] if n else dt
+    gap = 0.5 * (dt + dt_next)
+    sig = np.sqrt(np.concatenate([np.outer(gap, np.full(3, noise.acc_bias_rw_psd)),
+                                  np.outer(gap, np.full(3, noise.gyro_bias_rw_psd))], axis=1))
+    sa, ma = noise.acc_scale_factor, noise.acc_misalignment_rad
+    sg, mg = noise.gyro_scale_factor, noise.gyro_misalignment_rad
+    eye = np.eye(3, dtype=bool).ravel()
+    prior = np.r_[np.where(eye, sa, ma), np.where(eye, sg, mg)]
+    if not np.any(prior > 0.0):
+        return BiasWalk(np.maximum(sig, 1e-12), None, prior)
+    w_mean, f_mean = interval_means(seg, n + 1)
+    dw = np.zeros((n, 3))
+    df = np.zeros((n, 3))
+    dw[:-1], df[:-1] = np.diff(w_mean, axis=0), np.diff(f_mean, axis=0)
+    A = np.zeros((n, 6, M_DIM))
+    for i in range(3):
+        A[:, i, 3 * i:3 * i + 3] = df
+        A[:, 3 + i, 9 + 3 * i:9 + 3 * i + 3] = dw
+    # an element without a datasheet figure stays at 0 (a tiny prior keeps it solvable)
+    return BiasWalk(np.maximum(sig, 1e-12), A, np.maximum(prior, 1e-9))
+
 
 
 @dataclass
@@ -288,8 +366,8 @@ class Problem:
 
     def __init__(self, rows: GnssRows, frame: LocalFrame, noise: NoiseFigures,
                  cfg: SmootherConfig, l_ba_b: FloatArray,
-                 pims: list[gtsam.PreintegratedCombinedMeasurements],
-                 priors: gtsam.NonlinearFactorGraph) -> None:
+                 pims: list[gtsam.PreintegratedImuMeasurements],
+                 priors: gtsam.NonlinearFactorGraph, walk: BiasWalk) -> None:
         self.rows = rows
         self.frame = frame
         self.noise = noise
@@ -298,8 +376,9 @@ class Problem:
         self.n_epoch = len(rows.t_epoch_gps_s)
         self.graph = gtsam.NonlinearFactorGraph(priors)
         for k, pim in enumerate(pims, start=1):
-            self.graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1),
-                                                   B(k), pim))
+            self.graph.add(gtsam.ImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), pim))
+        self.walk = walk
+        self.has_scale = walk.regressor is not None
         dt = np.diff(rows.t_epoch_gps_s)
         phi, q = clock_process(dt, noise.clock_sf, noise.clock_sg)
         linv = np.linalg.inv(np.linalg.cholesky(q))
@@ -335,6 +414,13 @@ class Problem:
         return (np.einsum("kij,kj->ki", self._clk_a1, c[1:])
                 + np.einsum("kij,kj->ki", self._clk_a0, c[:-1]))
 
+    def bias_residual(self, st: GraphState) -> FloatArray:
+        """(E−1, 6) whitened residuals of the bias process (:class:`BiasWalk`)."""
+        d = st.bias[1:] - st.bias[:-1]
+        if self.walk.regressor is not None:
+            d = d - self.walk.regressor @ st.scale
+        return np.asarray(d / self.walk.sigma)
+
     def weights(self, lin: GnssLinear) -> None:
         """Update the robust weights from the residuals."""
         cfg = self.cfg
@@ -354,6 +440,7 @@ class Problem:
         cfg = self.cfg
         c = float(self.graph.error(values))
         c += 0.5 * float(np.sum(self.clock_residual(st) ** 2))
+        c += 0.5 * float(np.sum(self.bias_residual(st) ** 2))
         for r, s, use in ((lin.pr_r, self.rows.pr.sigma_m, cfg.use_pseudorange),
                           (lin.td_r, self.rows.tdcp.sigma_m, cfg.use_tdcp)):
             if use and r.size:
@@ -396,6 +483,16 @@ class Problem:
         u2 = _unit(2)
         for k in range(1, self.n_epoch):
             gfg.add(K(k - 1), self._clk_a0[k - 1], K(k), self._clk_a1[k - 1], -cr[k - 1], u2)
+        br = self.bias_residual(st)
+        winv = 1.0 / self.walk.sigma
+        for k in range(1, self.n_epoch):
+            d = np.diag(winv[k - 1])
+            if self.walk.regressor is None:
+                gfg.push_back(jacobian_factor([B(k - 1), B(k)], [-d, d], -br[k - 1]))
+            else:
+                gfg.push_back(jacobian_factor(
+                    [B(k - 1), B(k), M_KEY],
+                    [-d, d, -self.walk.regressor[k - 1] * winv[k - 1][:, None]], -br[k - 1]))
         pr = self.rows.pr
         sw = np.sqrt(self.pr_w) / pr.sigma_m
         a_pose = lin.pr_h * sw[:, None]
@@ -428,11 +525,13 @@ class Problem:
         return gfg
 
 
-def _dims(n_epoch: int, n_bias: int) -> list[tuple[int, int]]:
+def _dims(n_epoch: int, n_bias: int, scale: bool = False) -> list[tuple[int, int]]:
     out = []
     for k in range(n_epoch):
         out += [(X(k), 6), (V(k), 3), (B(k), 6), (K(k), 2)]
     out += [(S(j), 1) for j in range(n_bias)]
+    if scale:
+        out.append((M_KEY, M_DIM))
     return out
 
 
@@ -473,7 +572,7 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
     cost = problem.cost(values)
     cost0 = cost
     lam = 1e-4
-    dims = _dims(problem.n_epoch, problem.rows.n_bias)
+    dims = _dims(problem.n_epoch, problem.rows.n_bias, problem.has_scale)
     fact = "cholesky"
     lams = []
     it = 0
@@ -511,8 +610,10 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
 # --- building ----------------------------------------------------------------------------
 
 
-def initial_values(seed: Seed, frame: LocalFrame, n_bias: int) -> gtsam.Values:
-    """gtsam Values of the seed (w frame)."""
+def initial_values(seed: Seed, frame: LocalFrame, n_bias: int, scale: bool = False
+                   ) -> gtsam.Values:
+    """gtsam Values of the seed (w frame); ``scale``: with the scale-factor and
+    misalignment variable (:data:`M_KEY`) at 0."""
     vals = gtsam.Values()
     C_wn = np.swapaxes(frame.C_nw(seed.r_eb_e), -1, -2)
     C_wb = C_wn @ seed.C_nb
@@ -527,13 +628,19 @@ def initial_values(seed: Seed, frame: LocalFrame, n_bias: int) -> gtsam.Values:
         vals.insert(K(k), np.array([seed.clk_m[k], seed.clk_drift_mps[k]]))
     for j in range(n_bias):
         vals.insert(S(j), np.zeros(1))
+    if scale:
+        vals.insert(M_KEY, np.zeros(M_DIM))
     return vals
 
 
-def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows
-           ) -> gtsam.NonlinearFactorGraph:
-    """Priors from the initial alignment (first epoch), the clock and the range biases."""
+def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows,
+           walk: BiasWalk | None = None) -> gtsam.NonlinearFactorGraph:
+    """Priors from the initial alignment (first epoch), the clock, the range biases and
+    (``walk`` with a regressor) the datasheet's scale factors and misalignments."""
     g = gtsam.NonlinearFactorGraph()
+    if walk is not None and walk.regressor is not None:
+        g.add(gtsam.PriorFactorVector(M_KEY, np.zeros(M_DIM),
+                                      gtsam.noiseModel.Diagonal.Sigmas(walk.prior_sigma)))
     vals = initial_values(seed, frame, 0)
     pose0 = vals.atPose3(X(0))
     C_wb = pose0.rotation().matrix()
@@ -576,49 +683,13 @@ def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows
     return g
 
 
-def rate_change_variance(seg: ImuSegments, n_epoch: int, scale_factor: float,
-                         misalignment_rad: float, which: str) -> FloatArray:
-    """(E−1, 3) variance of the bias-equivalent change of a scale-factor and misalignment
-    error from the previous epoch interval to each interval, per axis.
-
-    An error (S + M) x of the measured rate x (``which`` = ``"gyro"``) or specific force
-    (``"acc"``), S diagonal with 1σ ``scale_factor``, M the off-diagonal misalignment with
-    1σ ``misalignment_rad`` per element, changes by (S + M) Δx when the interval mean of x
-    changes by Δx: per axis σ_s² Δx_i² + σ_m² Σ_{j≠i} Δx_j².  The first interval gets 0
-    (its bias prior holds the turn-on part).
-    """
-    x = seg.omega_ib_b if which == "gyro" else seg.f_ib_b
-    n = max(n_epoch - 1, 0)
-    k = seg.interval - 1
-    w = seg.dt_s
-    tot = np.bincount(k, weights=w, minlength=n)[:n]
-    mean = np.stack([np.bincount(k, weights=w * x[:, i], minlength=n)[:n] for i in range(3)],
-                    axis=1) / np.maximum(tot, 1e-12)[:, None]
-    dx2 = np.zeros((n, 3))
-    dx2[1:] = np.diff(mean, axis=0) ** 2
-    return (scale_factor**2 * dx2
-            + misalignment_rad**2 * (dx2.sum(axis=1, keepdims=True) - dx2))
-
-
-def gravity_params(seed: Seed, frame: LocalFrame, noise: NoiseFigures,
-                   seg: ImuSegments | None = None
-                   ) -> list[gtsam.PreintegrationCombinedParams]:
-    """One parameter set per interval: gravity at the interval's mid seed position, and
-    (with the IMU segments ``seg``) the bias random walk of the scale-factor and
-    misalignment errors as the rates change (:func:`rate_change_variance`)."""
+def gravity_params(seed: Seed, frame: LocalFrame, noise: NoiseFigures
+                   ) -> list[gtsam.PreintegrationParams]:
+    """One parameter set per interval: gravity at the interval's mid seed position."""
     r_mid = 0.5 * (seed.r_eb_e[1:] + seed.r_eb_e[:-1])
     g_w = np.asarray(gravity_e(r_mid)).reshape(-1, 3) @ frame.C_we.T
     w_w = frame.C_we @ omega_ie_e()
-    n = len(g_w)
-    xg = xa = np.zeros((n, 3))
-    if seg is not None:
-        dt = np.maximum(np.diff(seed.t_gps_s), 1e-6)[:, None]
-        xg = rate_change_variance(seg, n + 1, noise.gyro_scale_factor,
-                                  noise.gyro_misalignment_rad, "gyro") / dt
-        xa = rate_change_variance(seg, n + 1, noise.acc_scale_factor,
-                                  noise.acc_misalignment_rad, "acc") / dt
-    return [imu_params(noise, g, w_w, extra_gyro_rw_psd=xg[i], extra_acc_rw_psd=xa[i])
-            for i, g in enumerate(g_w)]
+    return [imu_params(noise, g, w_w) for g in g_w]
 
 
 @dataclass(frozen=True, eq=False)
@@ -649,6 +720,8 @@ def time_ordering(problem: Problem) -> gtsam.Ordering:
             order.push_back(key)
         for j in by_epoch.get(k, []):
             order.push_back(S(j))
+    if problem.has_scale:
+        order.push_back(M_KEY)
     return order
 
 
@@ -720,7 +793,7 @@ class _DimCache:
     """Variable dimensions by key symbol (x 6, v 3, b 6, k 2, s 1)."""
 
     SIZE: ClassVar[dict[int, int]] = {ord("x"): 6, ord("v"): 3, ord("b"): 6, ord("k"): 2,
-                                      ord("s"): 1}
+                                      ord("s"): 1, ord("m"): M_DIM}
 
     def parents(self, par: list[int], total: int) -> list[int]:
         dims = [self.SIZE[gtsam.Symbol(q).chr()] for q in par]

@@ -109,6 +109,10 @@ class PseudorangeRows:
         sigma_m: (N,) 1σ white part; bias_sigma_m: (N,) 1σ of the slow part.
         bias_id: (N,) index of the (satellite, block) range bias (−1: none).
         el_rad: (N,) elevation at the seed position.
+        common_m: (N, 2) the parts of the slow error common to the satellites of an
+            epoch (the GNSS layer's residual ionosphere ``iono_frac`` · I and
+            troposphere ``tropo_frac`` · T, each one error of the epoch's model; the
+            rest of ``bias_sigma_m`` is independent per satellite); None: none.
     """
 
     ep: IntArray
@@ -122,6 +126,7 @@ class PseudorangeRows:
     bias_sigma_m: FloatArray
     bias_id: IntArray
     el_rad: FloatArray
+    common_m: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.ep)
@@ -240,7 +245,10 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                           rs_e_m=np.ascontiguousarray(tab.r_s_e_m[i]), z_m=tab.pr_m[i],
                           dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
                           sigma_m=sig_w, bias_sigma_m=sig_slow,
-                          bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el)
+                          bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el,
+                          common_m=np.stack([cfg.iono_frac * np.nan_to_num(tab.iono_m[i]),
+                                             cfg.tropo_frac * np.nan_to_num(tab.tropo_m[i])],
+                                            axis=1))
     iv = tab.iv
     if iv is None or len(iv.row1) == 0:
         td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
@@ -343,9 +351,12 @@ def slow_error_covariance(rows: PseudorangeRows, n_epoch: int, r_ant_e_m: FloatA
     independent, and its marginal position 1σ shrinks far below their effect.  That effect
     is added back as a consider covariance: per epoch, the weighted least-squares response
     G = (Hᵀ W H)⁻¹ Hᵀ W of position and clock to the epoch's pseudoranges (H rows
-    [−u_n, 1], u_n the line of sight in NED; W the graph's weights) applied to the rows'
-    slow 1σ (``bias_sigma_m``, independent per satellite): G diag(σ²) Gᵀ.  Epochs with
-    fewer than four weighted pseudoranges take the nearest epoch's.
+    [−u_n, 1], u_n the line of sight in NED; W the graph's weights) applied to the
+    covariance of the rows' slow errors: G R Gᵀ, R = diag(σ² − Σ_c c²) + Σ_c c cᵀ with
+    σ the rows' slow 1σ (``bias_sigma_m``) and c the parts common to the satellites of
+    the epoch (``common_m``: residual ionosphere and troposphere, one error of each
+    epoch's model as the GNSS layer takes them; the receiver clock absorbs most of
+    them).  Epochs with fewer than four weighted pseudoranges take the nearest epoch's.
 
     Args:
         rows: the pseudorange rows; n_epoch: E; r_ant_e_m: (E, 3) ECEF antenna (or IMU)
@@ -373,8 +384,15 @@ def slow_error_covariance(rows: PseudorangeRows, n_epoch: int, r_ant_e_m: FloatA
     ninv[full] = np.linalg.inv(normal[full])
     g = np.einsum("nij,nj->ni", ninv[ep], h) * w[:, None]                 # (M, 4)
     s2 = rows.bias_sigma_m[use] ** 2
+    common = (np.zeros((int(use.sum()), 0)) if rows.common_m is None
+              else np.asarray(rows.common_m[use]))
+    s2 = np.maximum(s2 - np.sum(common**2, axis=1), 0.0)
     cov4 = np.zeros((n_epoch, 4, 4))
     np.add.at(cov4, ep, s2[:, None, None] * g[:, :, None] * g[:, None, :])
+    for c in common.T:   # one error per epoch: its response sums over the rows first
+        resp = np.zeros((n_epoch, 4))
+        np.add.at(resp, ep, g * c[:, None])
+        cov4 += resp[:, :, None] * resp[:, None, :]
     good = np.flatnonzero(full)
     near = good[np.clip(np.searchsorted(good, np.arange(n_epoch)), 0, good.size - 1)]
     prev = good[np.clip(np.searchsorted(good, np.arange(n_epoch)) - 1, 0, good.size - 1)]

@@ -3,12 +3,13 @@ scale-factor/misalignment bias change and the slowly varying range errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from mavpost.fusion.smoother.config import noise_figures
-from mavpost.fusion.smoother.graph import ImuSegments, rate_change_variance
+from mavpost.fusion.smoother.graph import ImuSegments, bias_walk, interval_means
 from mavpost.fusion.smoother.measurements import PseudorangeRows, slow_error_covariance
 from mavpost.geo.frames import C_ne, ecef_from_lla
 
@@ -20,17 +21,37 @@ def test_scale_factor_and_misalignment_come_from_the_datasheet() -> None:
     assert nf.acc_scale_factor == 0.0 and nf.gyro_misalignment_rad == 0.0
 
 
-def test_rate_change_variance_follows_the_rate_steps() -> None:
-    # 3 epoch intervals of 4 samples: rate 0, then 0.7 rad/s about x, then held
-    rate = np.repeat([[0.0, 0.0, 0.0], [0.7, 0.0, 0.0], [0.7, 0.0, 0.0]], 4, axis=0)
-    seg = ImuSegments(np.repeat([1, 2, 3], 4).astype(np.int64), rate, np.zeros_like(rate),
-                      np.full(12, 0.0625))
-    sf, mis = 0.002, math.radians(0.1)
-    v = rate_change_variance(seg, 4, sf, mis, "gyro")
-    assert v.shape == (3, 3)
-    assert np.all(v[0] == 0.0) and np.all(v[2] == 0.0)      # no change: no bias change
-    np.testing.assert_allclose(v[1], [(sf * 0.7) ** 2, (mis * 0.7) ** 2, (mis * 0.7) ** 2],
-                               rtol=1e-12)
+def test_bias_walk_holds_a_constant_scale_factor_and_misalignment_exactly() -> None:
+    """A constant E (scale factor and misalignment) of a rate that steps up, back down
+    and up again: the biases E x̄ it causes per interval satisfy the bias process with
+    the true E and zero noise — the same error at each return to the same rate, which a
+    random walk of its changes would not hold."""
+    rng = np.random.default_rng(5)
+    nf = noise_figures({"imu.gyro_scale_factor_pct": 0.2, "imu.gyro_misalignment_deg": 0.1,
+                        "imu.acc_scale_factor_pct": 0.2, "imu.acc_misalignment_deg": 0.1})
+    steps = np.array([[0, 0, 0], [0.7, 0.1, -0.2], [0, 0, 0], [0.7, 0.1, -0.2], [0.3, 0, 0.5]])
+    force = np.array([[0, 0, -9.8], [1, 2, -19.6], [0, 0, -9.8], [1, 2, -19.6], [0, 0, -12]])
+    rate = np.repeat(steps, 4, axis=0) + rng.normal(0, 0.01, (20, 3))
+    f = np.repeat(force, 4, axis=0) + rng.normal(0, 0.1, (20, 3))
+    seg = ImuSegments(np.repeat(np.arange(1, 6), 4).astype(np.int64), rate, f,
+                      np.full(20, 0.0625))
+    walk = bias_walk(seg, 0.25 * np.arange(6), nf)
+    assert walk.regressor is not None and walk.regressor.shape == (5, 6, 18)
+    E_a = rng.normal(0, 0.002, (3, 3))
+    E_g = rng.normal(0, 0.002, (3, 3))
+    w_mean, f_mean = interval_means(seg, 6)
+    b = np.concatenate([f_mean @ E_a.T, w_mean @ E_g.T], axis=1)   # bias of interval k
+    B = np.vstack([b, b[-1:]])                                     # B_k holds over k + 1
+    m = np.r_[E_a.ravel(), E_g.ravel()]
+    resid = B[1:] - B[:-1] - walk.regressor @ m
+    np.testing.assert_allclose(resid, 0.0, atol=1e-15)
+    # the prior: scale factor on the diagonals, misalignment off them
+    np.testing.assert_allclose(walk.prior_sigma[[0, 4, 8, 9, 13, 17]], 0.002)
+    np.testing.assert_allclose(walk.prior_sigma[[1, 3, 10]], math.radians(0.1))
+    # the random walk: datasheet density over the spacing of the intervals' centres
+    assert np.allclose(walk.sigma[:, 0], math.sqrt(nf.acc_bias_rw_psd * 0.25))
+    # no figures: no scale-factor state
+    assert bias_walk(seg, 0.25 * np.arange(6), noise_figures({})).regressor is None
 
 
 def test_slow_error_covariance_is_the_spread_of_least_squares_under_biases() -> None:
@@ -60,6 +81,23 @@ def test_slow_error_covariance_is_the_spread_of_least_squares_under_biases() -> 
     emp = np.cov(x[:, :3].T)
     np.testing.assert_allclose(np.diag(cov), np.diag(emp), rtol=0.05)
     assert np.all(np.linalg.eigvalsh(cov) > 0)
+    # errors common to the satellites (residual atmosphere, one scale error per epoch):
+    # most goes into the clock, what maps into the position is their response summed
+    a_c = 0.5 * 4.0 / np.sin(el)           # iono_frac × a 4 m zenith ionosphere
+    b_c = 0.02 * 2.4 / np.sin(el)          # tropo_frac × a 2.4 m zenith troposphere
+    sig_tot = np.sqrt(sig_slow**2 + a_c**2 + b_c**2)
+    rows_c = dataclasses.replace(rows, bias_sigma_m=sig_tot,
+                                 common_m=np.stack([a_c, b_c], axis=1))
+    cov_c = slow_error_covariance(rows_c, 1, r[None, :], w)[0]
+    n = 20000
+    bc = (rng.standard_normal((n, m)) * sig_slow + rng.standard_normal((n, 1)) * a_c
+          + rng.standard_normal((n, 1)) * b_c)
+    xc = np.linalg.solve(h.T @ (w[:, None] * h), (h.T * w) @ bc.T).T
+    np.testing.assert_allclose(np.diag(cov_c), np.diag(np.cov(xc[:, :3].T)), rtol=0.05)
+    # taken as independent per satellite they would give another (wrong) spread
+    indep = slow_error_covariance(dataclasses.replace(rows_c, common_m=None), 1, r[None, :],
+                                  w)[0]
+    assert not np.allclose(np.diag(indep), np.diag(cov_c), rtol=0.2)
     # an epoch with fewer than four pseudoranges takes its neighbour's
     rows2 = PseudorangeRows(ep=np.r_[np.zeros(m), np.ones(3)].astype(np.int64),
                             sat=np.r_[rows.sat, rows.sat[:3]], t_gps_s=np.zeros(m + 3),

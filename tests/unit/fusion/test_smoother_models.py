@@ -98,14 +98,13 @@ def test_combined_imu_factor_with_earth_rate_is_exact_on_ideal_data(coriolis: bo
     pims = preintegrate(seg, len(rows), params, [zero] * (len(rows) - 1))
     errs = []
     for (k0, k1), pim in zip(itertools.pairwise(rows), pims, strict=True):
-        fac = gtsam.CombinedImuFactor(1, 2, 3, 4, 5, 6, pim)
+        fac = gtsam.ImuFactor(1, 2, 3, 4, 5, pim)
         v = gtsam.Values()
         v.insert(1, gtsam.Pose3(gtsam.Rot3(C_wb[k0]), p_w[k0]))
         v.insert(2, v_w[k0])
         v.insert(3, gtsam.Pose3(gtsam.Rot3(C_wb[k1]), p_w[k1]))
         v.insert(4, v_w[k1])
         v.insert(5, zero)
-        v.insert(6, zero)
         errs.append(fac.unwhitenedError(v))
     e = np.abs(np.asarray(errs))
     rot, pos, vel = e[:, 0:3].max(), e[:, 3:6].max(), e[:, 6:9].max()
