@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mavpost.formats.registry import open_log
-from mavpost.fusion.smoother import SmootherConfig, run_smoother
+from mavpost.fusion.smoother import SmootherConfig, run_smoother, seed_from_gnss
 from mavpost.geo.rotations import C_from_euler, C_from_quat, attitude_error
 from mavpost.sample_data import sample_data_dir
 
@@ -85,3 +85,28 @@ def test_outage_epochs_stay_in_the_solution_without_measurements(smoothed) -> No
                          tab.yaw_rad.to_numpy())[on]
     dpsi = np.degrees(attitude_error(C_est, C_from_quat(truth["traj_q_nb"][k[on]])))
     assert np.abs(dpsi).max() < 1.0
+
+
+def test_gnss_seed_of_a_window_that_starts_in_a_steep_turn() -> None:
+    """A window that starts in the 60° turns, where the GNSS velocity drops out twice per
+    circle (fewer than four satellites): the GNSS-only seed carries the attitude through
+    the gaps by the gyros, so it stays within degrees of the truth (a held course gave
+    57° here), close enough for the smoother to converge from it."""
+    d = sample_data_dir()
+    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+
+    def cut(df):
+        t = df["t_gps_s"].to_numpy()
+        return df.loc[(t >= t0 + 450.0) & (t <= t0 + 510.0)].reset_index(drop=True)
+
+    w = log.replace(imu=cut(log.imu), gnss_obs=cut(log.gnss_obs))
+    t_ep = np.unique(np.round(w.gnss_obs["t_gps_s"].to_numpy(), 6))[1:]
+    seed = seed_from_gnss(w, t_ep, 0.2)
+    truth = np.load(d / "truth.npz")
+    tt = truth["traj_t_gps_s"]
+    k = np.clip(np.searchsorted(tt, t_ep - 1e-4), 0, len(tt) - 1)
+    on = np.abs(tt[k] - t_ep) < 1e-3
+    dpsi = np.degrees(attitude_error(seed.C_nb[on], C_from_quat(truth["traj_q_nb"][k[on]])))
+    assert np.abs(dpsi).max() < 15.0, np.abs(dpsi).max(axis=0)
+    assert np.sqrt((dpsi**2).mean()) < 3.0

@@ -15,6 +15,10 @@ Levelling-Marquardt to converge from, using only what a log holds:
   atan(V ψ̇ / g);
 * heading: the course over ground once the speed exceeds 3 m/s (no magnetometer: the
   static period takes the first course), held through slow parts;
+* where the GNSS gives no velocity (a window that starts in a steep turn, fewer than
+  four satellites, an outage) the attitude is carried from the nearest epoch with one
+  by the gyros (:func:`bridge_attitude`), not held: a held course in a 60° turn is a
+  wrong heading, bank and pitch by tens of degrees;
 * gyro bias: from the levelling (zero without a static period); accelerometer bias zero;
 * receiver clock and drift: from the GNSS solution.
 
@@ -31,19 +35,23 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+import pandas as pd
 
 from mavpost.errors import DataError
 from mavpost.geo.frames import C_en, ecef_from_lla
-from mavpost.geo.rotations import C_from_euler
+from mavpost.geo.rotations import C_from_euler, C_from_rotvec
 from mavpost.gnss.pipeline import gnss_solution
 from mavpost.ins.alignment import level
-from mavpost.log import FlightLog
+from mavpost.log import IMU_GYRO, FlightLog
 
 if TYPE_CHECKING:
     from mavpost.fusion.filter import FilterResult as FilterResultLike
 
 FloatArray = npt.NDArray[np.float64]
 
+GAP_S = 0.6
+"""A graph epoch farther than this (s) from every filter update takes the filter's
+predicted state at that time; from every GNSS velocity, the gyro-carried attitude."""
 STATIC_SPEED_MPS = 0.3
 MOVING_SPEED_MPS = 3.0
 MIN_STATIC_S = 10.0
@@ -90,6 +98,46 @@ def seed_biases(seed: Seed) -> FloatArray:
     a = np.broadcast_to(np.asarray(seed.acc_bias_mps2, dtype=np.float64), (n, 3))
     g = np.broadcast_to(np.asarray(seed.gyro_bias_rps, dtype=np.float64), (n, 3))
     return np.concatenate([a, g], axis=1)
+
+
+def bridge_attitude(imu: pd.DataFrame, t_gps_s: FloatArray, C_nb: FloatArray,
+                    valid: npt.NDArray[np.bool_], gyro_bias_rps: FloatArray) -> FloatArray:
+    """(E, 3, 3) attitudes with every run of epochs not ``valid`` carried from the valid
+    epoch before it (the one after it for a run at the start) by the gyro rates minus
+    ``gyro_bias_rps``: C(t_k) = C(t_a) R(t_a)ᵀ R(t_k), R the body rotation integrated
+    over the IMU samples (Earth and transport rate, < 0.01° over a minute, left out;
+    each epoch at the sample that ends at or after it)."""
+    if valid.all() or not valid.any():
+        return C_nb
+    ti = imu["t_gps_s"].to_numpy(dtype=np.float64)
+    w = imu[IMU_GYRO].to_numpy(dtype=np.float64) - np.asarray(gyro_bias_rps).reshape(3)
+    out = C_nb.copy()
+    bad = np.flatnonzero(~valid)
+    starts = bad[np.r_[True, np.diff(bad) > 1]]
+    ends = bad[np.r_[np.diff(bad) > 1, True]] + 1
+    for i0, i1 in zip(starts.tolist(), ends.tolist(), strict=True):
+        a = i0 - 1 if i0 > 0 else i1
+        if a >= len(t_gps_s):
+            continue
+        lo = min(t_gps_s[a], t_gps_s[i0])
+        hi = max(t_gps_s[a], t_gps_s[i1 - 1])
+        j = np.flatnonzero((ti > lo) & (ti < hi + 0.05))
+        if j.size == 0:
+            continue
+        dt = np.diff(np.r_[lo, ti[j]])
+        R = np.empty((j.size + 1, 3, 3))
+        R[0] = np.eye(3)
+        for n, step in enumerate(C_from_rotvec(w[j] * dt[:, None]), start=1):
+            R[n] = R[n - 1] @ step
+        tj = np.r_[lo, ti[j]]
+
+        def at(t: float, R: FloatArray = R, tj: FloatArray = tj) -> FloatArray:
+            return R[min(int(np.searchsorted(tj, t - 1e-6)), len(tj) - 1)]
+
+        base = C_nb[a] @ at(t_gps_s[a]).T
+        for k in range(i0, i1):
+            out[k] = base @ at(t_gps_s[k])
+    return out
 
 
 def _fill(t: FloatArray, t_src: FloatArray, v: FloatArray) -> FloatArray:
@@ -142,7 +190,17 @@ def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: flo
     dt = np.gradient(t_gps_s)
     win = max(round(1.0 / max(float(np.median(dt)), 1e-3)), 1)
     kern = np.ones(win) / win
-    yaw_rate = np.convolve(np.gradient(yaw_all) / dt, kern, mode="same")
+    # the course rate over 1 s, from epochs with a velocity of their own only (a held
+    # or interpolated velocity would show no turn), normalised at the ends
+    t_v = ts[np.all(np.isfinite(v_raw), axis=1)]
+    near = np.clip(np.searchsorted(t_v, t_gps_s), 1, max(t_v.size - 1, 1))
+    gap_v = np.minimum(np.abs(t_v[near - 1] - t_gps_s),
+                       np.abs(t_v[np.minimum(near, t_v.size - 1)] - t_gps_s))
+    valid = gap_v <= GAP_S
+    wts = valid.astype(np.float64)
+    num = np.convolve(np.gradient(yaw_all) / dt * wts, kern, mode="same")
+    den = np.convolve(wts, kern, mode="same")
+    yaw_rate = np.where(den > 0.0, num / np.maximum(den, 1e-12), 0.0)
     roll = np.where(fast, np.arctan(hs * yaw_rate / 9.81), 0.0)
     pitch = np.where(fast, np.arctan2(-v[:, 2], np.maximum(hs, 1e-3)), 0.0)
     if lev is not None:
@@ -154,6 +212,11 @@ def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: flo
         bg = np.zeros(3)
         rp_sigma = math.radians(5.0)
     C_nb = C_from_euler(roll, pitch, yaw_all)
+    if imu is not None:
+        # the course rate of an epoch within 1 s of a gap mixes in the gap's chord
+        core = valid & (np.convolve((~valid).astype(np.float64), np.ones(2 * win + 1),
+                                    mode="same") == 0.0)
+        C_nb = bridge_attitude(imu, t_gps_s, C_nb, core, bg)
     r_ant = np.asarray(ecef_from_lla(lat, lon, h)).reshape(-1, 3)
     l_ba = np.asarray(log.meta.lever_arm_ba_b_m or (0.0, 0.0, 0.0), dtype=np.float64)
     r_eb = r_ant - np.einsum("eij,ejk,k->ei", C_en(lat, lon), C_nb, l_ba)
@@ -168,9 +231,6 @@ def seed_from_gnss(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: flo
                 source="gnss (SPP + TDCP velocity), levelling, course over ground")
 
 
-GAP_S = 0.6
-"""A graph epoch farther than this from every filter update (s) takes the filter's
-predicted state at that time."""
 
 
 def seed_from_filter(result: FilterResultLike, t_gps_s: FloatArray) -> Seed:

@@ -7,11 +7,13 @@ import dataclasses
 import math
 
 import numpy as np
+import pandas as pd
 
 from mavpost.fusion.smoother.config import noise_figures
 from mavpost.fusion.smoother.graph import ImuSegments, bias_walk, interval_means
 from mavpost.fusion.smoother.measurements import PseudorangeRows, slow_error_covariance
 from mavpost.geo.frames import C_ne, ecef_from_lla
+from mavpost.geo.rotations import attitude_error
 
 
 def test_scale_factor_and_misalignment_come_from_the_datasheet() -> None:
@@ -107,3 +109,30 @@ def test_slow_error_covariance_is_the_spread_of_least_squares_under_biases() -> 
                             bias_id=np.full(m + 3, -1, dtype=np.int64), el_rad=np.r_[el, el[:3]])
     two = slow_error_covariance(rows2, 2, np.stack([r, r]), np.r_[w, w[:3]])
     np.testing.assert_allclose(two[1], two[0])
+
+
+def test_bridge_attitude_carries_the_attitude_through_a_gap_by_the_gyros() -> None:
+    """A constant turn (0.7 rad/s about z, 0.1 about x): epochs without a GNSS velocity,
+    at the start and inside, get the attitude the gyros carry from the nearest valid
+    epoch — the exact rotation — instead of a held or interpolated one."""
+    from mavpost.fusion.smoother.seed import bridge_attitude
+    from mavpost.geo.rotations import C_from_euler, C_from_rotvec
+    from mavpost.log import IMU_GYRO
+
+    rate = np.array([0.1, 0.0, 0.7])
+    bias = np.array([0.01, -0.02, 0.005])
+    t_imu = 0.01 * np.arange(0, 1001)
+    imu = pd.DataFrame({"t_gps_s": t_imu, **{c: np.full(t_imu.size, rate[i] + bias[i])
+                                            for i, c in enumerate(IMU_GYRO)}})
+    t = 0.25 * np.arange(1, 40)
+    C0 = C_from_euler(0.2, -0.1, 1.0)
+    truth = np.stack([C0 @ C_from_rotvec(rate * tk) for tk in t])
+    valid = np.ones(t.size, dtype=bool)
+    valid[:5] = False            # the window starts without a velocity
+    valid[20:28] = False         # a gap inside
+    wrong = truth.copy()
+    wrong[~valid] = np.eye(3)    # what a held course would give: anything
+    out = bridge_attitude(imu, t, wrong, valid, bias)
+    err = np.degrees(np.abs(attitude_error(out, truth))).max()
+    assert err < 1e-6, err
+    np.testing.assert_array_equal(out[valid], truth[valid])

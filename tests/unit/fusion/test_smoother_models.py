@@ -210,3 +210,43 @@ def test_tdcp_windup_agrees_with_the_simulators_model() -> None:
     lam = 299792458.0 / 1575.42e6
     np.testing.assert_allclose(ours, lam * np.diff(sim), atol=1e-6)
     assert np.all(np.abs(ours) > 1e-3)  # 15° of turn is ~1/24 cycle (8 mm)
+
+
+def test_gnss_rows_follow_the_filter_gnss_model() -> None:
+    """The smoother's pseudorange rows come from the GNSS model it is given (the
+    filter's ``FilterConfig.gnss``): its mask, its white code σ and its residual
+    atmosphere as the part common to an epoch's satellites."""
+    from dataclasses import replace
+
+    from mavpost.formats.registry import open_log
+    from mavpost.fusion.config import filter_gnss_model
+    from mavpost.fusion.smoother.measurements import gnss_rows
+    from mavpost.gnss.corrected import code_sigma_m
+    from mavpost.gnss.pipeline import gnss_solution
+    from mavpost.sample_data import sample_data_dir
+
+    d = sample_data_dir()
+    log = open_log([d / "flight.obs", d / "flight.nav"])
+    obs = log.gnss_obs
+    t = obs["t_gps_s"].to_numpy()
+    obs = obs.loc[t < t[0] + 10.0].reset_index(drop=True)
+    sol = gnss_solution(log.replace(gnss_obs=obs)).table
+    ok = np.isfinite(sol["lat_rad"].to_numpy())
+    r = np.asarray(ecef_from_lla(sol["lat_rad"].to_numpy()[ok], sol["lon_rad"].to_numpy()[ok],
+                                 sol["h_m"].to_numpy()[ok])).reshape(-1, 3)
+    ts = sol["t_gps_s"].to_numpy()[ok]
+    model = filter_gnss_model({"code_sigma_zenith_m": 1.0, "phase_sigma_m": 0.003})
+    rows = {}
+    for mask in (10.0, 30.0):
+        m = replace(model, elev_mask_deg=mask)
+        rows[mask] = gnss_rows(obs, log.ephemeris, log.iono, ts, r, np.zeros(len(ts)),
+                               model=m, block_s=0.0)
+    low, high = rows[10.0].pr, rows[30.0].pr
+    assert len(high) < len(low)
+    assert np.degrees(high.el_rad).min() >= 30.0 - 1e-6 > np.degrees(low.el_rad).min()
+    # the white part is the model's code σ; the common part its residual atmosphere
+    white = code_sigma_m(model, low.el_rad)
+    np.testing.assert_allclose(white, 1.0 / np.sin(low.el_rad), rtol=1e-12)
+    assert low.common_m is not None
+    assert np.all(low.common_m[:, 0] > 0.0) and np.all(low.common_m[:, 1] > 0.0)
+    assert np.all(low.sigma_m**2 + 1e-9 >= white**2 + np.sum(low.common_m**2, axis=1))
