@@ -60,6 +60,7 @@ from mavpost.fusion.smoother.measurements import (
     GnssRows,
     LocalFrame,
     gnss_rows,
+    pseudorange_model,
     slow_error_covariance,
 )
 from mavpost.fusion.smoother.seed import Seed, seed_biases, seed_from_filter, seed_from_gnss
@@ -240,6 +241,7 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
             np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
         seed = _resample_seed(seed, rows.t_epoch_gps_s)
     frame = LocalFrame.at(seed.r_eb_e[0])
+    seed = clock_on_code(seed, rows, frame, l_ba)
     times["gnss_rows"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
@@ -277,6 +279,43 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
     result = _assemble(prob, values, seed, rows, frame, marg, cfg, stats, times, fcfg.gnss)
     times["total"] = time.perf_counter() - t0
     return result
+
+
+MS_M = 299792458.0e-3
+"""One millisecond of receiver clock, as a range (the step of a receiver's clock steering)."""
+
+
+def clock_on_code(seed: Seed, rows: GnssRows, frame: LocalFrame, l_ba_b: FloatArray) -> Seed:
+    """The seed with its receiver clock moved onto the graph's pseudoranges where they
+    disagree by more than 1 km: a seed made with another clock convention (a forward
+    filter that kept its clock continuous through a receiver's 1 ms steering step, while
+    the graph's observations, cut to a window after the step, carry it) would start
+    300 km off, which the robust kernel turns into a crawl.  Per epoch the offset is the
+    median code residual at the seed, rounded to whole milliseconds when it is within
+    1 km of one (the step itself); other epochs keep the seed's clock."""
+    pr = rows.pr
+    if len(pr) == 0:
+        return seed
+    vals = initial_values(seed, frame, 0)
+    st = extract(vals, len(seed.t_gps_s), 0)
+    r, _ = pseudorange_model(pr, frame, st.C_wb, st.p_w, st.clk[:, 0], np.zeros(0), l_ba_b)
+    off = np.full(len(seed.t_gps_s), np.nan)
+    order = np.argsort(pr.ep, kind="stable")
+    ep, res = pr.ep[order], -r[order]
+    starts = np.flatnonzero(np.r_[True, np.diff(ep) > 0])
+    for a, b in zip(starts, np.r_[starts[1:], ep.size], strict=True):
+        off[ep[a]] = float(np.median(res[a:b]))
+    ok = np.isfinite(off)
+    if not ok.any():
+        return seed
+    off = np.interp(seed.t_gps_s, seed.t_gps_s[ok], off[ok])
+    ms = np.round(off / MS_M) * MS_M
+    off = np.where(np.abs(off - ms) < 1e3, ms, off)
+    off = np.where(np.abs(off) > 1e3, off, 0.0)
+    if not np.any(off):
+        return seed
+    return dataclasses.replace(seed, clk_m=seed.clk_m + off,
+                               source=seed.source + "; clock moved onto the pseudoranges")
 
 
 def default_seed(log: FlightLog, t_gps_s: FloatArray, acc_bias_sigma_mps2: float,

@@ -136,3 +136,46 @@ def test_bridge_attitude_carries_the_attitude_through_a_gap_by_the_gyros() -> No
     err = np.degrees(np.abs(attitude_error(out, truth))).max()
     assert err < 1e-6, err
     np.testing.assert_array_equal(out[valid], truth[valid])
+
+
+def test_seed_clock_is_moved_onto_the_pseudoranges_by_whole_milliseconds() -> None:
+    """A seed whose clock convention differs from the observations' by the receiver's
+    1 ms steering step (a filter that kept its clock continuous through it) is moved by
+    exactly that step; a seed within metres of the code keeps its clock."""
+    from mavpost.fusion.smoother import MS_M, Seed, clock_on_code
+    from mavpost.fusion.smoother.measurements import GnssRows, LocalFrame, TdcpRows
+    from mavpost.gnss.models import pseudorange_kernel
+
+    lat, lon = math.radians(52.3), math.radians(10.5)
+    r = np.asarray(ecef_from_lla(lat, lon, 100.0)).reshape(3)
+    C_en = np.asarray(C_ne(lat, lon)).T
+    az = np.radians([10, 80, 150, 200, 260, 320])
+    el = np.radians([70, 35, 20, 50, 15, 30])
+    u_n = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)], 1)
+    rs = r + 2.2e7 * u_n @ C_en.T
+    n_ep, m = 5, len(az)
+    clk_true = 120.0 + 0.3 * np.arange(n_ep)
+    ep = np.repeat(np.arange(n_ep), m).astype(np.int64)
+    rs_all = np.ascontiguousarray(np.tile(rs, (n_ep, 1)))
+    z, _ = pseudorange_kernel(np.ascontiguousarray(np.tile(r, (n_ep * m, 1))),
+                              np.ascontiguousarray(clk_true[ep]), rs_all,
+                              np.zeros(n_ep * m), np.zeros(n_ep * m))
+    pr = PseudorangeRows(ep=ep, sat=np.tile(np.array([f"G{i:02d}" for i in range(m)]), n_ep),
+                         t_gps_s=ep * 0.25, rs_e_m=rs_all, z_m=np.asarray(z),
+                         dts_m=np.zeros(n_ep * m), delay_m=np.zeros(n_ep * m),
+                         sigma_m=np.ones(n_ep * m), bias_sigma_m=np.ones(n_ep * m),
+                         bias_id=np.full(n_ep * m, -1, dtype=np.int64), el_rad=np.tile(el, n_ep))
+    empty = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"), np.zeros(0),
+                     np.zeros((0, 3)), np.zeros((0, 3)), *(np.zeros(0),) * 4)
+    rows = GnssRows(0.25 * np.arange(n_ep), pr, empty, 0, np.zeros(0), 0, pd.DataFrame())
+    frame = LocalFrame.at(r)
+    C_nb = np.repeat(np.eye(3)[None], n_ep, axis=0)
+
+    def seed(clk: np.ndarray) -> Seed:
+        return Seed(0.25 * np.arange(n_ep), np.tile(r, (n_ep, 1)), np.zeros((n_ep, 3)), C_nb,
+                    np.zeros(3), np.zeros(3), clk, np.zeros(n_ep), 0.01, 0.1, 0.0, "test")
+
+    moved = clock_on_code(seed(clk_true + 3.0 - MS_M), rows, frame, np.zeros(3))
+    np.testing.assert_allclose(moved.clk_m, clk_true + 3.0, atol=1e-6)
+    near = seed(clk_true + 20.0)
+    assert clock_on_code(near, rows, frame, np.zeros(3)) is near
