@@ -153,8 +153,9 @@ def main() -> None:
         print(json.dumps(case(flight, None if a.case == "full" else a.peer_min)))
         return
     t_sim = time.perf_counter()
+    cached = (flight / "truth.npz").exists()
     simulate(a.hours, a.cache)
-    sim_s = time.perf_counter() - t_sim
+    sim_s = -1.0 if cached else time.perf_counter() - t_sim
     runs = {}
     for name in ("peer", "full"):
         out = subprocess.run([sys.executable, __file__, "--hours", str(a.hours), "--peer-min",
@@ -171,6 +172,8 @@ def main() -> None:
 
 def write_text(s: dict) -> None:
     f, p = s["runs"]["full"], s["runs"]["peer"]
+    sim = ("simulated before, kept in the cache" if s["simulation_s"] < 0
+           else f"simulated in {s['simulation_s']} s")
 
     def row(name: str, r: dict) -> str:
         return (f"| {name} | {r['flight_s']:.0f} | {r['epochs']} | {r['windows']} | "
@@ -182,11 +185,11 @@ def write_text(s: dict) -> None:
     text = f"""<!-- smoother-long:start -->
 ## GTSAM smoother, window solver on a {s['hours']:g}-hour simulated flight (`benchmarks/bench_smoother_long.py`)
 
-Machine: {s['machine']} — shared with five other sessions (load average 6–9 during
-the run): the seconds are loaded times; compare the rows.
+Machine: {s['machine']} — shared with five other sessions (the load average is
+the one at the end of the run): the seconds are loaded times; compare the rows.
 Command: `python benchmarks/bench_smoother_long.py --hours {s['hours']:g} --write`.
 Flight: `mavpost.sim`, sample-flight configuration, seed {s['seed']}, the 30° turn phase
-stretched to {s['hours']:g} h (simulated in {s['simulation_s']} s; IMU 100 Hz, GNSS 4 Hz).
+stretched to {s['hours']:g} h ({sim}; IMU 100 Hz, GNSS 4 Hz).
 Solver `window`: 300 s windows overlapping by 60 s, each a batch problem held at its
 start by the previous window's marginals.  Peer: the first {s['peer_min']:g} minutes of
 the same flight, same solver.  Memory: resident size during the smoother above its value
