@@ -275,7 +275,7 @@ def main() -> None:
         f"--first-seed {args.first_seed} --jobs {args.jobs} --variants {args.variants}"
         f"{' --full' if args.full else ''}"
         f"{'' if args.section == 'filter-consistency' else ' --section ' + args.section}"
-        " --write`.  {len(recs)} flights, seeds "
+        f" --write`.  {len(recs)} flights, seeds "
         f"{seeds[0]}–{seeds[-1]}, {dur:.0f} s each "
         f"({PROFILE_WORDS[args.full]}); "
         "the filter on the log's datasheet figures; errors against truth.npz at 10 Hz "
