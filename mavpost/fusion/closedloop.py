@@ -81,14 +81,17 @@ class GatedOutcome:
 
 
 def gated_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
-                  r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray
-                  ) -> GatedOutcome:
+                  r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
+                  frozen: tuple[int, ...] = ()) -> GatedOutcome:
     """Sequential scalar updates of rows H (S, m) with innovations y (S,) at the nominal.
 
     Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
     (``r_gate`` the single-epoch variance, ``r`` the one the update uses, both (S,));
     a non-finite y is skipped as ``missing``.  P and dx are updated in place; u is an
-    (m,) scratch array.
+    (m,) scratch array.  The states ``frozen`` are *considered* (Schmidt): their gain is
+    zero, so an update neither moves them nor shrinks their variance, while their
+    covariance with the others still weighs the measurement; the Joseph form
+    P − k uᵀ − u kᵀ + s k kᵀ (u = P hᵀ) holds for that gain.
     """
     out = GatedOutcome()
     for j in range(H.shape[0]):
@@ -106,7 +109,13 @@ def gated_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
             out.used.append(False)
             out.reason.append("gate")
             continue
-        joseph_update(P, dx, H[j], float(y[j]), float(r[j]), s, u)
+        if frozen:
+            k = u / s
+            k[list(frozen)] = 0.0
+            dx += k * nu
+            P -= np.outer(k, u) + np.outer(u, k) - s * np.outer(k, k)
+        else:
+            joseph_update(P, dx, H[j], float(y[j]), float(r[j]), s, u)
         out.used.append(True)
         out.reason.append("")
         out.n_used += 1

@@ -516,42 +516,6 @@ def mean_velocity(t_imu: FloatArray, out_nav: FloatArray,
     return np.asarray(np.trapezoid(v, tt, axis=0) / (tt[-1] - tt[0]), dtype=np.float64)
 
 
-def _consider_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
-                      r: FloatArray, r_gate: FloatArray, gate: float,
-                      frozen: tuple[int, ...]) -> GatedOutcome:
-    """:func:`~mavpost.fusion.closedloop.gated_updates` with the states ``frozen``
-    *considered* (Schmidt): their gain is zero, so the update neither moves them nor
-    shrinks their variance,
-    while its covariance with the others still weighs the measurement; the Joseph form
-    P − k uᵀ − u kᵀ + s k kᵀ (u = P hᵀ) holds for that gain."""
-    out = GatedOutcome()
-    for j in range(H.shape[0]):
-        if not math.isfinite(y[j]):
-            out.used.append(False)
-            out.reason.append("missing")
-            out.innovation.append(math.nan)
-            out.innovation_var.append(math.nan)
-            continue
-        h = H[j]
-        uu = P @ h
-        sj = float(h @ uu + r[j])
-        nu = float(y[j] - h @ dx)
-        out.innovation.append(nu)
-        out.innovation_var.append(sj)
-        if nu * nu / (sj - r[j] + r_gate[j]) > gate:
-            out.used.append(False)
-            out.reason.append("gate")
-            continue
-        k = uu / sj
-        k[list(frozen)] = 0.0
-        dx += k * nu
-        P -= np.outer(k, uu) + np.outer(uu, k) - sj * np.outer(k, k)
-        out.used.append(True)
-        out.reason.append("")
-        out.n_used += 1
-    return out
-
-
 def _relocking_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
                        r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
                        blk: slice, since: FloatArray, t: float,
@@ -560,11 +524,9 @@ def _relocking_updates(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArr
     :data:`RELOCK_S`: ``since`` (3,) holds when each axis was first rejected in the
     current run of rejections (NaN: accepted last time), updated in place.  Returns the
     outcome (with the re-opened rows' results in it) and whether the block re-opened;
-    ``frozen``: states considered, not estimated (:func:`_consider_updates`)."""
+    ``frozen``: states considered, not estimated (see ``gated_updates``)."""
     def upd(H_: FloatArray, y_: FloatArray, r_: FloatArray, rg_: FloatArray) -> GatedOutcome:
-        if frozen:
-            return _consider_updates(P, dx, H_, y_, r_, rg_, gate, frozen)
-        return gated_updates(P, dx, H_, y_, r_, rg_, gate, u)
+        return gated_updates(P, dx, H_, y_, r_, rg_, gate, u, frozen)
 
     out = upd(H, y, r, r_gate)
     gated = np.array([why == "gate" for why in out.reason])

@@ -112,7 +112,6 @@ def test_considered_state_keeps_its_value_and_variance() -> None:
     the other states update as the optimal filter would where they do not depend on the
     yaw, and the result is the Joseph form of that gain (symmetric, PSD)."""
     from mavpost.fusion.closedloop import gated_updates
-    from mavpost.fusion.loose import _consider_updates
 
     rng = np.random.default_rng(5)
     m = StateLayout(20).n_aug
@@ -122,7 +121,7 @@ def test_considered_state_keeps_its_value_and_variance() -> None:
     H[0, 0] = 1.0
     y, r = np.array([2.0]), np.array([1.0])
     P, dx = P0.copy(), np.zeros(m)
-    out = _consider_updates(P, dx, H, y, r, r, 1e9, (8,))
+    out = gated_updates(P, dx, H, y, r, r, 1e9, np.zeros(m), (8,))
     assert out.used == [True] and dx[8] == 0.0 and P[8, 8] == P0[8, 8]
     k = P0[:, 0] / (P0[0, 0] + 1.0)
     k[8] = 0.0
