@@ -558,16 +558,7 @@ def _nominal(x_nav: FloatArray, sens: FloatArray, lever: FloatArray, t_e: float,
              r_a: FloatArray) -> float:
     """Ĉ_nb, C_ne, l_n = Ĉ_nb l and the antenna ECEF at the epoch's true reception time
     (IMU point moved by v Δt_x); returns Δt_x."""
-    qw, qx, qy, qz = x_nav[6], x_nav[7], x_nav[8], x_nav[9]
-    Cnb[0, 0] = 1 - 2 * (qy * qy + qz * qz)
-    Cnb[0, 1] = 2 * (qx * qy - qw * qz)
-    Cnb[0, 2] = 2 * (qx * qz + qw * qy)
-    Cnb[1, 0] = 2 * (qx * qy + qw * qz)
-    Cnb[1, 1] = 1 - 2 * (qx * qx + qz * qz)
-    Cnb[1, 2] = 2 * (qy * qz - qw * qx)
-    Cnb[2, 0] = 2 * (qx * qz - qw * qy)
-    Cnb[2, 1] = 2 * (qy * qz + qw * qx)
-    Cnb[2, 2] = 1 - 2 * (qx * qx + qy * qy)
+    em.dcm_into(x_nav, Cnb)
     lat, lon, h = x_nav[0], x_nav[1], x_nav[2]
     sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
     Cne[0, 0], Cne[0, 1], Cne[0, 2] = -sl * co, -sl * so, cl
