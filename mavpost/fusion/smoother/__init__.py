@@ -236,7 +236,11 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
     t1 = time.perf_counter()
     r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
     rows = gnss_rows(obs_held, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
-                     t_epochs=t_ep_all, model=fcfg.gnss, block_s=cfg.range_bias_block_s)
+                     t_epochs=t_ep_all, model=fcfg.gnss, block_s=cfg.range_bias_block_s,
+                     multipath_sigma_m=fcfg.code_multipath_sigma_m if cfg.code_multipath
+                     else 0.0, multipath_tau_s=fcfg.code_multipath_tau_s,
+                     multipath_from_log=cfg.code_multipath and fcfg.code_multipath_from_log,
+                     iono_common_share=fcfg.iono_common_share)
     if rows.t_epoch_gps_s.size != seed.t_gps_s.size or np.max(
             np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
         seed = _resample_seed(seed, rows.t_epoch_gps_s)
@@ -466,12 +470,16 @@ def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
         "cost_start": stats.cost_start, "cost_end": stats.cost_end,
         "n_epochs": int(n_ep), "n_pseudorange": len(pr), "n_tdcp": len(td),
         "n_range_biases": rows.n_bias, "n_slips": rows.n_slips,
+        "code_multipath_sigma_m": rows.multipath_sigma_m,
+        "code_multipath_tau_s": rows.multipath_tau_s,
+        "code_multipath_source": rows.multipath_source,
         "clock_jumps": len(rows.clock_jumps), "timings_s": times,
     }
     sol = solution_table(rows.t_epoch_gps_s, r_e, v_n, C_nb, st.bias, st.clk, cov_p, cov_v,
                          cov_a, bias_sd, used_pr, config)
     meas = pd.concat([
-        measurement_records("pr", pr.t_gps_s, pr.sat, lin.pr_r, pr.sigma_m, prob.pr_w),
+        measurement_records("pr", pr.t_gps_s, pr.sat, lin.pr_r, pr.robust_sigma_m,
+                            prob.pr_w),
         measurement_records("tdcp", td.t_gps_s, td.sat, lin.td_r, td.sigma_m, prob.td_w),
     ], ignore_index=True)
     return SmootherResult(sol, meas, stats, times, marg, frame)

@@ -211,6 +211,12 @@ class SmootherConfig:
             (orbit/clock, residual ionosphere and troposphere) is one bias per
             satellite over blocks of this length, with the GNSS layer's σ as prior;
             0: no range-bias states, the whole σ of the GNSS layer is taken as white.
+        code_multipath: the pseudoranges' code multipath is the forward filter's
+            Gauss–Markov process per satellite (``code_multipath_sigma_m`` — measured
+            from the log's code minus carrier where it can be — and
+            ``code_multipath_tau_s``), weighted by its equivalent white noise at the
+            epoch rate (:func:`~mavpost.fusion.smoother.measurements.multipath_equivalent_sigma_m`);
+            False: pseudorange errors other than the slow model error are white.
         marginals: compute marginal covariances for the 1σ columns.
         seed: where the initial trajectory comes from when none is given:
             ``"filter"`` (a run of the forward filter, ``tdcp20``) or ``"gnss"``
@@ -231,6 +237,7 @@ class SmootherConfig:
     use_pseudorange: bool = True
     phase_windup: bool = True
     range_bias_block_s: float = 0.0
+    code_multipath: bool = True
     marginals: bool = True
     seed: str = "filter"
     noise_overrides: Mapping[str, float] = field(default_factory=dict)

@@ -26,9 +26,10 @@ Why the solver loop is in Python: gtsam's optimisers calling Python ``CustomFact
 callbacks copy the whole ``Values`` per call (quadratic in the flight length).  Here
 every GNSS factor is linearised in one numpy pass over all measurements, the gtsam
 factors (IMU, priors) by gtsam itself, and the damped linear system is solved by gtsam's
-sparse multifrontal elimination (Cholesky, and QR where Cholesky finds the system
-indeterminate).  Factors with more than three keys are handed to gtsam through a
-``CustomFactor`` whose callback returns the precomputed rows (one call per factor).
+sparse multifrontal elimination in the graph's epoch order (Cholesky, and QR where
+Cholesky finds the system indeterminate).  Factors with more than three keys are handed
+to gtsam through a ``CustomFactor`` whose callback returns the precomputed rows (one
+call per factor).
 """
 
 from __future__ import annotations
@@ -424,7 +425,8 @@ class Problem:
     def weights(self, lin: GnssLinear) -> None:
         """Update the robust weights from the residuals."""
         cfg = self.cfg
-        self.pr_w, _ = robust_weights(np.nan_to_num(lin.pr_r / self.rows.pr.sigma_m, nan=1e9),
+        self.pr_w, _ = robust_weights(np.nan_to_num(lin.pr_r / self.rows.pr.robust_sigma_m,
+                                                    nan=1e9),
                                       cfg.kernel, cfg.kernel_k, cfg.reject_k)
         self.td_w, _ = robust_weights(np.nan_to_num(lin.td_r / self.rows.tdcp.sigma_m, nan=1e9),
                                       cfg.kernel, cfg.kernel_k, cfg.reject_k)
@@ -441,11 +443,14 @@ class Problem:
         c = float(self.graph.error(values))
         c += 0.5 * float(np.sum(self.clock_residual(st) ** 2))
         c += 0.5 * float(np.sum(self.bias_residual(st) ** 2))
-        for r, s, use in ((lin.pr_r, self.rows.pr.sigma_m, cfg.use_pseudorange),
-                          (lin.td_r, self.rows.tdcp.sigma_m, cfg.use_tdcp)):
+        pr = self.rows.pr
+        for r, sk, s, use in ((lin.pr_r, pr.robust_sigma_m, pr.sigma_m, cfg.use_pseudorange),
+                              (lin.td_r, self.rows.tdcp.sigma_m, self.rows.tdcp.sigma_m,
+                               cfg.use_tdcp)):
             if use and r.size:
-                _, rho = robust_weights(r / s, cfg.kernel, cfg.kernel_k, cfg.reject_k)
-                c += float(rho.sum())
+                # kernel in the residual's σ, weight in the row's: ρ(r/σ_k) σ_k²/σ²
+                _, rho = robust_weights(r / sk, cfg.kernel, cfg.kernel_k, cfg.reject_k)
+                c += float(np.sum(rho * (sk / s) ** 2))
         return c
 
     # -- linearisation
@@ -535,12 +540,22 @@ def _dims(n_epoch: int, n_bias: int, scale: bool = False) -> list[tuple[int, int
     return out
 
 
-def solve_linear(gfg: gtsam.GaussianFactorGraph) -> tuple[gtsam.VectorValues, str]:
-    """Solve a linear system: Cholesky, else QR (gtsam multifrontal, COLAMD order)."""
+def solve_linear(gfg: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering | None = None
+                 ) -> tuple[gtsam.VectorValues, str]:
+    """Solve a linear system: Cholesky, else QR (gtsam multifrontal, in ``ordering``,
+    else COLAMD's).
+
+    The graph's own epoch order (:func:`time_ordering`: each epoch's variables, every
+    range bias after its last epoch) keeps the fronts small and lets Cholesky through
+    where COLAMD's order made it fail and fall back on the slower QR: on the sample
+    flight the same solution in 0.7 times the CPU (benchmarks/RESULTS.md).
+    """
     try:
-        return gfg.optimize(), "cholesky"
+        return (gfg.optimize() if ordering is None else gfg.optimize(ordering)), "cholesky"
     except RuntimeError:
-        bt = gfg.eliminateMultifrontal(gtsam.Ordering.OrderingType.COLAMD, gtsam.EliminateQR)
+        bt = gfg.eliminateMultifrontal(
+            gtsam.Ordering.OrderingType.COLAMD if ordering is None else ordering,
+            gtsam.EliminateQR)
         return bt.optimize(), "qr"
 
 
@@ -574,6 +589,7 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
     lam = 1e-4
     dims = _dims(problem.n_epoch, problem.rows.n_bias, problem.has_scale)
     fact = "cholesky"
+    order = time_ordering(problem)
     lams = []
     it = 0
     for it in range(1, cfg.max_iter + 1):
@@ -584,7 +600,7 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
             sl = math.sqrt(lam)
             for key, d in dims:
                 damped.add(key, sl * np.eye(d), np.zeros(d), _unit(d))
-            delta, fact = solve_linear(damped)
+            delta, fact = solve_linear(damped, order)
             cand = values.retract(delta)
             c_new = problem.cost(cand)
             if c_new < cost:

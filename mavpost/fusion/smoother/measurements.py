@@ -49,6 +49,7 @@ import numpy.typing as npt
 import pandas as pd
 
 from mavpost.errors import DataError
+from mavpost.fusion import rangebias
 from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.rotations import skew
 from mavpost.geo.wgs84 import C_MPS
@@ -122,6 +123,10 @@ class PseudorangeRows:
             ionosphere ``iono_frac`` · I, and its troposphere ``tropo_frac`` · T, each
             one error of the epoch's model; the rest of ``bias_sigma_m`` is independent
             per satellite); None: none.
+        kernel_sigma_m: (N,) 1σ of a row's residual at one epoch, in which the robust
+            kernel and the rejection measure it (``sigma_m`` is the σ of its weight,
+            larger where a correlated error is weighted by its equivalent white noise,
+            :func:`multipath_equivalent_sigma_m`); None: ``sigma_m``.
     """
 
     ep: IntArray
@@ -136,9 +141,15 @@ class PseudorangeRows:
     bias_id: IntArray
     el_rad: FloatArray
     common_m: FloatArray | None = None
+    kernel_sigma_m: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.ep)
+
+    @property
+    def robust_sigma_m(self) -> FloatArray:
+        """(N,) the σ of the robust kernel (``kernel_sigma_m``, else ``sigma_m``)."""
+        return self.sigma_m if self.kernel_sigma_m is None else self.kernel_sigma_m
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,6 +190,9 @@ class GnssRows:
             their prior 1σ (the largest of their rows).
         n_slips: phase rows flagged as slips; clock_jumps: the receiver clock jumps
             repaired (``t_gps_s``, ``code_jump_ms``, ``phase_jump_ms``).
+        multipath_sigma_m, multipath_tau_s: the code multipath's Gauss–Markov 1σ (m,
+            0: not modelled) and correlation time (s); multipath_source: where the σ
+            came from (``"log (code minus carrier)"``, ``"profile"``, ``"none"``).
     """
 
     t_epoch_gps_s: FloatArray
@@ -188,12 +202,52 @@ class GnssRows:
     bias_sigma_m: FloatArray
     n_slips: int
     clock_jumps: pd.DataFrame
+    multipath_sigma_m: float = 0.0
+    multipath_tau_s: float = math.inf
+    multipath_source: str = "none"
+
+
+def multipath_equivalent_sigma_m(t_s: FloatArray, sat: npt.NDArray[np.str_],
+                                 sigma_mp_m: float, tau_s: float) -> FloatArray:
+    """(N,) 1σ of the white noise that carries the information a Gauss–Markov code
+    multipath (σ_mp, τ) leaves in a track sampled every Δt: σ_mp √((1 + a)/(1 − a)),
+    a = exp(−Δt/τ).
+
+    A first-order Gauss–Markov error e_k = a e_{k−1} + w_k averaged over N samples has
+    the variance σ_mp² (1 + a)/(1 − a) / N (its spectral density at zero frequency: about
+    σ_mp² 2τ/Δt, 240 σ_mp² at 4 Hz and τ = 30 s), so white rows of that variance give
+    the slowly varying quantities a factor graph takes from pseudoranges — the
+    trajectory's offset, which the IMU and the carrier phases do not fix — the
+    information the correlated rows really hold, without a state per satellite and
+    epoch.  What they lose is the information of short tracks and of the
+    epoch-to-epoch changes, which the IMU and the carrier phases give far better.
+    Δt is the time since the same satellite's previous row (first row of a satellite,
+    or after a gap of more than 5τ: the full σ_mp).
+
+    Args:
+        t_s: (N,) row times; sat: (N,) satellite ids; sigma_mp_m: σ_mp, m; tau_s: τ, s.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    out = np.full(t.size, float(sigma_mp_m))
+    if t.size == 0 or not sigma_mp_m > 0.0 or not math.isfinite(tau_s):
+        return out if sigma_mp_m > 0.0 else np.zeros(t.size)
+    order = np.lexsort((t, np.asarray(sat)))
+    ts, ss = t[order], np.asarray(sat)[order]
+    dt = np.full(t.size, np.inf)
+    same = ss[1:] == ss[:-1]
+    dt[1:] = np.where(same, np.diff(ts), np.inf)
+    a = np.exp(-np.minimum(dt, 5.0 * tau_s) / tau_s)
+    a = np.where(dt > 5.0 * tau_s, 0.0, a)
+    out[order] = sigma_mp_m * np.sqrt((1.0 + a) / np.maximum(1.0 - a, 1e-12))
+    return out
 
 
 def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, object],
               seed_t_gps_s: FloatArray, seed_r_ant_e_m: FloatArray, seed_clk_m: FloatArray, *,
               model: GnssModelConfig, block_s: float = 60.0,
-              t_epochs: FloatArray | None = None) -> GnssRows:
+              t_epochs: FloatArray | None = None, multipath_sigma_m: float = 0.0,
+              multipath_tau_s: float = 30.0, multipath_from_log: bool = False,
+              iono_common_share: float = IONO_COMMON_SHARE) -> GnssRows:
     """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
     Args:
@@ -208,6 +262,15 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
         t_epochs: the graph's epochs (a superset of the observations' epochs, e.g. with
             the epochs of a GNSS outage); None: the observations' epochs.  A TDCP pair
             is kept only between consecutive graph epochs.
+        multipath_sigma_m, multipath_tau_s: the code multipath as a Gauss–Markov
+            process per satellite (the forward filter's ``code_multipath_sigma_m`` and
+            ``code_multipath_tau_s``; σ 0: none), weighted by its equivalent white
+            noise (:func:`multipath_equivalent_sigma_m`); multipath_from_log: measure
+            σ from the log's code minus carrier as the filter does
+            (:func:`mavpost.fusion.rangebias.multipath_from_log`), ``multipath_sigma_m``
+            where the log has too few long tracks.
+        iono_common_share: share of the residual ionosphere's variance common to an
+            epoch's satellites (the filter's ``iono_common_share``).
     Raises:
         DataError: no navigation data, or no usable pseudorange.
     """
@@ -241,6 +304,17 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     sig_slow = np.sqrt(np.maximum(sig_tot**2 - sig_w**2, 0.0))
     sat_str = np.asarray(tab.sat_ids).astype("U3")  # (M,) per table row
     sat = sat_str[i]
+    sig_mp, mp_source = float(multipath_sigma_m), "profile" if multipath_sigma_m > 0 else "none"
+    if multipath_from_log and math.isfinite(multipath_tau_s):
+        est, _, _ = rangebias.multipath_from_log(
+            tab.t_rx_s, tab.pr_m - tab.cp_cyc * tab.lam_m,
+            rangebias.carrier_tracks(tab.prev, tab.slip),
+            code_sigma_m(tab.config, np.nan_to_num(tab.el_rad, nan=math.pi / 2)),
+            multipath_tau_s)
+        if math.isfinite(est):
+            sig_mp, mp_source = est, "log (code minus carrier)"
+    sig_mp_eq = multipath_equivalent_sigma_m(grid[ep], sat, sig_mp, multipath_tau_s)
+    sig_kernel = np.sqrt(sig_w**2 + sig_mp**2)
     if block_s > 0.0:
         block = np.floor((grid[ep] - grid[0]) / block_s).astype(np.int64)
         bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
@@ -249,16 +323,19 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
         np.maximum.at(bias_sig, bias_id, sig_slow)
     else:  # no range-bias states: the slow part goes into the white σ
         bias_id, bias_sig = np.full(i.size, -1), np.zeros(0)
+        sig_kernel = np.sqrt(sig_tot**2 + sig_mp**2)
         sig_w = sig_tot
+    sig_w = np.sqrt(sig_w**2 + sig_mp_eq**2)
     prr = PseudorangeRows(ep=ep, sat=np.asarray(sat), t_gps_s=grid[ep],
                           rs_e_m=np.ascontiguousarray(tab.r_s_e_m[i]), z_m=tab.pr_m[i],
                           dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
                           sigma_m=sig_w, bias_sigma_m=sig_slow,
                           bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el,
-                          common_m=np.stack([math.sqrt(IONO_COMMON_SHARE) * cfg.iono_frac
+                          common_m=np.stack([math.sqrt(iono_common_share) * cfg.iono_frac
                                              * np.nan_to_num(tab.iono_m[i]),
                                              cfg.tropo_frac * np.nan_to_num(tab.tropo_m[i])],
-                                            axis=1))
+                                            axis=1),
+                          kernel_sigma_m=sig_kernel)
     iv = tab.iv
     if iv is None or len(iv.row1) == 0:
         td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
@@ -275,7 +352,9 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                       ddts_m=iv.ddts_m[k], ddelay_m=iv.ddelay_m[k], sigma_m=iv.sigma_m[k])
     return GnssRows(t_epoch_gps_s=grid, pr=prr, tdcp=td, n_bias=int(bias_sig.size),
                     bias_sigma_m=np.maximum(bias_sig, 1e-3),
-                    n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps)
+                    n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps,
+                    multipath_sigma_m=sig_mp, multipath_tau_s=float(multipath_tau_s),
+                    multipath_source=mp_source)
 
 
 # --- models and Jacobians ---------------------------------------------------------------

@@ -179,3 +179,32 @@ def test_seed_clock_is_moved_onto_the_pseudoranges_by_whole_milliseconds() -> No
     np.testing.assert_allclose(moved.clk_m, clk_true + 3.0, atol=1e-6)
     near = seed(clk_true + 20.0)
     assert clock_on_code(near, rows, frame, np.zeros(3)) is near
+
+
+def test_multipath_equivalent_white_noise_holds_the_information_of_the_gauss_markov_mean(
+) -> None:
+    """A Gauss–Markov multipath (σ, τ) sampled every Δt: the mean of N samples has the
+    variance σ²/N² Σ_ij a^|i−j| (a = exp(−Δt/τ)); white rows of the equivalent σ give
+    the same variance for N ≫ τ/Δt (the sum's closed form leaves 2a(1 − a^N)/(1 − a)² of
+    N(1 + a)/(1 − a), i.e. under 0.3 % at N = 10⁵).  The first row of a satellite and a
+    row after a gap of more than 5τ carry the full σ; shuffling the rows changes nothing."""
+    from mavpost.fusion.smoother.measurements import multipath_equivalent_sigma_m
+
+    sig, tau, dt, n = 1.5, 30.0, 0.25, 100_000
+    a = math.exp(-dt / tau)
+    t = dt * np.arange(n)
+    eq = multipath_equivalent_sigma_m(t, np.full(n, "G05"), sig, tau)
+    exact = sig**2 / n**2 * (n * (1 + a) / (1 - a) - 2 * a * (1 - a**n) / (1 - a) ** 2)
+    assert eq[0] == sig
+    assert math.isclose(float(np.sum(1.0 / eq[1:] ** 2)) ** -1, exact, rel_tol=3e-3)
+    # two satellites, one with a gap of 6τ; rows in any order
+    t2 = np.r_[dt * np.arange(10), dt * np.arange(5), 6 * tau + dt * np.arange(3)]
+    sat = np.array(["G01"] * 10 + ["G02"] * 8)
+    perm = np.random.default_rng(1).permutation(t2.size)
+    got = np.empty(t2.size)
+    got[perm] = multipath_equivalent_sigma_m(t2[perm], sat[perm], sig, tau)
+    full = [0, 10, 15]
+    np.testing.assert_array_equal(got[full], sig)
+    rest = np.setdiff1d(np.arange(t2.size), full)
+    np.testing.assert_allclose(got[rest], sig * math.sqrt((1 + a) / (1 - a)), rtol=1e-12)
+    assert np.all(multipath_equivalent_sigma_m(t2, sat, 0.0, tau) == 0.0)
