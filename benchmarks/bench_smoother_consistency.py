@@ -112,6 +112,23 @@ def evaluate(res, truth) -> dict:
     return out, per
 
 
+def filter_position_rms(fres, truth) -> list[float]:
+    """Position RMS N/E/D (m) of the forward filter (after each epoch's update) at the
+    GNSS epochs on the truth grid, as the smoother's is taken."""
+    tab = fres.solution.table.iloc[fres.epochs["imu_index"].to_numpy()].reset_index(drop=True)
+    t = tab["t_gps_s"].to_numpy()
+    tt = truth["traj_t_gps_s"]
+    k = np.clip(np.searchsorted(tt, t - 1e-4), 0, len(tt) - 1)
+    ok = (np.abs(tt[k] - t) < 1e-3) & np.isfinite(tab["lat_rad"].to_numpy())
+    k, sub = k[ok], tab.loc[ok]
+    lat, lon = truth["traj_lat_rad"][k], truth["traj_lon_rad"][k]
+    rt = np.asarray(ecef_from_lla(lat, lon, truth["traj_h_m"][k])).reshape(-1, 3)
+    re = np.asarray(ecef_from_lla(sub.lat_rad.to_numpy(), sub.lon_rad.to_numpy(),
+                                  sub.h_m.to_numpy())).reshape(-1, 3)
+    d = np.einsum("eij,ej->ei", C_ne(lat, lon), re - rt)
+    return np.sqrt((d**2).mean(0)).round(4).tolist()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
@@ -148,6 +165,7 @@ def main() -> None:
         res = run_smoother(log, SmootherConfig(), filter_result=fres)
         out, per = evaluate(res, truth)
         out["smoother_cpu_s"] = round(time.process_time() - c0, 1)
+        out["filter_pos_rms"] = filter_position_rms(fres, truth)
         runs[seed] = out
         per_all.update({f"{seed}_{k}": v for k, v in per.items()})
         print(json.dumps({seed: out}), flush=True)
@@ -185,7 +203,8 @@ def write_text(s: dict, base: dict | None = None) -> None:
         rows.append(f"| {seed} | {r['epochs']} | " + " | ".join(
             f"{r[n]['in_band_pct']} % ({r[n]['nees_mean']})" for n in ("att", "vel", "pos"))
             + " | " + " / ".join(map(str, r["att"]["rms"])) + " | "
-            + " / ".join(map(str, r["pos"]["rms"])) + " |")
+            + " / ".join(map(str, r["pos"]["rms"])) + " | "
+            + " / ".join(map(str, r.get("filter_pos_rms", []))) + " |")
     p = s["pooled"]
     dur = "5.5-minute profile of `sample_data/variant_clock_jump_slips.toml` without its forced events" \
         if s["profile"] == "short" else "the sample flight's 14-minute profile"
@@ -199,8 +218,8 @@ Flights: `mavpost simulate flight --seed N` with the {dur}; every GNSS epoch on 
 marginal covariance; share of epochs inside the two-sided 95 % χ²(3) band [0.216, 9.35]
 (mean NEES in brackets, 3 when honest).
 
-| seed | epochs | attitude | velocity | position | attitude error RMS r/p/y (°) | position RMS N/E/D (m) |
-|---|---|---|---|---|---|---|
+| seed | epochs | attitude | velocity | position | attitude error RMS r/p/y (°) | position RMS N/E/D (m) | filter `tdcp20` position RMS N/E/D (m) |
+|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
 
 Pooled over the seeds: attitude {p['att']['in_band_pct']} % (mean {p['att']['nees_mean']}),

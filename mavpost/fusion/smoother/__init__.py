@@ -240,7 +240,7 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
                      multipath_sigma_m=fcfg.code_multipath_sigma_m if cfg.code_multipath
                      else 0.0, multipath_tau_s=fcfg.code_multipath_tau_s,
                      multipath_from_log=cfg.code_multipath and fcfg.code_multipath_from_log,
-                     iono_common_share=fcfg.iono_common_share)
+                     iono_common_share=fcfg.iono_common_share, iono_scale=cfg.iono_scale)
     if rows.t_epoch_gps_s.size != seed.t_gps_s.size or np.max(
             np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
         seed = _resample_seed(seed, rows.t_epoch_gps_s)
@@ -258,7 +258,7 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
                         [gtsam.imuBias.ConstantBias(b[:3], b[3:]) for b in b_seed[:-1]])
     prob = Problem(rows, frame, noise, cfg, l_ba, pims, priors(seed, frame, noise, rows, walk),
                    walk)
-    values = initial_values(seed, frame, rows.n_bias, prob.has_scale)
+    values = initial_values(seed, frame, rows.n_bias, prob.has_scale, prob.has_iono)
     times["build"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
@@ -470,6 +470,7 @@ def _assemble(prob: Problem, values: gtsam.Values, seed: Seed, rows: GnssRows,
         "cost_start": stats.cost_start, "cost_end": stats.cost_end,
         "n_epochs": int(n_ep), "n_pseudorange": len(pr), "n_tdcp": len(td),
         "n_range_biases": rows.n_bias, "n_slips": rows.n_slips,
+        "iono_scale": st.iono_scale if prob.has_iono else None,
         "code_multipath_sigma_m": rows.multipath_sigma_m,
         "code_multipath_tau_s": rows.multipath_tau_s,
         "code_multipath_source": rows.multipath_source,

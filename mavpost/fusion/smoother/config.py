@@ -209,14 +209,22 @@ class SmootherConfig:
             turning with the airframe (2 cm/s of range rate in a 60° turn).
         range_bias_block_s: the slowly varying part of each satellite's range error
             (orbit/clock, residual ionosphere and troposphere) is one bias per
-            satellite over blocks of this length, with the GNSS layer's σ as prior;
-            0: no range-bias states, the whole σ of the GNSS layer is taken as white.
+            satellite over blocks of this length, with the GNSS layer's σ as prior
+            (the forward filter's per-satellite state; with its ``orbit_error_tau_s``
+            of 2 h the error's correlation over the default half hour is
+            exp(−1/4) = 0.78); 0: no range-bias variables, the whole σ of the GNSS
+            layer is taken as white and the position's 1σ gets the consider
+            covariance of it.
         code_multipath: the pseudoranges' code multipath is the forward filter's
             Gauss–Markov process per satellite (``code_multipath_sigma_m`` — measured
             from the log's code minus carrier where it can be — and
             ``code_multipath_tau_s``), weighted by its equivalent white noise at the
             epoch rate (:func:`~mavpost.fusion.smoother.measurements.multipath_equivalent_sigma_m`);
             False: pseudorange errors other than the slow model error are white.
+        iono_scale: with range biases, the share of the residual ionosphere common to
+            all satellites (the filter's ``iono_common_share``) is one scale α of the
+            broadcast slant delay, estimated with the filter's prior; False: it stays
+            in each satellite's bias.
         marginals: compute marginal covariances for the 1σ columns.
         seed: where the initial trajectory comes from when none is given:
             ``"filter"`` (a run of the forward filter, ``tdcp20``) or ``"gnss"``
@@ -236,8 +244,9 @@ class SmootherConfig:
     use_tdcp: bool = True
     use_pseudorange: bool = True
     phase_windup: bool = True
-    range_bias_block_s: float = 0.0
+    range_bias_block_s: float = 1800.0
     code_multipath: bool = True
+    iono_scale: bool = True
     marginals: bool = True
     seed: str = "filter"
     noise_overrides: Mapping[str, float] = field(default_factory=dict)

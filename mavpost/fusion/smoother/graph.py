@@ -92,6 +92,10 @@ M_KEY = int(gtsam.symbol("m", 0))
 misalignment)."""
 M_DIM = 18
 
+A_KEY = int(gtsam.symbol("a", 0))
+"""Key of the residual-ionosphere scale α common to all satellites (1,): the error of
+the broadcast model as a fraction of its slant delay (with range biases only)."""
+
 
 # --- IMU preintegration ---------------------------------------------------------------
 
@@ -258,6 +262,7 @@ class GraphState:
     clk: FloatArray       # (E, 2)
     rbias: FloatArray     # (n_bias,)
     scale: FloatArray     # (18,) scale factor and misalignment (zeros: not estimated)
+    iono_scale: float = 0.0  # α (0: not estimated)
 
 
 def extract(values: gtsam.Values, n_epoch: int, n_bias: int) -> GraphState:
@@ -276,7 +281,8 @@ def extract(values: gtsam.Values, n_epoch: int, n_bias: int) -> GraphState:
         c[k] = values.atVector(K(k))
     rb = np.array([values.atVector(S(j))[0] for j in range(n_bias)])
     m = values.atVector(M_KEY) if values.exists(M_KEY) else np.zeros(M_DIM)
-    return GraphState(C, p, v, b, c, rb, np.asarray(m, dtype=np.float64))
+    a = float(values.atVector(A_KEY)[0]) if values.exists(A_KEY) else 0.0
+    return GraphState(C, p, v, b, c, rb, np.asarray(m, dtype=np.float64), a)
 
 
 @dataclass(frozen=True, eq=False)
@@ -380,6 +386,7 @@ class Problem:
             self.graph.add(gtsam.ImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), pim))
         self.walk = walk
         self.has_scale = walk.regressor is not None
+        self.has_iono = rows.pr.iono_m is not None and rows.iono_scale_sigma > 0.0
         dt = np.diff(rows.t_epoch_gps_s)
         phi, q = clock_process(dt, noise.clock_sf, noise.clock_sg)
         linv = np.linalg.inv(np.linalg.cholesky(q))
@@ -397,7 +404,7 @@ class Problem:
     def gnss(self, st: GraphState) -> GnssLinear:
         r = self.rows
         pr_r, pr_h = pseudorange_model(r.pr, self.frame, st.C_wb, st.p_w, st.clk[:, 0],
-                                       st.rbias, self.l_ba_b)
+                                       st.rbias, self.l_ba_b, st.iono_scale)
         if len(r.tdcp):
             td_r, td_h0, td_h1 = tdcp_model(r.tdcp, self.frame, st.C_wb, st.p_w, st.clk[:, 0],
                                             self.l_ba_b, windup=self.cfg.phase_windup)
@@ -465,7 +472,8 @@ class Problem:
             ids = pr.bias_id[i0:i1]
             has = ids >= 0
             uniq, inv = np.unique(ids[has], return_inverse=True)
-            keys = [X(k), K(k)] + [S(int(j)) for j in uniq]
+            keys = [X(k), K(k)] + [S(int(j)) for j in uniq] + ([A_KEY] if self.has_iono
+                                                                 else [])
             self._pr_groups.append((i0, i1, keys, np.flatnonzero(has), inv.astype(np.int64)))
         td = self.rows.tdcp
         self._td_groups: list[tuple[IntArray, list[int]]] = []
@@ -504,14 +512,19 @@ class Problem:
         b_pr = -np.nan_to_num(lin.pr_r) * sw
         one = np.zeros((len(pr), 2))
         one[:, 0] = sw
+        a_iono = (np.asarray(pr.iono_m * sw)[:, None] if self.has_iono and pr.iono_m is not None
+                  else np.zeros((len(pr), 1)))
         for i0, i1, keys, has, inv in self._pr_groups:
             if not np.any(sw[i0:i1] > 0):
                 continue
             blocks = [a_pose[i0:i1], one[i0:i1]]
-            if len(keys) > 2:
-                a_s = np.zeros((i1 - i0, len(keys) - 2))
+            n_s = len(keys) - 2 - int(self.has_iono)
+            if n_s:
+                a_s = np.zeros((i1 - i0, n_s))
                 a_s[has, inv] = sw[i0:i1][has]
-                blocks += [a_s[:, [c]] for c in range(len(keys) - 2)]
+                blocks += [a_s[:, [c]] for c in range(n_s)]
+            if self.has_iono:
+                blocks.append(a_iono[i0:i1])
             gfg.push_back(jacobian_factor(keys, blocks, b_pr[i0:i1]))
         td = self.rows.tdcp
         if len(td):
@@ -530,13 +543,16 @@ class Problem:
         return gfg
 
 
-def _dims(n_epoch: int, n_bias: int, scale: bool = False) -> list[tuple[int, int]]:
+def _dims(n_epoch: int, n_bias: int, scale: bool = False, iono: bool = False
+          ) -> list[tuple[int, int]]:
     out = []
     for k in range(n_epoch):
         out += [(X(k), 6), (V(k), 3), (B(k), 6), (K(k), 2)]
     out += [(S(j), 1) for j in range(n_bias)]
     if scale:
         out.append((M_KEY, M_DIM))
+    if iono:
+        out.append((A_KEY, 1))
     return out
 
 
@@ -587,7 +603,7 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
     cost = problem.cost(values)
     cost0 = cost
     lam = 1e-4
-    dims = _dims(problem.n_epoch, problem.rows.n_bias, problem.has_scale)
+    dims = _dims(problem.n_epoch, problem.rows.n_bias, problem.has_scale, problem.has_iono)
     fact = "cholesky"
     order = time_ordering(problem)
     lams = []
@@ -626,10 +642,11 @@ def levenberg_marquardt(problem: Problem, values: gtsam.Values, cfg: SmootherCon
 # --- building ----------------------------------------------------------------------------
 
 
-def initial_values(seed: Seed, frame: LocalFrame, n_bias: int, scale: bool = False
-                   ) -> gtsam.Values:
+def initial_values(seed: Seed, frame: LocalFrame, n_bias: int, scale: bool = False,
+                   iono: bool = False) -> gtsam.Values:
     """gtsam Values of the seed (w frame); ``scale``: with the scale-factor and
-    misalignment variable (:data:`M_KEY`) at 0."""
+    misalignment variable (:data:`M_KEY`) at 0; ``iono``: with the residual-ionosphere
+    scale (:data:`A_KEY`) at 0."""
     vals = gtsam.Values()
     C_wn = np.swapaxes(frame.C_nw(seed.r_eb_e), -1, -2)
     C_wb = C_wn @ seed.C_nb
@@ -646,6 +663,8 @@ def initial_values(seed: Seed, frame: LocalFrame, n_bias: int, scale: bool = Fal
         vals.insert(S(j), np.zeros(1))
     if scale:
         vals.insert(M_KEY, np.zeros(M_DIM))
+    if iono:
+        vals.insert(A_KEY, np.zeros(1))
     return vals
 
 
@@ -696,6 +715,9 @@ def priors(seed: Seed, frame: LocalFrame, noise: NoiseFigures, rows: GnssRows,
     for j in range(rows.n_bias):
         g.add(gtsam.PriorFactorVector(S(j), np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(
             1, float(rows.bias_sigma_m[j]))))
+    if rows.pr.iono_m is not None and rows.iono_scale_sigma > 0.0:
+        g.add(gtsam.PriorFactorVector(A_KEY, np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(
+            1, float(rows.iono_scale_sigma))))
     return g
 
 
@@ -738,6 +760,8 @@ def time_ordering(problem: Problem) -> gtsam.Ordering:
             order.push_back(S(j))
     if problem.has_scale:
         order.push_back(M_KEY)
+    if problem.has_iono:
+        order.push_back(A_KEY)
     return order
 
 
@@ -809,7 +833,7 @@ class _DimCache:
     """Variable dimensions by key symbol (x 6, v 3, b 6, k 2, s 1)."""
 
     SIZE: ClassVar[dict[int, int]] = {ord("x"): 6, ord("v"): 3, ord("b"): 6, ord("k"): 2,
-                                      ord("s"): 1, ord("m"): M_DIM}
+                                      ord("s"): 1, ord("m"): M_DIM, ord("a"): 1}
 
     def parents(self, par: list[int], total: int) -> list[int]:
         dims = [self.SIZE[gtsam.Symbol(q).chr()] for q in par]

@@ -123,6 +123,8 @@ class PseudorangeRows:
             ionosphere ``iono_frac`` · I, and its troposphere ``tropo_frac`` · T, each
             one error of the epoch's model; the rest of ``bias_sigma_m`` is independent
             per satellite); None: none.
+        iono_m: (N,) the broadcast (Klobuchar) slant ionosphere delay, m: the row's
+            derivative by the common residual-ionosphere scale α; None: no α.
         kernel_sigma_m: (N,) 1σ of a row's residual at one epoch, in which the robust
             kernel and the rejection measure it (``sigma_m`` is the σ of its weight,
             larger where a correlated error is weighted by its equivalent white noise,
@@ -142,6 +144,7 @@ class PseudorangeRows:
     el_rad: FloatArray
     common_m: FloatArray | None = None
     kernel_sigma_m: FloatArray | None = None
+    iono_m: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.ep)
@@ -193,6 +196,8 @@ class GnssRows:
         multipath_sigma_m, multipath_tau_s: the code multipath's Gauss–Markov 1σ (m,
             0: not modelled) and correlation time (s); multipath_source: where the σ
             came from (``"log (code minus carrier)"``, ``"profile"``, ``"none"``).
+        iono_scale_sigma: prior 1σ of the residual-ionosphere scale α common to all
+            satellites (√share · ``iono_frac``; 0: no α variable).
     """
 
     t_epoch_gps_s: FloatArray
@@ -205,6 +210,7 @@ class GnssRows:
     multipath_sigma_m: float = 0.0
     multipath_tau_s: float = math.inf
     multipath_source: str = "none"
+    iono_scale_sigma: float = 0.0
 
 
 def multipath_equivalent_sigma_m(t_s: FloatArray, sat: npt.NDArray[np.str_],
@@ -247,7 +253,8 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
               model: GnssModelConfig, block_s: float = 60.0,
               t_epochs: FloatArray | None = None, multipath_sigma_m: float = 0.0,
               multipath_tau_s: float = 30.0, multipath_from_log: bool = False,
-              iono_common_share: float = IONO_COMMON_SHARE) -> GnssRows:
+              iono_common_share: float = IONO_COMMON_SHARE, iono_scale: bool = False
+              ) -> GnssRows:
     """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
     Args:
@@ -271,6 +278,9 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
             where the log has too few long tracks.
         iono_common_share: share of the residual ionosphere's variance common to an
             epoch's satellites (the filter's ``iono_common_share``).
+        iono_scale: with range biases (``block_s`` > 0), that common share is one scale
+            α of the broadcast delay for the whole graph, as in the forward filter
+            (:mod:`mavpost.fusion.rangebias`), and the biases' prior holds the rest.
     Raises:
         DataError: no navigation data, or no usable pseudorange.
     """
@@ -315,7 +325,13 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
             sig_mp, mp_source = est, "log (code minus carrier)"
     sig_mp_eq = multipath_equivalent_sigma_m(grid[ep], sat, sig_mp, multipath_tau_s)
     sig_kernel = np.sqrt(sig_w**2 + sig_mp**2)
+    iono_i = np.nan_to_num(tab.iono_m[i])
+    common_iono = math.sqrt(iono_common_share) * cfg.iono_frac * iono_i
+    with_alpha = bool(iono_scale and block_s > 0.0 and iono_common_share > 0.0
+                      and cfg.iono_frac > 0.0)
     if block_s > 0.0:
+        if with_alpha:  # α carries the common share: the biases the rest
+            sig_slow = np.sqrt(np.maximum(sig_slow**2 - common_iono**2, 0.0))
         block = np.floor((grid[ep] - grid[0]) / block_s).astype(np.int64)
         bkey = tab.sat[i].astype(np.int64) * (int(block.max()) + 1) + block
         used_keys, bias_id = np.unique(bkey, return_inverse=True)
@@ -331,11 +347,10 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                           dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
                           sigma_m=sig_w, bias_sigma_m=sig_slow,
                           bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el,
-                          common_m=np.stack([math.sqrt(iono_common_share) * cfg.iono_frac
-                                             * np.nan_to_num(tab.iono_m[i]),
+                          common_m=np.stack([common_iono,
                                              cfg.tropo_frac * np.nan_to_num(tab.tropo_m[i])],
                                             axis=1),
-                          kernel_sigma_m=sig_kernel)
+                          kernel_sigma_m=sig_kernel, iono_m=iono_i if with_alpha else None)
     iv = tab.iv
     if iv is None or len(iv.row1) == 0:
         td = TdcpRows(*(np.zeros(0, dtype=np.int64),) * 2, np.zeros(0, dtype="U3"),
@@ -354,7 +369,9 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                     bias_sigma_m=np.maximum(bias_sig, 1e-3),
                     n_slips=int(np.count_nonzero(slips)), clock_jumps=jumps,
                     multipath_sigma_m=sig_mp, multipath_tau_s=float(multipath_tau_s),
-                    multipath_source=mp_source)
+                    multipath_source=mp_source,
+                    iono_scale_sigma=(math.sqrt(iono_common_share) * cfg.iono_frac
+                                      if with_alpha else 0.0))
 
 
 # --- models and Jacobians ---------------------------------------------------------------
@@ -374,20 +391,24 @@ def _pose_jacobian(frame: LocalFrame, g_e: FloatArray, C_wb: FloatArray, l_ba_b:
 
 
 def pseudorange_model(rows: PseudorangeRows, frame: LocalFrame, C_wb: FloatArray,
-                      p_w: FloatArray, clk_m: FloatArray, bias_m: FloatArray, l_ba_b: FloatArray
-                      ) -> tuple[FloatArray, FloatArray]:
+                      p_w: FloatArray, clk_m: FloatArray, bias_m: FloatArray, l_ba_b: FloatArray,
+                      iono_scale: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """Residuals (N,) model − measurement and Jacobians (N, 6) w.r.t. the epoch's pose.
 
     Args:
         rows: the pseudorange rows; frame: the graph frame.
         C_wb (E, 3, 3), p_w (E, 3): poses of all epochs; clk_m (E,): receiver clocks;
-        bias_m (n_bias,): range biases; l_ba_b (3,): lever arm.
-    The Jacobians w.r.t. the clock bias and the range bias are 1.
+        bias_m (n_bias,): range biases; l_ba_b (3,): lever arm; iono_scale: the
+        common residual-ionosphere scale α (used where ``rows.iono_m`` is given).
+    The Jacobians w.r.t. the clock bias and the range bias are 1, w.r.t. α ``rows.iono_m``.
     """
     e = rows.ep
     r_a = np.ascontiguousarray(antenna_e(frame, C_wb[e], p_w[e], l_ba_b))
     bias = bias_m[np.maximum(rows.bias_id, 0)] if bias_m.size else np.zeros(len(e))
-    clk = np.ascontiguousarray(clk_m[e] + np.where(rows.bias_id >= 0, bias, 0.0))
+    clk = clk_m[e] + np.where(rows.bias_id >= 0, bias, 0.0)
+    if rows.iono_m is not None:
+        clk = clk + iono_scale * rows.iono_m
+    clk = np.ascontiguousarray(clk)
     z_hat, g = pseudorange_kernel(r_a, clk, rows.rs_e_m, rows.dts_m, rows.delay_m)
     return z_hat - rows.z_m, _pose_jacobian(frame, g, C_wb[e], l_ba_b)
 

@@ -3,6 +3,7 @@ the GNSS model Jacobians against finite differences."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -176,6 +177,16 @@ def test_gnss_model_jacobians_match_finite_differences() -> None:
     np.testing.assert_allclose(r_c - r0, 1.0, atol=1e-6)
     r_b = pseudorange_model(pr, frame, C, p, clk, bias + np.array([1.0, 0.0]), l_ba)[0]
     np.testing.assert_allclose(r_b - r0, (pr.bias_id == 0).astype(float), atol=1e-6)
+    # the common residual-ionosphere scale α enters with the broadcast delay I (the
+    # graph's column); without I in the rows it has no effect
+    iono = np.array([2.0, 5.5, 1.2, 3.3, 7.0, 0.4])
+    pr_i = dataclasses.replace(pr, iono_m=iono)
+    np.testing.assert_allclose(pseudorange_model(pr_i, frame, C, p, clk, bias, l_ba)[0], r0,
+                               atol=1e-9)
+    r_a = pseudorange_model(pr_i, frame, C, p, clk, bias, l_ba, iono_scale=0.3)[0]
+    np.testing.assert_allclose(r_a - r0, 0.3 * iono, atol=1e-6)
+    np.testing.assert_array_equal(
+        pseudorange_model(pr, frame, C, p, clk, bias, l_ba, iono_scale=0.3)[0], r0)
 
 
 def test_robust_weights_down_weight_and_reject() -> None:
