@@ -12,11 +12,18 @@ every GNSS measurement (used, down-weighted by the robust kernel, or rejected).
   model (σ, mask, atmosphere) is the forward filter's ``FilterConfig.gnss``.
 * The solver: Levenberg-Marquardt over the whole flight driven from Python (gtsam
   linearises its own factors and solves the damped sparse system), seeded by
-  :mod:`.seed`; marginal covariances give the 1σ (the position's with the consider
-  covariance of the slowly varying range errors that the graph takes as white:
-  :func:`.measurements.slow_error_covariance`); ``solver="window"`` smooths long
+  :mod:`.seed`; marginal covariances give the 1σ; ``solver="window"`` smooths long
   flights in overlapping windows, each held at its start by the previous window's
   marginals, so memory is bounded by the window.
+* Pseudorange errors as the forward filter models them (:mod:`mavpost.fusion.rangebias`):
+  white noise, the code multipath of each satellite as a Gauss–Markov process (σ from
+  the log's code minus carrier, τ the filter's), weighted by its equivalent white noise
+  (:func:`.measurements.multipath_equivalent_sigma_m`: the information a correlated
+  track really holds about the slowly varying trajectory offset, no state per epoch), a
+  range bias per satellite and half hour (orbit/clock, residual atmosphere; the GNSS
+  layer's σ as prior) and one residual-ionosphere scale common to all satellites.
+  With ``range_bias_block_s=0`` the slow part is white instead and the position's 1σ
+  gets its consider covariance (:func:`.measurements.slow_error_covariance`).
 * Gyro drift: the bias random walk between epochs, with a density that includes the
   temperature-driven bias change the datasheet allows over the logged temperature
   span, instead of extra bias-rate states (see :mod:`.config`): a ramp of the full

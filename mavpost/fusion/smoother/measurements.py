@@ -6,14 +6,18 @@ C_wb and the IMU point p_wb_w.  The antenna is at r_a = r₀ + C_ew (p + C_wb l_
 
 Pseudorange of satellite s at epoch k (residual = model − measurement):
 
-    e = ρ(r_s, r_a,k) + b_k + β_s,j − z,    z = P + c(δt_s − TGD) − I − T
+    e = ρ(r_s, r_a,k) + b_k + β_s,j + α I − z,    z = P + c(δt_s − TGD) − I − T
 
 with ρ the geometric range with the Sagnac term (:func:`mavpost.gnss.ephemeris.geometric_range`,
 satellite at transmission in the ECEF frame of transmission), b_k the receiver clock
 (m), β_s,j the slowly varying range bias of satellite s over block j (orbit and clock
 of the broadcast ephemeris, residual ionosphere and troposphere) with the GNSS
-layer's σ as its prior, and I, T the broadcast ionosphere and the troposphere at the
-seed position.  σ of the white part: the datasheet's zenith code noise / sin(el).
+layer's σ as its prior (less the common share of the residual ionosphere), α the
+residual-ionosphere scale common to all satellites (prior √share · ``iono_frac``, the
+forward filter's), and I, T the broadcast ionosphere and the troposphere at the seed
+position.  σ of the white part: the datasheet's zenith code noise / sin(el), with the
+code multipath's equivalent white noise (:func:`multipath_equivalent_sigma_m`) added
+for the weight; the robust kernel measures the residual in σ_w² + σ_mp².
 
 Time-differenced carrier phase over the interval k−1 → k (no slip on either epoch):
 

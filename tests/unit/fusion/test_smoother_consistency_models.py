@@ -208,3 +208,23 @@ def test_multipath_equivalent_white_noise_holds_the_information_of_the_gauss_mar
     rest = np.setdiff1d(np.arange(t2.size), full)
     np.testing.assert_allclose(got[rest], sig * math.sqrt((1 + a) / (1 - a)), rtol=1e-12)
     assert np.all(multipath_equivalent_sigma_m(t2, sat, 0.0, tau) == 0.0)
+
+
+def test_multipath_equivalent_rows_hold_the_offset_information_of_gauss_markov_and_white(
+) -> None:
+    """Rows of one track with white code noise σ_w plus the Gauss–Markov multipath: the
+    information about a constant offset that white rows of σ_w² + σ_eq² give is within
+    a few per cent below the exact one, 1ᵀ C⁻¹ 1 with the track's full covariance C
+    (conservative: it leaves out the first samples' extra information); the rows taken
+    as white with σ_w² + σ_mp² would claim some hundred times more."""
+    from mavpost.fusion.smoother.measurements import multipath_equivalent_sigma_m
+
+    n, dt, tau, s_mp, s_w = 2000, 0.25, 30.0, 1.5, 1.5
+    t = dt * np.arange(n)
+    i = np.arange(n)
+    C = s_mp**2 * np.exp(-dt / tau) ** np.abs(i[:, None] - i[None, :]) + s_w**2 * np.eye(n)
+    exact = float(np.ones(n) @ np.linalg.solve(C, np.ones(n)))
+    eq = multipath_equivalent_sigma_m(t, np.full(n, "G07"), s_mp, tau)
+    info = float(np.sum(1.0 / (s_w**2 + eq**2)))
+    assert 0.95 * exact < info <= exact
+    assert n / (s_w**2 + s_mp**2) > 50 * exact
