@@ -110,3 +110,15 @@ def test_gnss_seed_of_a_window_that_starts_in_a_steep_turn() -> None:
     dpsi = np.degrees(attitude_error(seed.C_nb[on], C_from_quat(truth["traj_q_nb"][k[on]])))
     assert np.abs(dpsi).max() < 15.0, np.abs(dpsi).max(axis=0)
     assert np.sqrt((dpsi**2).mean()) < 3.0
+
+
+def test_a_window_too_short_to_measure_the_multipath_takes_the_profile_figure(smoothed
+                                                                               ) -> None:
+    """90 s of code minus carrier cannot separate a 30 s Gauss–Markov multipath from the
+    white noise (the fit leaves a negative white variance): the smoother takes the
+    profile's figure instead of a nonsensical measurement, and the 50 m outliers stay
+    far outside the kernel (the previous test)."""
+    res, _, _, _ = smoothed
+    cfg = res.solution.config
+    assert cfg["code_multipath_source"] == "profile"
+    assert cfg["code_multipath_sigma_m"] == 1.0

@@ -37,6 +37,7 @@ This package is the only place in mavpost that imports gtsam.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -242,12 +243,20 @@ def _run_batch(log: FlightLog, cfg: SmootherConfig, fcfg: FilterConfig, seed: Se
 
     t1 = time.perf_counter()
     r_ant_seed = seed.r_eb_e  # the lever arm is < 0.2 m: irrelevant for the corrections
+    # the code multipath σ: the seed filter's, measured on the whole log, else this log's
+    by_filter = cfg.code_multipath and fcfg.code_multipath_from_log and math.isfinite(
+        seed.code_multipath_sigma_m)
+    sig_mp = (seed.code_multipath_sigma_m if by_filter else fcfg.code_multipath_sigma_m)
     rows = gnss_rows(obs_held, log.ephemeris, log.iono, seed.t_gps_s, r_ant_seed, seed.clk_m,
                      t_epochs=t_ep_all, model=fcfg.gnss, block_s=cfg.range_bias_block_s,
-                     multipath_sigma_m=fcfg.code_multipath_sigma_m if cfg.code_multipath
-                     else 0.0, multipath_tau_s=fcfg.code_multipath_tau_s,
-                     multipath_from_log=cfg.code_multipath and fcfg.code_multipath_from_log,
+                     multipath_sigma_m=sig_mp if cfg.code_multipath else 0.0,
+                     multipath_tau_s=fcfg.code_multipath_tau_s,
+                     multipath_from_log=(cfg.code_multipath and fcfg.code_multipath_from_log
+                                         and not by_filter),
                      iono_common_share=fcfg.iono_common_share, iono_scale=cfg.iono_scale)
+    if by_filter:
+        rows = dataclasses.replace(rows, multipath_source="forward filter: log (code minus "
+                                   "carrier)")
     if rows.t_epoch_gps_s.size != seed.t_gps_s.size or np.max(
             np.abs(rows.t_epoch_gps_s - seed.t_gps_s)) > 1e-3:
         seed = _resample_seed(seed, rows.t_epoch_gps_s)

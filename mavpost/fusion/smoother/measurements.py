@@ -320,12 +320,14 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
     sat = sat_str[i]
     sig_mp, mp_source = float(multipath_sigma_m), "profile" if multipath_sigma_m > 0 else "none"
     if multipath_from_log and math.isfinite(multipath_tau_s):
-        est, _, _ = rangebias.multipath_from_log(
+        white_all = code_sigma_m(tab.config, np.nan_to_num(tab.el_rad, nan=math.pi / 2))
+        est, excess, _ = rangebias.multipath_from_log(
             tab.t_rx_s, tab.pr_m - tab.cp_cyc * tab.lam_m,
-            rangebias.carrier_tracks(tab.prev, tab.slip),
-            code_sigma_m(tab.config, np.nan_to_num(tab.el_rad, nan=math.pi / 2)),
-            multipath_tau_s)
-        if math.isfinite(est):
+            rangebias.carrier_tracks(tab.prev, tab.slip), white_all, multipath_tau_s)
+        # the fit is physical only if the white noise it leaves, σ_w² + c, is ≥ 0 on
+        # every row: a log spanning a few τ cannot separate the two (a 90 s window of
+        # the sample flight: σ_mp 10.9 m with c = −11.3 m²; the whole flight 1.50 m, c 0.04)
+        if math.isfinite(est) and excess + float(np.nanmin(white_all**2)) >= 0.0:
             sig_mp, mp_source = est, "log (code minus carrier)"
     sig_mp_eq = multipath_equivalent_sigma_m(grid[ep], sat, sig_mp, multipath_tau_s)
     sig_kernel = np.sqrt(sig_w**2 + sig_mp**2)

@@ -75,6 +75,9 @@ class Seed:
             alignment priors (a previous window's marginals): ``pose`` (6, 6) in gtsam's
             body tangent (rotation, translation), ``vel_n`` (3, 3) NED, ``bias`` (6, 6)
             accelerometer then gyro, ``clk`` (2, 2).
+        code_multipath_sigma_m: the code multipath σ the seed's forward filter measured
+            from the whole log's code minus carrier (NaN: none; the smoother then
+            measures it itself).
     """
 
     t_gps_s: FloatArray
@@ -90,6 +93,7 @@ class Seed:
     heading_valid_gps_s: float
     source: str
     prior_cov: Mapping[str, FloatArray] | None = None
+    code_multipath_sigma_m: float = math.nan
 
 
 def seed_biases(seed: Seed) -> FloatArray:
@@ -290,4 +294,15 @@ def seed_from_filter(result: FilterResultLike, t_gps_s: FloatArray) -> Seed:
                 roll_pitch_sigma_rad=max(rp, math.radians(0.05)),
                 yaw_sigma_rad=max(3.0 * yaw_sd, math.radians(2.0)),
                 heading_valid_gps_s=float(result.config.get("t_heading_valid_gps_s", np.nan)),
-                source=f"forward filter {result.config.get('filter', '')}")
+                source=f"forward filter {result.config.get('filter', '')}",
+                code_multipath_sigma_m=_measured_multipath(result.config))
+
+
+def _measured_multipath(echo: Mapping[str, object]) -> float:
+    """The code multipath σ a filter's echo reports as measured from the log (NaN else)."""
+    pe = echo.get("pseudorange_errors")
+    if not isinstance(pe, Mapping) or not str(pe.get("code_multipath_source", "")
+                                               ).startswith("log"):
+        return math.nan
+    v = pe.get("code_multipath_sigma_m")
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else math.nan
