@@ -1,4 +1,4 @@
-"""The Kalman measurement update for one scalar measurement (Joseph form, no inversion).
+"""The Kalman measurement update for one scalar measurement (no inversion).
 
 With a diagonal R the measurements of an epoch are processed one at a time, so the
 gain needs a division by the scalar innovation variance instead of a matrix inverse:
@@ -6,12 +6,23 @@ gain needs a division by the scalar innovation variance instead of a matrix inve
     s = h P hᵀ + r                     (innovation variance)
     k = P hᵀ / s                       (gain)
     δx ← δx + k (y − h δx)             (y: measured minus predicted, at the nominal)
-    P ← (I − k h) P (I − k h)ᵀ + k r kᵀ  (Joseph form: stays symmetric positive
-                                           semi-definite under rounding)
+    P ← (I − k h) P (I − k h)ᵀ + k r kᵀ  (Joseph form)
 
-The Joseph product is expanded so that it costs O(m²) for an (m, m) P:
-with u = P hᵀ (= k s), (I − k h) P (I − k h)ᵀ + r k kᵀ = P − k uᵀ − u kᵀ + (s) k kᵀ.
-Compiled with numba.  :func:`sequential_updates` processes all rows of an epoch in one
+With u = P hᵀ (= k s) the Joseph product expands to P − k uᵀ − u kᵀ + s k kᵀ, and
+with the gain computed from u itself (k = u/s, as here) that is P − u uᵀ/s: the
+three terms of the expansion cancel to one up to rounding.  It is computed as
+
+    P ← P − w wᵀ,  w = u / √s,
+
+one multiply-subtract per element, symmetric to the last bit (element (i, j) and
+(j, i) are the same product), O(m²) for an (m, m) P, along contiguous rows.  It stays
+positive semi-definite under rounding as long as r is not below the rounding of
+h P hᵀ (the variance left along h is h P hᵀ · r/s), which a measurement noise of a
+millimetre against covariances of metres is far from.
+
+Rows are sparse (a GNSS row touches about 10 of 46 states): each row's non-zeros are
+found once and u = P hᵀ, s and the innovation are summed over them only.  Compiled
+with numba.  :func:`sequential_updates` processes all rows of an epoch in one
 compiled call: each row is first tested against the χ²(1) gate with its innovation
 variance, then applied.
 """
@@ -25,25 +36,66 @@ from numba import njit
 
 
 @njit(cache=True)
-def innovation_variance(P: np.ndarray, h: np.ndarray, r: float, u: np.ndarray) -> float:
-    """s = h P hᵀ + r; fills u = P hᵀ (scratch, (m,)).  h is a dense (m,) row."""
-    m = P.shape[0]
-    nz = np.empty(m, dtype=np.int64)  # the row's non-zeros (a GNSS row has about 10)
+def row_support(h: np.ndarray, nz: np.ndarray) -> int:
+    """Indices of the non-zeros of the (m,) row ``h`` into ``nz`` (m,) int; returns how
+    many."""
     k = 0
-    for j in range(m):
+    for j in range(h.size):
         if h[j] != 0.0:
             nz[k] = j
             k += 1
-    s = r
+    return k
+
+
+@njit(cache=True)
+def innovation_variance_nz(P: np.ndarray, h: np.ndarray, nz: np.ndarray, k: int, r: float,
+                           u: np.ndarray) -> float:
+    """:func:`innovation_variance` with the row's non-zeros ``nz[:k]``
+    (:func:`row_support`) given.  P is symmetric, so u = P hᵀ is summed along the
+    contiguous rows P[j, :] of the non-zeros."""
+    m = P.shape[0]
     for i in range(m):
-        acc = 0.0
-        for jj in range(k):
-            j = nz[jj]
-            acc += P[i, j] * h[j]
-        u[i] = acc
+        u[i] = 0.0
+    for jj in range(k):
+        j = nz[jj]
+        hj = h[j]
+        for i in range(m):
+            u[i] += P[j, i] * hj
+    s = r
     for jj in range(k):
         s += h[nz[jj]] * u[nz[jj]]
     return s
+
+
+@njit(cache=True)
+def innovation_variance(P: np.ndarray, h: np.ndarray, r: float, u: np.ndarray) -> float:
+    """s = h P hᵀ + r; fills u = P hᵀ (scratch, (m,)).  h is a dense (m,) row; P a
+    symmetric (m, m) covariance."""
+    nz = np.empty(P.shape[0], dtype=np.int64)
+    k = row_support(h, nz)
+    return innovation_variance_nz(P, h, nz, k, r, u)
+
+
+@njit(cache=True)
+def downdate(P: np.ndarray, u: np.ndarray, s: float, w: np.ndarray, skip0: int = 0,
+             skip1: int = 0) -> None:
+    """P ← P − u uᵀ / s in place as P − w wᵀ, w = u / √s (``w`` (m,) scratch),
+    leaving the rows and columns of the states skip0 … skip1−1 alone.
+
+    Rows of states with u_i = 0 (no covariance with the measurement, e.g. an empty
+    range-bias slot) are skipped: nothing would change there."""
+    m = P.shape[0]
+    rs = 1.0 / math.sqrt(s)
+    for i in range(m):
+        w[i] = u[i] * rs
+    for r in range(m):
+        wr = w[r]
+        if wr == 0.0 or (skip0 <= r and r < skip1):
+            continue
+        for c in range(skip0):
+            P[r, c] -= wr * w[c]
+        for c in range(max(skip1, skip0), m):
+            P[r, c] -= wr * w[c]
 
 
 @njit(cache=True)
@@ -52,7 +104,7 @@ def joseph_update(P: np.ndarray, dx: np.ndarray, h: np.ndarray, y: float, r: flo
     """Apply one scalar measurement; returns the innovation y − h δx used.
 
     Args:
-        P: (m, m) covariance, updated in place.
+        P: (m, m) symmetric covariance, updated in place (:func:`downdate`).
         dx: (m,) error-state estimate, updated in place.
         h: (m,) measurement row; y: measured minus predicted at the nominal state;
         r: measurement variance; s, u: from :func:`innovation_variance`.
@@ -64,14 +116,7 @@ def joseph_update(P: np.ndarray, dx: np.ndarray, h: np.ndarray, y: float, r: flo
     inv_s = 1.0 / s
     for i in range(m):
         dx[i] += u[i] * inv_s * nu
-    # the product is symmetric: the upper triangle, mirrored
-    for i in range(m):
-        ki = u[i] * inv_s
-        for j in range(i, m):
-            kj = u[j] * inv_s
-            a = P[i, j] - ki * u[j] - u[i] * kj + s * ki * kj
-            P[i, j] = a
-            P[j, i] = a
+    downdate(P, u, s, np.empty(m))
     return nu
 
 
@@ -86,16 +131,24 @@ MISSING = 2
 @njit(cache=True)
 def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarray,
                        r: np.ndarray, r_gate: np.ndarray, gate: float, u: np.ndarray,
-                       outcome: np.ndarray, nu_out: np.ndarray, s_out: np.ndarray) -> int:
+                       outcome: np.ndarray, nu_out: np.ndarray, s_out: np.ndarray,
+                       skip0: int = 0, skip1: int = 0) -> int:
     """Sequential scalar updates of rows H (S, m) with innovations y at the nominal state.
 
     Each row is tested first: (y − h δx)² / (h P hᵀ + r_gate) > gate rejects it
     (``r_gate`` the single-epoch variance, ``r`` the one the update uses).  Writes per
     row the outcome (:data:`USED`, :data:`GATED`, :data:`MISSING`), the innovation and
     its variance h P hᵀ + r (NaN when missing); returns the number of rows used.
+
+    States skip0 … skip1−1 that no row touches and whose estimate the caller discards
+    afterwards (the previous epoch's clone once its TDCP rows are done) can be left
+    out: their rows and columns of P and their δx are not updated, which changes
+    nothing else (the other states' update never reads them).
     """
     n_used = 0
     m = P.shape[0]
+    nz = np.empty(m, dtype=np.int64)
+    w = np.empty(m)
     for j in range(H.shape[0]):
         if not math.isfinite(y[j]):
             outcome[j] = MISSING
@@ -103,16 +156,21 @@ def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarr
             s_out[j] = math.nan
             continue
         h = H[j]
-        s = innovation_variance(P, h, r[j], u)
+        k = row_support(h, nz)
+        s = innovation_variance_nz(P, h, nz, k, r[j], u)
         nu = y[j]
-        for i in range(m):
-            nu -= h[i] * dx[i]
+        for jj in range(k):
+            nu -= h[nz[jj]] * dx[nz[jj]]
         nu_out[j] = nu
         s_out[j] = s
         if nu * nu / (s - r[j] + r_gate[j]) > gate:
             outcome[j] = GATED
             continue
-        joseph_update(P, dx, h, y[j], r[j], s, u)
+        inv_s = 1.0 / s
+        for i in range(m):
+            if i < skip0 or i >= skip1:
+                dx[i] += u[i] * inv_s * nu
+        downdate(P, u, s, w, skip0, skip1)
         outcome[j] = USED
         n_used += 1
     return n_used
