@@ -302,14 +302,15 @@ def cov_step(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n
 @njit(cache=True)
 def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, n: int,
               dT: float, q: np.ndarray, Phi: np.ndarray, B: np.ndarray, pr: np.ndarray,
-              pc: np.ndarray) -> None:
+              pc: np.ndarray, Bt: np.ndarray) -> None:
     """P ← Φ P Φᵀ + Q_d in place over a step of dT seconds, second order:
 
     Φ = I + F dT + ½ (F dT)²,  Q_d = diag(q) dT + ½ (F diag(q) + diag(q) Fᵀ) dT²,
 
     on the first n states (the clone after them has Φ = I, no noise).  F (n, n) has its
-    structural non-zeros at (rows, cols); Φ (n, n) is written (the caller may chain it
-    for a smoother); B (n, m), pr, pc (n·n,) int are scratch.
+    structural non-zeros at (rows, cols), row-major (:func:`sparsity`); Φ (n, n) is
+    written (the caller may chain it for a smoother); B (n, m), Bt (n, n), pr, pc (n·n,)
+    int are scratch.  Every product runs along contiguous rows.
     """
     m = P.shape[0]
     for i in range(n):
@@ -317,11 +318,18 @@ def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, 
             Phi[i, j] = 0.0
         Phi[i, i] = 1.0
     h = 0.5 * dT * dT
+    # (rows, cols) are in row-major order (np.nonzero): row j of F is rows[rp[j]:rp[j+1]]
+    rp = np.zeros(n + 1, dtype=np.int64)
+    for k in range(rows.size):
+        rp[rows[k] + 1] += 1
+    for i in range(n):
+        rp[i + 1] += rp[i]
     for k in range(rows.size):
         i, j = rows[k], cols[k]
         fij = F[i, j]
         Phi[i, j] += fij * dT
-        for c in range(n):
+        for k2 in range(rp[j], rp[j + 1]):
+            c = cols[k2]
             fjc = F[j, c]
             if fjc != 0.0:
                 Phi[i, c] += h * fij * fjc
@@ -332,7 +340,7 @@ def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, 
                 pr[nz] = i
                 pc[nz] = j
                 nz += 1
-    # B = Φ P[:n, :]
+    # B = Φ P[:n, :], along the rows of P
     for i in range(n):
         for c in range(m):
             B[i, c] = 0.0
@@ -341,7 +349,12 @@ def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, 
         a = Phi[i, j]
         for c in range(m):
             B[i, c] += a * P[j, c]
-    # P[:n, :n] = B[:, :n] Φᵀ; P[:n, n:] = B[:, n:] (and its transpose)
+    # P[:n, :n] = B[:, :n] Φᵀ, stored transposed (row jj = Σ_kk Φ[jj, kk] B[:, kk], along
+    # rows of Bt = B[:, :n]ᵀ): it is symmetric, and the symmetrisation below pairs the
+    # same two sums either way
+    for i in range(n):
+        for kk in range(n):
+            Bt[kk, i] = B[i, kk]
     for i in range(n):
         for j in range(n):
             P[i, j] = 0.0
@@ -349,7 +362,7 @@ def cov_block(P: np.ndarray, F: np.ndarray, rows: np.ndarray, cols: np.ndarray, 
         jj, kk = pr[k], pc[k]
         a = Phi[jj, kk]
         for i in range(n):
-            P[i, jj] += a * B[i, kk]
+            P[jj, i] += a * Bt[kk, i]
     for i in range(n):
         for j in range(n, m):
             P[i, j] = B[i, j]
@@ -415,6 +428,7 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
     B = np.zeros((n, m))
     Phi = np.zeros((n, n))
     Bp = np.zeros((n, n))
+    Bt = np.zeros((n, n))
     pr = np.zeros(n * n, dtype=np.int64)
     pc = np.zeros(n * n, dtype=np.int64)
     ws = np.zeros((WS_MATS, 3, 3))
@@ -476,7 +490,7 @@ def propagate(x_nav: np.ndarray, sens: np.ndarray, P: np.ndarray, t: np.ndarray,
             for i in range(3):
                 q[6 + i] = qd[6 + i] + k_sf[0] * w2s / t_blk
                 q[3 + i] = qd[3 + i] + k_sf[1] * fa2s / t_blk
-            cov_block(P, F, rows, cols, n, t_blk, q, Phi, B, pr, pc)
+            cov_block(P, F, rows, cols, n, t_blk, q, Phi, B, pr, pc, Bt)
             if acc_phi:
                 for i in range(n):
                     for j in range(n):

@@ -599,8 +599,18 @@ def level_correlation(P: FloatArray, C_nb: FloatArray) -> None:
 @njit(cache=True)
 def _antenna_axes(Cne: FloatArray, Cnb: FloatArray) -> FloatArray:
     """C_ea = C_neᵀ Ĉ_nb C_ba of an antenna with boresight −z_b
-    (:data:`mavpost.gnss.windup.C_BA_UP`)."""
-    return np.ascontiguousarray(Cne.T @ Cnb @ C_BA_UP)
+    (:data:`mavpost.gnss.windup.C_BA_UP`); 3×3 products written out (a BLAS call
+    costs more than the product)."""
+    M = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = Cne[0, i] * Cnb[0, j] + Cne[1, i] * Cnb[1, j] + Cne[2, i] * Cnb[2, j]
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (M[i, 0] * C_BA_UP[0, j] + M[i, 1] * C_BA_UP[1, j]
+                         + M[i, 2] * C_BA_UP[2, j])
+    return out
 
 
 def _windup_inputs(tab: Any, iv: Any) -> FloatArray:
@@ -663,13 +673,16 @@ def _record(rec_i: IntArray, rec_f: FloatArray, k: int, sat: int, kind: int, use
 def _update_rows(P: FloatArray, dx: FloatArray, H: FloatArray, y: FloatArray,
                  r: FloatArray, r_gate: FloatArray, gate: float, u: FloatArray,
                  sat: IntArray, slip: IntArray, sig: FloatArray, kind: int,
-                 rec_i: IntArray, rec_f: FloatArray, k: int) -> tuple[int, int]:
-    """Sequential updates of the rows, recorded from record k; (records, rows used)."""
+                 rec_i: IntArray, rec_f: FloatArray, k: int, skip0: int, skip1: int
+                 ) -> tuple[int, int]:
+    """Sequential updates of the rows, recorded from record k; (records, rows used).
+    States skip0 … skip1−1 are left out (:func:`~mavpost.fusion.kalman.sequential_updates`)."""
     S = y.size
     outcome = np.empty(S, dtype=np.int64)
     nu = np.empty(S)
     sv = np.empty(S)
-    n_used = sequential_updates(P, dx, H, y, r, r_gate, gate, u, outcome, nu, sv)
+    n_used = sequential_updates(P, dx, H, y, r, r_gate, gate, u, outcome, nu, sv, skip0,
+                                skip1)
     for j in range(S):
         _record(rec_i, rec_f, k + j, sat[j], kind, 1 if outcome[j] == USED else 0,
                 _OUTCOME_REASON[outcome[j]], slip[j], nu[j], sv[j], sig[j])
@@ -745,6 +758,10 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
         dx[i] = 0.0
     n_used = 0
     S = b - a
+    # the clone (the previous epoch's errors) is needed by the TDCP rows only: the
+    # Doppler and pseudorange updates leave it out, as it is taken afresh at the end
+    # of the epoch (kept whole when P_post is stored, which shows it)
+    c_skip0, c_skip1 = (0, 0) if store else (n, n + CLONE_IDX.size)
     if use_tdcp:
         for j in range(a, b):
             if tab_slip[pr_row[j]] != 0:
@@ -768,9 +785,7 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
                     clone[0:3], _antenna_axes(clone[4:13].reshape(3, 3),
                                               clone[16:25].reshape(3, 3)),
                     r_a, _antenna_axes(Cne, Cnb), iv_rs0[c0:c1],
-                    np.ascontiguousarray(wu[:, 1:4]), np.ascontiguousarray(wu[:, 4:7]),
-                    iv_rs1[c0:c1], np.ascontiguousarray(wu[:, 7:10]),
-                    np.ascontiguousarray(wu[:, 10:13]))
+                    wu[:, 1:4], wu[:, 4:7], iv_rs1[c0:c1], wu[:, 7:10], wu[:, 10:13])
                 for j in range(St):
                     zh[j] += wu[j, 0] * dw[j]
             H = np.zeros((St, m))
@@ -779,7 +794,7 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
             r = iv_sig[c0:c1] ** 2
             k, nu = _update_rows(P, dx, H, iv_z[c0:c1] - zh, r, r, gate, u,
                                  iv_sat[c0:c1], np.zeros(St, dtype=np.int64),
-                                 iv_sig[c0:c1], KIND_TDCP, rec_i, rec_f, k)
+                                 iv_sig[c0:c1], KIND_TDCP, rec_i, rec_f, k, 0, 0)
             n_used += nu
     else:
         c0, c1 = dp_start[e], dp_start[e + 1]
@@ -790,8 +805,13 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
             wl[0] = w_b[1] * lever[2] - w_b[2] * lever[1]
             wl[1] = w_b[2] * lever[0] - w_b[0] * lever[2]
             wl[2] = w_b[0] * lever[1] - w_b[1] * lever[0]
-            v_lev = Cnb @ wl
-            v_a = Cne.T @ (x_nav[3:6] + v_lev)
+            v_lev = np.empty(3)
+            v_a = np.empty(3)
+            for i in range(3):
+                v_lev[i] = Cnb[i, 0] * wl[0] + Cnb[i, 1] * wl[1] + Cnb[i, 2] * wl[2]
+            for i in range(3):
+                v_a[i] = (Cne[0, i] * (x_nav[3] + v_lev[0]) + Cne[1, i] * (x_nav[4] + v_lev[1])
+                          + Cne[2, i] * (x_nav[5] + v_lev[2]))
             zh, gr, gv = doppler_kernel(_rows3(r_a, Sd), _rows3(v_a, Sd),
                                         np.full(Sd, sens[7]), dp_rs[c0:c1], dp_vs[c0:c1],
                                         dp_dtsr[c0:c1])
@@ -800,7 +820,8 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
             r = dp_sig[c0:c1] ** 2
             k, nu = _update_rows(P, dx, H, dp_z[c0:c1] - zh, r, r, gate, u,
                                  dp_sat[c0:c1], np.zeros(Sd, dtype=np.int64),
-                                 dp_sig[c0:c1], KIND_DOPPLER, rec_i, rec_f, k)
+                                 dp_sig[c0:c1], KIND_DOPPLER, rec_i, rec_f, k, c_skip0,
+                                 c_skip1)
             n_used += nu
     if S > 0:
         clk = np.full(S, sens[6])
@@ -815,7 +836,7 @@ def epoch_kernel(e: int, t_e: float, t_nav: float, n: int, use_tdcp: bool,
             r[j] = white_sig[pr_row[a + j]] ** 2
             slip[j] = 1 if tab_slip[pr_row[a + j]] != 0 else 0
         k, nu = _update_rows(P, dx, H, pr_z[a:b] - zh, r, r, gate, u, pr_sat[a:b],
-                             slip, np.sqrt(r), KIND_PR, rec_i, rec_f, k)
+                             slip, np.sqrt(r), KIND_PR, rec_i, rec_f, k, c_skip0, c_skip1)
         n_used += nu
     # closed-loop reset
     _apply_kernel(x_nav, sens, dx, n)
