@@ -129,6 +129,42 @@ MISSING = 2
 
 
 @njit(cache=True)
+def _catch_up(P: np.ndarray, W: np.ndarray, lev: np.ndarray, r: int, L: int, skip0: int,
+              skip1: int, idx: np.ndarray) -> None:
+    """Apply the pending downdates lev[r] … L−1 (P ← P − w wᵀ, w the rows of W) to row
+    r of P, in their order, four at a time along the row (the same subtractions in the
+    same order as one downdate after the other)."""
+    m = P.shape[0]
+    if skip0 <= r and r < skip1:
+        lev[r] = L
+        return
+    na = 0
+    for q in range(lev[r], L):
+        if W[q, r] != 0.0:
+            idx[na] = q
+            na += 1
+    lev[r] = L
+    c1 = max(skip1, skip0)
+    g = 0
+    while g + 4 <= na:
+        l0, l1, l2, l3 = idx[g], idx[g + 1], idx[g + 2], idx[g + 3]
+        a0, a1, a2, a3 = W[l0, r], W[l1, r], W[l2, r], W[l3, r]
+        for c in range(skip0):
+            P[r, c] = P[r, c] - a0 * W[l0, c] - a1 * W[l1, c] - a2 * W[l2, c] - a3 * W[l3, c]
+        for c in range(c1, m):
+            P[r, c] = P[r, c] - a0 * W[l0, c] - a1 * W[l1, c] - a2 * W[l2, c] - a3 * W[l3, c]
+        g += 4
+    while g < na:
+        l0 = idx[g]
+        a0 = W[l0, r]
+        for c in range(skip0):
+            P[r, c] -= a0 * W[l0, c]
+        for c in range(c1, m):
+            P[r, c] -= a0 * W[l0, c]
+        g += 1
+
+
+@njit(cache=True)
 def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarray,
                        r: np.ndarray, r_gate: np.ndarray, gate: float, u: np.ndarray,
                        outcome: np.ndarray, nu_out: np.ndarray, s_out: np.ndarray,
@@ -140,6 +176,12 @@ def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarr
     row the outcome (:data:`USED`, :data:`GATED`, :data:`MISSING`), the innovation and
     its variance h P hᵀ + r (NaN when missing); returns the number of rows used.
 
+    The result is that of :func:`joseph_update` row after row, to the last bit; the
+    work is ordered differently: a row's u = P hᵀ needs only the rows of P at the
+    row's non-zeros, so only those are brought up to date before it, and every other
+    row of P takes its pending downdates (:func:`downdate`) together at the end, in
+    the same order, element by element.
+
     States skip0 … skip1−1 that no row touches and whose estimate the caller discards
     afterwards (the previous epoch's clone once its TDCP rows are done) can be left
     out: their rows and columns of P and their δx are not updated, which changes
@@ -147,9 +189,13 @@ def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarr
     """
     n_used = 0
     m = P.shape[0]
+    S = H.shape[0]
     nz = np.empty(m, dtype=np.int64)
-    w = np.empty(m)
-    for j in range(H.shape[0]):
+    W = np.empty((max(S, 1), m))
+    lev = np.zeros(m, dtype=np.int64)
+    idx = np.empty(max(S, 1), dtype=np.int64)
+    L = 0
+    for j in range(S):
         if not math.isfinite(y[j]):
             outcome[j] = MISSING
             nu_out[j] = math.nan
@@ -157,6 +203,8 @@ def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarr
             continue
         h = H[j]
         k = row_support(h, nz)
+        for jj in range(k):
+            _catch_up(P, W, lev, nz[jj], L, skip0, skip1, idx)
         s = innovation_variance_nz(P, h, nz, k, r[j], u)
         nu = y[j]
         for jj in range(k):
@@ -170,7 +218,13 @@ def sequential_updates(P: np.ndarray, dx: np.ndarray, H: np.ndarray, y: np.ndarr
         for i in range(m):
             if i < skip0 or i >= skip1:
                 dx[i] += u[i] * inv_s * nu
-        downdate(P, u, s, w, skip0, skip1)
+        rs = 1.0 / math.sqrt(s)
+        for i in range(m):
+            W[L, i] = u[i] * rs
+        L += 1
         outcome[j] = USED
         n_used += 1
+    if L > 0:
+        for i in range(m):
+            _catch_up(P, W, lev, i, L, skip0, skip1, idx)
     return n_used
