@@ -132,6 +132,37 @@ def test_sparse_covariance_step_equals_dense() -> None:
     np.testing.assert_allclose(P2, expect, rtol=1e-12, atol=1e-12 * np.abs(P).max())
 
 
+def test_block_covariance_step_equals_dense_second_order() -> None:
+    """cov_block against the dense Φ P Φᵀ + Q_d of its docstring (Φ = I + F dT +
+    ½ (F dT)², Q_d = Q dT + ½ (F Q + Q Fᵀ) dT² on the n filter states, Φ = I and no
+    noise on the 26 states after them) on a random SPD P; float64 rounding only."""
+    from mavpost.fusion.errormodel import cov_block
+
+    for n in (17, 20):
+        lay = StateLayout(n)
+        rows, cols = sparsity(lay)
+        F = np.zeros((n, n))
+        x = np.zeros(NX)
+        x[0], x[2], x[3:6], x[6:10] = LAT, H, V, quat_from_C(C0)
+        fill_F(x, F_HAT, n, F)
+        rng = np.random.default_rng(n)
+        m, dT = n + 26, 0.25
+        A = rng.normal(size=(m, m))
+        P = A @ A.T + np.eye(m)
+        q = rng.uniform(0.1, 1.0, n)
+        Phi_d = np.eye(m)
+        Phi_d[:n, :n] += F * dT + 0.5 * (F @ F) * dT ** 2
+        Q = np.zeros((m, m))
+        Q[:n, :n] = np.diag(q) * dT + 0.5 * (F @ np.diag(q) + np.diag(q) @ F.T) * dT ** 2
+        expect = Phi_d @ P @ Phi_d.T + Q
+        P2, Phi = P.copy(), np.zeros((n, n))
+        cov_block(P2, F, rows, cols, n, dT, q, Phi, np.zeros((n, m)), np.zeros(n * n, np.int64),
+                  np.zeros(n * n, np.int64), np.zeros((n, n)))
+        np.testing.assert_allclose(Phi, Phi_d[:n, :n], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(P2, expect, rtol=0, atol=1e-12 * np.abs(expect).max())
+        np.testing.assert_array_equal(P2, P2.T)
+
+
 def test_joseph_scalar_updates_equal_the_batch_update() -> None:
     """Sequential scalar Joseph updates with a diagonal R equal the batch Kalman update."""
     from mavpost.fusion.kalman import innovation_variance, joseph_update
