@@ -131,6 +131,7 @@ def one_seed(seed: int, variants: tuple[str, ...], full: bool, keep: Path | None
 
     from mavpost.fusion.config import load_config
     from mavpost.fusion.filter import run_filter
+    from mavpost.gnss.config import GNSS_MODEL_FIELDS
     from tests.flights import truth_errors
 
     out: dict[str, Any] = {"seed": seed}
@@ -141,7 +142,9 @@ def one_seed(seed: int, variants: tuple[str, ...], full: bool, keep: Path | None
         name, _, extra = v.partition("@")
         kw = dict(overrides)
         kw.update({a.split("=")[0]: float(a.split("=")[1]) for a in extra.split(",") if a})
-        cfg = replace(load_config(name, log.meta.sensor_specs), **kw)
+        cfg = load_config(name, log.meta.sensor_specs)
+        gk = {k: kw.pop(k) for k in list(kw) if k in GNSS_MODEL_FIELDS}
+        cfg = replace(cfg, gnss=replace(cfg.gnss, **gk), **kw)
         res = run_filter(log, cfg)
         t_run = time.perf_counter() - t
         tab = res.solution.table

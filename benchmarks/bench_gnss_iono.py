@@ -14,6 +14,13 @@ slant delay itself, so that share can be measured instead of assumed:
 * per SPP epoch (the SPP's own rows and weights) the position error ε alone causes,
   K ε with K = N⁻¹ Hᵀ W, against the projection K a of a common scale error a = I_klob:
   the share that gives the same vertical error is std(K ε)_D / rms(K a)_D;
+* the split of that error between a part common to an epoch's satellites and a part
+  of each satellite's own (``iono_common_share`` s): the model's position σ of the
+  residual ionosphere is, per epoch, s (K a)² + (1 − s) Σ_i K_i² a_i² per axis with
+  a = ``iono_frac`` · I_klob.  A common scale error hardly moves the horizontal (the
+  clock and height take it), independent errors do, so the share whose model
+  horizontal RMS equals the measured horizontal std is the share the data show; the
+  table gives it with the model's vertical at that share against the measured one;
 * for the velocity: the change of ε over each 30-s interval (what TDCP leaves), its
   RMS, its zenith-equivalent rate (× sin el / Δt) and the share of its variance a
   common scale of the model's own change explains.
@@ -89,7 +96,7 @@ def station(files: list[Path]) -> dict[str, float]:
                          np.ones(el.size)])  # ∂ρ/∂(north, east, down, clock)
     w = 1.0 / m["sigma_m"].to_numpy() ** 2
     klob = m["iono_m"].to_numpy()
-    d_eps, d_model = [], []
+    d_eps, d_model, d_own = [], [], []
     for idx in m.groupby("t_gps_s").indices.values():
         if idx.size < 6:
             continue
@@ -97,8 +104,17 @@ def station(files: list[Path]) -> dict[str, float]:
         k = np.linalg.solve(hk.T @ (wk[:, None] * hk), hk.T * wk)
         d_eps.append(k @ eps[idx])
         d_model.append(k @ klob[idx])
+        d_own.append(k[:3] ** 2 @ klob[idx] ** 2)
     pe, pm = np.asarray(d_eps)[:, :3], np.asarray(d_model)[:, :3]
     share = pe.std(axis=0) / np.sqrt(np.mean(pm ** 2, axis=0))
+    # the common share: model horizontal σ of the residual ionosphere against the measured
+    frac = GnssModelConfig().iono_frac
+    com, own = np.mean(pm ** 2, axis=0), np.mean(np.asarray(d_own), axis=0)
+    grid = np.linspace(0.0, 1.0, 1001)
+    sig = frac * np.sqrt(grid[:, None] * com + (1.0 - grid[:, None]) * own)  # (G, 3)
+    h_meas = float(np.sqrt(np.mean(pe[:, :2].var(axis=0))))
+    h_model = np.sqrt(np.mean(sig[:, :2] ** 2, axis=1))
+    i_s = int(np.argmin(np.abs(h_model - h_meas)))
     # the 30-s change of the error (what TDCP leaves of the ionosphere)
     m = m.assign(eps=eps).sort_values(["arc", "t_gps_s"])
     dt = m.groupby("arc")["t_gps_s"].diff()
@@ -115,6 +131,8 @@ def station(files: list[Path]) -> dict[str, float]:
     return {"rows": float(len(eps)), "pos_std_n": pe[:, 0].std(), "pos_std_e": pe[:, 1].std(),
             "pos_std_d": pe[:, 2].std(), "share_d": float(share[2]),
             "model_rms_d": float(np.sqrt(np.mean(pm[:, 2] ** 2))),
+            "h_meas": h_meas, "common": float(grid[i_s]), "d_at_common": float(sig[i_s, 2]),
+            "h_at_0": float(h_model[0]), "h_at_1": float(h_model[-1]),
             "d30_rms_mm": 1e3 * float(np.sqrt(np.mean(d["de"] ** 2))),
             "rate_zenith_mmps": 1e3 * float(np.sqrt(np.mean((d["de"] * d["sin"] / d["dt"]) ** 2))),
             "common_share": explained}
@@ -144,6 +162,15 @@ def main() -> None:
             f"{r['pos_std_d']:.2f} m | {r['model_rms_d']:.2f} m | {r['share_d']:.2f} | "
             f"{r['d30_rms_mm']:.1f} mm | {r['rate_zenith_mmps']:.2f} mm/s | "
             f"{r['common_share']:.2f} |")
+    lines += ["", "Split between common and own (`iono_common_share`, model "
+              f"{GnssModelConfig().iono_common_share}): the model's horizontal σ of the "
+              f"residual ionosphere (`iono_frac` {GnssModelConfig().iono_frac}) as a function "
+              "of the share, against the measured horizontal std (RMS of N and E):", "",
+              "| station | measured horizontal | model at share 0 / 1 | share that matches | "
+              "model vertical at that share (measured) |", "|---|---|---|---|---|"]
+    for name, r in res.items():
+        lines.append(f"| {name} | {r['h_meas']:.2f} m | {r['h_at_0']:.2f} / {r['h_at_1']:.2f} m "
+                     f"| {r['common']:.2f} | {r['d_at_common']:.2f} m ({r['pos_std_d']:.2f} m) |")
     lines.append("<!-- gnss-iono:end -->")
     text = "\n".join(lines)
     print(text)

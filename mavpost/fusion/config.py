@@ -17,8 +17,13 @@ TOML keys (every key; an unknown key is an error):
   ``gyro_scale_factor_pct``, ``acc_scale_factor_pct``, ``gyro_misalignment_deg``,
   ``rate_hz``.
 ``[gnss]`` — the receiver datasheet: ``code_sigma_zenith_m``, ``phase_sigma_m``,
-  ``doppler_sigma_mps``; and the GNSS model's choices: ``systems`` (text, e.g. ``"G"``)
-  and ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``).
+  ``doppler_sigma_mps``; and the GNSS model's choices: ``systems`` (text, e.g. ``"G"``),
+  ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``) and ``iono_common_share`` [0.5]:
+  the share of the residual ionosphere's variance (``iono_frac`` · I)² common to the
+  satellites of an epoch (:class:`~mavpost.gnss.config.GnssModelConfig`; in the
+  tightly-coupled filters it is carried by the common ionosphere state, the rest by each
+  satellite's orbit/clock state; benchmarks/bench_filter_consistency.py shows the
+  sensitivity).
 ``[filter]`` — choices that are not datasheet figures (defaults in brackets):
   ``code_multipath_sigma_m`` [1.0] and ``code_multipath_tau_s`` [30.0]: the code
   multipath, a Gauss–Markov state per satellite in the tightly-coupled filters
@@ -35,11 +40,7 @@ TOML keys (every key; an unknown key is an error):
   ``iono_residual_tau_s`` [1800.0]: correlation time of the residual ionosphere, one
   state common to all satellites as a relative error of the Klobuchar delay (σ the GNSS
   layer's ``iono_frac``);
-  ``iono_common_share`` [0.5]: the share of the residual ionosphere's variance
-  (``iono_frac`` · I)² carried by that common state; the rest is each satellite's own,
-  in its orbit/clock state (the Klobuchar model misses gradients that differ between
-  pierce points; no published figure splits the two for one receiver, so the neutral
-  half is the default and benchmarks/bench_filter_consistency.py shows the sensitivity);
+  of that state the share ``gnss.iono_common_share`` of the residual variance;
   ``code_bias_tau_s`` [120.0]: the ``loose`` and ``gnss`` variants, which inflate
   the variance of their correlated code errors by 2τ/Δt instead, use this τ for the
   model errors (broadcast orbit and clock, residual atmosphere);
@@ -103,6 +104,8 @@ DEFAULT_DOPPLER_SIGMA_MPS = 0.05
 """Doppler white noise at zenith when the datasheet gives none, m/s (a typical
 single-frequency receiver's range-rate noise at 1 Hz loop bandwidth)."""
 _GNSS_TEXT_KEYS = ("systems", "iono")
+_GNSS_MODEL_NUMBER_KEYS = ("iono_common_share",)
+"""Numeric ``[gnss]`` keys of the GNSS model itself (not datasheet figures)."""
 
 _IMU_KEYS = {
     "gyro_noise_dps_rthz": "gyro_noise_rps_rthz",
@@ -126,12 +129,12 @@ _GNSS_KEYS = {
     "doppler_sigma_mps": "doppler_sigma_mps",
 }
 _FILTER_KEYS = ("code_multipath_sigma_m", "code_multipath_tau_s", "code_bias_tau_s",
-                "orbit_error_tau_s", "iono_residual_tau_s", "iono_common_share",
+                "orbit_error_tau_s", "iono_residual_tau_s",
                 "clock_h0", "clock_h_minus2",
                 "temp_rate_degc_per_s", "heading_speed_mps", "heading_sigma_deg",
                 "gate_probability", "elev_mask_deg")
 _FILTER_BOOL_KEYS = ("code_multipath_from_log",)
-_MODEL_KEYS = ("elev_mask_deg", "systems", "iono")
+_MODEL_KEYS = ("elev_mask_deg", "systems", "iono", *_GNSS_MODEL_NUMBER_KEYS)
 _OPTIONAL_DATASHEET = {"gyro_scale_factor_pct", "acc_scale_factor_pct", "gyro_misalignment_deg",
                        "rate_hz", "doppler_sigma_mps"}
 
@@ -179,7 +182,6 @@ class FilterConfig:
     code_bias_tau_s: float = 120.0
     orbit_error_tau_s: float = 7200.0
     iono_residual_tau_s: float = 1800.0
-    iono_common_share: float = 0.5
     clock_h0: float = 2e-19
     clock_h_minus2: float = 2e-20
     temp_rate_degc_per_s: float = 0.02
@@ -199,14 +201,16 @@ class FilterConfig:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"filter.{name} = {getattr(self, name)}: a correlation "
                                   "time must be a positive number of seconds")
-        if not 0.0 <= self.iono_common_share <= 1.0:
-            raise ConfigError(f"filter.iono_common_share = {self.iono_common_share}: give a "
-                              "share between 0 and 1")
         if self.variant in ONE_CLOCK_VARIANTS and len(self.gnss.systems) != 1:
             raise ConfigError(
                 f"the {self.variant} filter estimates one receiver clock and no bias "
                 f"between systems, so it takes one GNSS system, not "
                 f"{''.join(self.gnss.systems)}: give --systems G (or one other letter)")
+
+    @property
+    def iono_common_share(self) -> float:
+        """The GNSS model's common share of the residual ionosphere (``gnss.iono_common_share``)."""
+        return self.gnss.iono_common_share
 
     @property
     def elev_mask_deg(self) -> float:
@@ -227,7 +231,8 @@ class FilterConfig:
 
 def filter_gnss_model(values: Mapping[str, Any]) -> GnssModelConfig:
     """The filter's GNSS model from the datasheet's white-noise figures (SI) and the
-    model choices ``systems``, ``iono``, ``elev_mask_deg`` (defaults where absent)."""
+    model choices ``systems``, ``iono``, ``elev_mask_deg``, ``iono_common_share``
+    (defaults where absent)."""
     code = float(values.get("code_sigma_zenith_m", math.nan))
     phase = float(values.get("phase_sigma_m", math.nan))
     dop = float(values.get("doppler_sigma_mps", math.nan))
@@ -242,6 +247,8 @@ def filter_gnss_model(values: Mapping[str, Any]) -> GnssModelConfig:
     return replace(base, systems=tuple(values.get("systems", base.systems)),
                    iono=str(values.get("iono", base.iono)),
                    elev_mask_deg=float(values.get("elev_mask_deg", base.elev_mask_deg)),
+                   iono_common_share=float(values.get("iono_common_share",
+                                                      base.iono_common_share)),
                    **kw)
 
 
@@ -293,8 +300,11 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
                     values[name] = v
                     where[name] = str(p)
                     continue
-                if sect == "filter":
-                    ok, target = name in _FILTER_KEYS, name
+                if sect == "filter" and name in _GNSS_MODEL_NUMBER_KEYS:
+                    raise ConfigError(f"{p}: filter.{name} is a key of the GNSS model: "
+                                      f"move it into the [gnss] section")
+                if sect == "filter" or (sect == "gnss" and name in _GNSS_MODEL_NUMBER_KEYS):
+                    ok, target = name in _FILTER_KEYS + _GNSS_MODEL_NUMBER_KEYS, name
                 else:
                     table = _IMU_KEYS if sect == "imu" else _GNSS_KEYS
                     ok, target = name in table, table.get(name, "")
@@ -303,7 +313,8 @@ def load_config(variant: str, sensor_specs: Mapping[str, float] | None = None,
                                       "profile keys in the README")
                 if isinstance(v, bool) or not isinstance(v, int | float):
                     raise ConfigError(f"{p}: {sect}.{name} = {v!r} is not a number")
-                values[target] = _unit(name, float(v)) if sect != "filter" else float(v)
+                values[target] = (float(v) if target in _FILTER_KEYS + _GNSS_MODEL_NUMBER_KEYS
+                                  else _unit(name, float(v)))
                 where[target] = str(p)
     missing = [f"imu.{k}" for k, t in _IMU_KEYS.items()
                if t not in values and k not in _OPTIONAL_DATASHEET]

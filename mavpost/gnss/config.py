@@ -22,7 +22,8 @@ metadata); see :meth:`GnssModelConfig.resolve_iono`.
 
 **σ model** (1σ of one observation):
 
-* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)² (the last two
+* code: σ² = σ_meas² + σ_orbit² + (iono_frac · I)² + (tropo_frac · T)² (the
+  troposphere's and the share ``iono_common_share`` of the ionosphere's variance are
   common to the satellites of an epoch: see the attributes), σ_meas from
   the elevation model a² + b²/sin²el (or SIGMA-ε C/N0, or equal), σ_orbit the broadcast
   signal-in-space range error (``sisre_m`` per system, or the broadcast URA scaled by
@@ -37,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 from mavpost.errors import ConfigError
 
@@ -106,10 +107,23 @@ class GnssModelConfig:
             1987, IEEE TAES 23(3); Misra & Enge, GPS, ch. 5; the earlier default was
             the textbook 0.5).  Troposphere 0.02: a standard-atmosphere zenith delay
             without weather data is good to about 5 cm of 2.4 m (UNB3/UNB3m, Collins
-            & Langley 1998, Leandro et al. 2006).  Both errors are one error of the epoch's model,
-            common to its satellites (see :func:`~mavpost.gnss.spp.solution_cov_m2`):
-            each row's σ holds it in full, SPP's covariance takes the correlation into
-            account.
+            & Langley 1998, Leandro et al. 2006).  The troposphere's error is one
+            error of the epoch's model, common to its satellites, and so is the share
+            ``iono_common_share`` of the ionosphere's (see
+            :func:`~mavpost.gnss.spp.solution_cov_m2`): each row's σ holds both in
+            full, SPP's covariance takes the correlation into account.
+        iono_common_share: the share of the residual ionosphere's variance
+            (``iono_frac`` · I)² that is one error of the epoch's model, common to its
+            satellites (a scale error of the broadcast vertical delay); the rest,
+            1 − share, is each satellite's own (the gradients the model misses between
+            pierce points), 0..1.  SPP's and the velocity's covariances, the forward
+            filter's common ionosphere state and the smoother all split the error with
+            it.  0.75: measured, not fitted to a benchmark — with the L1/L2 slant delays
+            of NYA1 (2024) and ESBC (2020) the Klobuchar model's own error moves the
+            SPP positions horizontally by 0.24 m RMS on both; a common scale error
+            alone would give 0.05 m, independent errors alone 0.46–0.55 m; the share
+            that gives the measured horizontal is 0.72 on NYA1 and 0.81 on ESBC
+            (``benchmarks/bench_gnss_iono.py``).  No published figure splits the two.
         phase_a_m, phase_b_m: elevation model of one carrier phase, m (default
             3 mm + 3 mm/sin el, RTKLIB's default phase error factors).
         phase_rate_mps: unmodelled change of the phase range per second (mapped
@@ -141,6 +155,7 @@ class GnssModelConfig:
     ura_scale: float = 0.0
     iono_frac: float = 0.29
     tropo_frac: float = 0.02
+    iono_common_share: float = 0.75
     phase_a_m: float = 0.003
     phase_b_m: float = 0.003
     phase_rate_mps: float = 2e-4
@@ -187,6 +202,9 @@ class GnssModelConfig:
                      "phase_a_m", "phase_b_m", "phase_rate_mps", "doppler_a_mps",
                      "doppler_b_mps"):
             _positive(name, float(getattr(self, name)), "a σ-model coefficient")
+        if not (math.isfinite(self.iono_common_share) and 0.0 <= self.iono_common_share <= 1.0):
+            raise ConfigError(f"ionosphere common share {self.iono_common_share} "
+                              "(iono_common_share): give a share between 0 and 1")
         for s, v in self.sisre_m:
             _positive(f"sisre_m[{s}]", float(v), "a broadcast range error")
         if self.code_a_m == 0.0 and self.code_b_m == 0.0 and self.code_sigma != "cn0":
@@ -234,6 +252,10 @@ class GnssModelConfig:
                 "u-blox log long enough to hold them), but the navigation data hold none: "
                 "give such a navigation file, or choose the ionosphere model auto or none")
         return self, ""
+
+
+GNSS_MODEL_FIELDS: frozenset[str] = frozenset(f.name for f in fields(GnssModelConfig))
+"""The names of :class:`GnssModelConfig`'s settings."""
 
 
 def has_klobuchar(coeffs: Mapping[str, Sequence[float]] | None) -> bool:

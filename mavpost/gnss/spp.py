@@ -369,16 +369,19 @@ def solution_cov_m2(sol: _Sol, model: GnssModelConfig) -> FloatArray:
     atmosphere is one error of each epoch's model, common to its satellites.
 
     The weights stay 1/σ² (σ the row's code σ, whose square is the diagonal of R), but
-    R = diag(σ² − a² − b²) + a aᵀ + b bᵀ with a = ``iono_frac`` · I and
-    b = ``tropo_frac`` · T of each used row: the broadcast ionosphere model's error is
-    dominated by its vertical-TEC error, a scale error of the whole model over the
-    few-hundred-kilometre patch the pierce points of one epoch span, and the standard
-    atmosphere's error is its zenith delay error mapped to each elevation.  The
+    R = diag(σ² − a² − b²) + a aᵀ + b bᵀ with a = √s · ``iono_frac`` · I
+    (s = ``iono_common_share``) and b = ``tropo_frac`` · T of each used row: the
+    common part of the broadcast ionosphere model's error is its vertical-TEC error, a
+    scale error of the whole model over the few-hundred-kilometre patch the pierce
+    points of one epoch span (the rest, (1 − s) of the variance, stays each row's own),
+    and the standard atmosphere's error is its zenith delay error mapped to each
+    elevation.  The
     estimate's covariance is then the sandwich N⁻¹ Hᵀ W R W H N⁻¹: the common part that
     the receiver clock absorbs drops out, the part that maps into the height stays.
     """
     w = np.where(sol.used, 1.0 / sol.sigma ** 2, 0.0)
-    a = np.where(sol.used, model.iono_frac * np.nan_to_num(sol.iono), 0.0)
+    a = np.where(sol.used, np.sqrt(model.iono_common_share) * model.iono_frac
+                 * np.nan_to_num(sol.iono), 0.0)
     b = np.where(sol.used, model.tropo_frac * np.nan_to_num(sol.tropo), 0.0)
     return wls_covariance(sol.ninv, sol.hmat, w, (a, b))
 

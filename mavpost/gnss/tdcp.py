@@ -503,14 +503,16 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     v_e = np.where(good[:, None], x[:, :3] / dt_true[:, None], np.nan)
     drift = np.where(good, x[:, 3] / dt_true, np.nan)
     # The residual atmosphere is a share of each model (one scale error per epoch,
-    # common to the satellites, as in SPP): its change over the interval is the same
-    # share of the model's change, common to the rows — the sandwich covariance.
+    # common to the satellites, as in SPP; of the ionosphere's the part
+    # iono_common_share): its change over the interval is the same share of the
+    # model's change, common to the rows — the sandwich covariance.
     d_iono = tab.iono_m[iv.row1] - tab.iono_m[iv.row0]
     d_tropo = tab.tropo_m[iv.row1] - tab.tropo_m[iv.row0]
     mcfg = tab.config
     used_w = np.where(sol.used, 1.0 / SG ** 2, 0.0)
     common = tuple(np.where(sol.used, grid(np.nan_to_num(frac * dd)), 0.0)
-                   for frac, dd in ((mcfg.iono_frac, d_iono), (mcfg.tropo_frac, d_tropo)))
+                   for frac, dd in ((np.sqrt(mcfg.iono_common_share) * mcfg.iono_frac, d_iono),
+                                    (mcfg.tropo_frac, d_tropo)))
     h_last = sol.H if sol.H is not None else np.zeros((n_g, n_s, 4))
     cov = wls_covariance(sol.ninv, h_last, used_w, common) / (dt_true[:, None, None] ** 2)
     common_gain = np.stack([np.einsum("gij,gsj,gs->gi", sol.ninv, h_last, used_w * c)

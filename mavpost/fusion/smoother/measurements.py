@@ -62,13 +62,6 @@ from mavpost.gnss.windup import C_BA_UP, windup_cycles
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-IONO_COMMON_SHARE = 0.5
-"""Share of the residual-ionosphere variance (the GNSS layer's ``iono_frac`` · I) that is
-one error of the epoch's model, common to its satellites (a scale error of the broadcast
-model's vertical delay); the rest is each satellite's own (the delay's spatial
-structure across the pierce points).  The forward filter's split of the same error
-(its ``iono_common_share``, 0.5): one model for both estimators."""
-
 
 @dataclass(frozen=True, eq=False)
 class LocalFrame:
@@ -118,7 +111,7 @@ class PseudorangeRows:
         bias_id: (N,) index of the (satellite, block) range bias (−1: none).
         el_rad: (N,) elevation at the seed position.
         common_m: (N, 2) the parts of the slow error common to the satellites of an
-            epoch (the share :data:`IONO_COMMON_SHARE` of the GNSS layer's residual
+            epoch (the share ``iono_common_share`` of the GNSS layer's residual
             ionosphere ``iono_frac`` · I, and its troposphere ``tropo_frac`` · T, each
             one error of the epoch's model; the rest of ``bias_sigma_m`` is independent
             per satellite); None: none.
@@ -255,7 +248,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
                           dts_m=tab.dts_code_m[i], delay_m=tab.iono_m[i] + tab.tropo_m[i],
                           sigma_m=sig_w, bias_sigma_m=sig_slow,
                           bias_id=np.asarray(bias_id, dtype=np.int64), el_rad=el,
-                          common_m=np.stack([math.sqrt(IONO_COMMON_SHARE) * cfg.iono_frac
+                          common_m=np.stack([math.sqrt(cfg.iono_common_share) * cfg.iono_frac
                                              * np.nan_to_num(tab.iono_m[i]),
                                              cfg.tropo_frac * np.nan_to_num(tab.tropo_m[i])],
                                             axis=1))

@@ -70,8 +70,14 @@ def test_range_bias_keys(tmp_path: Path) -> None:
     p.write_text("[filter]\ncode_multipath_from_log = 1\n")
     with pytest.raises(ConfigError, match="true or false"):
         load_config("tdcp20", SPECS, p)
-    p.write_text("[filter]\niono_common_share = 1.5\n")
+    p.write_text("[gnss]\niono_common_share = 1.5\n")
     with pytest.raises(ConfigError, match="between 0 and 1"):
+        load_config("tdcp20", SPECS, p)
+    p.write_text("[gnss]\niono_common_share = 0.25\n")
+    c = load_config("tdcp20", SPECS, p)
+    assert c.gnss.iono_common_share == 0.25 and c.iono_common_share == 0.25
+    p.write_text("[filter]\niono_common_share = 0.25\n")
+    with pytest.raises(ConfigError, match=r"move it into the \[gnss\] section"):
         load_config("tdcp20", SPECS, p)
     p.write_text("[filter]\norbit_error_tau_s = 0\n")
     with pytest.raises(ConfigError, match="positive number of seconds"):
