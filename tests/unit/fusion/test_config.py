@@ -9,6 +9,7 @@ import pytest
 
 from mavpost.errors import ConfigError
 from mavpost.fusion.config import load_config
+from mavpost.gnss.config import GnssModelConfig
 
 SPECS = {"imu.gyro_noise_dps_rthz": 0.1, "imu.acc_noise_ug_rthz": 150.0,
          "imu.gyro_bias_dps": 0.2, "imu.acc_bias_mg": 20.0, "imu.gyro_gm_sigma_dps": 0.01,
@@ -59,7 +60,8 @@ def test_missing_datasheet_figures_are_named() -> None:
 def test_range_bias_keys(tmp_path: Path) -> None:
     c = load_config("tdcp20", SPECS)
     assert c.code_multipath_from_log and c.orbit_error_tau_s == 7200.0
-    assert c.iono_residual_tau_s == 1800.0 and c.iono_common_share == 0.5
+    assert c.iono_residual_tau_s == 1800.0
+    assert c.iono_common_share == c.gnss.iono_common_share == GnssModelConfig().iono_common_share
     p = tmp_path / "f.toml"
     # giving the multipath σ means using it: the log's estimate is then not taken
     p.write_text("[filter]\ncode_multipath_sigma_m = 2.0\niono_residual_tau_s = 900\n")
