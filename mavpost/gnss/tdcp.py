@@ -28,7 +28,10 @@ Both solutions are weighted least squares with the σ model of
 solve, Baarda's w-test (|v_i| / σ_{v_i}, σ_{v_i}² the diagonal of R − H N⁻¹ Hᵀ) —
 the worst observation above ``k_sigma`` is excluded while two or more redundant
 observations remain (with only one, a failed test marks the
-solution not ok).  TDCP exclusions are cycle slips the other tests missed
+solution not ok).  TDCP intervals with a rejection are tested again against the
+a-posteriori σ̂₀ of their neighbours (Pope's τ-test, Pope 1976, NOAA TR NOS 65 NGS 1;
+see ``variance_window``), so the test and the covariance agree on the variance.  TDCP
+exclusions are cycle slips the other tests missed
 (:data:`~mavpost.gnss.slips.SlipReason.TDCP_RESIDUAL`).  Before solving, TDCP runs
 :func:`~mavpost.gnss.slips.detect_slips` (LLI, Doppler, geometry-free) unless given
 its result, and drops flagged intervals.
@@ -275,12 +278,14 @@ class _Wls:
 
 
 def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
-         excluded: BoolArray, k_sigma: float, max_excl: int) -> _Wls:
+         excluded: BoolArray, k_sigma: float | FloatArray, max_excl: int) -> _Wls:
     """Batched weighted least squares with Baarda w-test exclusion (see module docstring).
 
-    H (K, S, P), y (K, S), sig (K, S) 1σ, valid (K, S); ``excluded`` is updated in place.
+    H (K, S, P), y (K, S), sig (K, S) 1σ, valid (K, S); ``k_sigma`` scalar or (K,);
+    ``excluded`` is updated in place.
     """
     kk, _, pp = H.shape
+    k_lim = np.broadcast_to(np.asarray(k_sigma, dtype=np.float64), (kk,))
     rows = np.arange(kk)
     n_excl = excluded.sum(axis=1)
     while True:
@@ -303,7 +308,7 @@ def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
         wstat = np.where(used, np.abs(v) / np.sqrt(np.maximum(qv, 1e-30)), 0.0)
         dof = np.where(solvable, n_obs - pp, 0)
         worst = np.argmax(wstat, axis=1)
-        fail = (dof >= 1) & (wstat[rows, worst] > k_sigma) & solvable
+        fail = (dof >= 1) & (wstat[rows, worst] > k_lim) & solvable
         can = fail & (dof >= 2) & (n_excl < max_excl)
         if not can.any():
             break
@@ -467,6 +472,7 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     # right) or of the code numbers only (the sampling instant did not move: the later
     # satellites are k ms earlier than the code says).  Solve such intervals both ways
     # and keep the hypothesis with more observations, then the smaller residuals.
+    alt = np.zeros(n_g, dtype=bool)
     rate = (pd.Series(dclk_tab / dt_true).rolling(11, center=True, min_periods=1).median()
             .to_numpy(dtype=np.float64))  # the local drift of the clock (it may change)
     k_ms = np.round((dclk_tab - rate * dt_true) / LIGHT_MS_M)
@@ -490,6 +496,7 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
         better = good_alt & (_score(sol_alt, good_alt) < _score(sol, good)[cand])
         if better.any():
             c = cand[better]
+            alt[c] = True
             x[c] = x_alt[better]
             good[c] = True
             for name in ("ninv", "v", "used", "excluded", "dof", "omega", "failed"):
@@ -497,6 +504,28 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
             excluded[c] = exc_alt[better]
             if sol.H is not None and sol_alt.H is not None:
                 sol.H[c] = sol_alt.H[better]
+
+    # Pope's τ-test: the w-test on the a-priori σ rejects good observations far more
+    # often than its false-alarm rate where the data show larger errors (a disturbed
+    # ionosphere: σ̂₀² ≈ 2 on NYA1), and each good observation lost costs accuracy.
+    # Intervals with a rejection are tested again, from scratch, against the
+    # a-posteriori σ̂₀ of their neighbours (the factor the covariance takes below).
+    f_prior = variance_factor(sol.omega, sol.dof, good, cfg.variance_window)
+    redo = np.flatnonzero(((sol.excluded.sum(axis=1) > 0) | sol.failed) & (f_prior > 1.0)
+                          & ok_g & ~alt)
+    if redo.size:
+        exc_r = np.zeros_like(V[redo])
+        x_r, sol_r = _gauss_newton(Z[redo], SG[redo], RS0[redo], RS1[redo], DDTS[redo],
+                                   DDEL[redo], V[redo], r0s[redo], d0[redo], exc_r, cfg,
+                                   k_sigma=cfg.k_sigma * np.sqrt(f_prior[redo]))
+        x[redo] = x_r
+        good[redo] = (np.all(np.isfinite(x_r), axis=1) & (sol_r.used.sum(axis=1) >= 4)
+                      & ~sol_r.failed)
+        for name in ("ninv", "v", "used", "excluded", "dof", "omega", "failed"):
+            getattr(sol, name)[redo] = getattr(sol_r, name)
+        excluded[redo] = exc_r
+        if sol.H is not None and sol_r.H is not None:
+            sol.H[redo] = sol_r.H
 
     t1g = tab.t_epoch_s[gid]
     t0g = tab.t_epoch_s[ep0_g]
@@ -574,10 +603,11 @@ def _score(sol: _Wls, good: BoolArray) -> FloatArray:
 
 def _gauss_newton(Z: FloatArray, SG: FloatArray, RS0: FloatArray, RS1: FloatArray,
                   DDTS: FloatArray, DDEL: FloatArray, V: BoolArray, r0: FloatArray,
-                  d0: FloatArray, excluded: BoolArray, cfg: VelocityConfig
-                  ) -> tuple[FloatArray, _Wls]:
+                  d0: FloatArray, excluded: BoolArray, cfg: VelocityConfig,
+                  k_sigma: FloatArray | None = None) -> tuple[FloatArray, _Wls]:
     """Gauss-Newton + w-test solution of (G, S) TDCP groups on the layer's model:
     unknowns the displacement d (r_a1 = r_a0 + d) and the clock change c Δδt_r.
+    ``k_sigma``: (G,) test thresholds (None: ``cfg.k_sigma``).
     Returns (G, 4) [d, cΔδt_r] (NaN where unsolvable) and the last WLS step."""
     n_g, n_s = Z.shape
     d = d0.copy()
@@ -595,7 +625,8 @@ def _gauss_newton(Z: FloatArray, SG: FloatArray, RS0: FloatArray, RS1: FloatArra
                                    DDEL.reshape(-1))
         H[..., :3] = g1.reshape(n_g, n_s, 3)
         y = Z - z_hat.reshape(n_g, n_s)
-        sol = _wls(H, np.where(V, y, 0.0), SG, V, excluded, cfg.k_sigma, cfg.max_exclusions)
+        sol = _wls(H, np.where(V, y, 0.0), SG, V, excluded,
+                   cfg.k_sigma if k_sigma is None else k_sigma, cfg.max_exclusions)
         step = np.nan_to_num(sol.x[:, :3])
         d = d + step
         b = b + np.nan_to_num(sol.x[:, 3])
