@@ -87,6 +87,11 @@ BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
 
+TAU_TEST_ROUNDS = 4
+"""Most rounds of the TDCP residual test against the a-posteriori σ̂₀ (each round
+re-solves only the intervals with a rejection whose threshold rose by > 5 %)."""
+
+
 @dataclass(frozen=True)
 class VelocityConfig:
     """Options of :func:`velocity_tdcp` and :func:`velocity_doppler`.
@@ -509,15 +514,22 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     # often than its false-alarm rate where the data show larger errors (a disturbed
     # ionosphere: σ̂₀² ≈ 2 on NYA1), and each good observation lost costs accuracy.
     # Intervals with a rejection are tested again, from scratch, against the
-    # a-posteriori σ̂₀ of their neighbours (the factor the covariance takes below).
-    f_prior = variance_factor(sol.omega, sol.dof, good, cfg.variance_window)
-    redo = np.flatnonzero(((sol.excluded.sum(axis=1) > 0) | sol.failed) & (f_prior > 1.0)
-                          & ok_g & ~alt)
-    if redo.size:
+    # a-posteriori σ̂₀ of their neighbours (the factor the covariance takes below); the
+    # rows kept raise σ̂₀, so this repeats (a few rounds) until the test and the factor
+    # agree.
+    k_used = np.full(n_g, cfg.k_sigma)
+    for _ in range(TAU_TEST_ROUNDS):
+        k_new = cfg.k_sigma * np.sqrt(variance_factor(sol.omega, sol.dof, good,
+                                                      cfg.variance_window))
+        redo = np.flatnonzero(((sol.excluded.sum(axis=1) > 0) | sol.failed)
+                              & (k_new > 1.05 * k_used) & ok_g & ~alt)
+        if redo.size == 0:
+            break
+        k_used[redo] = k_new[redo]
         exc_r = np.zeros_like(V[redo])
         x_r, sol_r = _gauss_newton(Z[redo], SG[redo], RS0[redo], RS1[redo], DDTS[redo],
                                    DDEL[redo], V[redo], r0s[redo], d0[redo], exc_r, cfg,
-                                   k_sigma=cfg.k_sigma * np.sqrt(f_prior[redo]))
+                                   k_sigma=k_used[redo])
         x[redo] = x_r
         good[redo] = (np.all(np.isfinite(x_r), axis=1) & (sol_r.used.sum(axis=1) >= 4)
                       & ~sol_r.failed)
