@@ -36,18 +36,24 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import itertools
+import math
 import os
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from _common import machine, write_section
 
 from mavpost.formats.registry import open_log
+from mavpost.geo.frames import C_ne, lla_from_ecef
 from mavpost.geo.wgs84 import C_MPS
 from mavpost.gnss.config import GnssModelConfig
+from mavpost.gnss.corrected import code_sigma_m, tdcp_sigma_m
 from mavpost.gnss.ephemeris import select_ephemeris
-from mavpost.gnss.spp import spp_log
+from mavpost.gnss.spp import SppResult, spp_log
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("MAVPOST_SHARED_DATA", ROOT.parent / "shared" / "data"))
@@ -83,7 +89,65 @@ def measured_delays(obs: pd.DataFrame, eph: pd.DataFrame) -> pd.DataFrame:
     return out[n_arc >= 20]
 
 
-def station(files: list[Path]) -> dict[str, float]:
+TRUTH = {"NYA1 2024-05-03": np.array([1202433.7713, 252632.3291, 6237772.6456]),
+         "ESBC 2020-06-25": np.array([3582105.2910, 532589.7313, 5232754.8054])}
+"""Station coordinates (IGS SINEX; RINEX header), as in bench_gnss_sigma.py."""
+EL_BINS_DEG = (10, 15, 20, 30, 40, 50, 60, 90)
+
+
+def code_error_by_elevation(pos: SppResult, m: pd.DataFrame, eps: np.ndarray,
+                            truth: np.ndarray) -> list[tuple[float, float]]:
+    """Per elevation bin: std of the non-ionosphere code error at the known position
+    and the model's code σ without its ionosphere and troposphere terms (RMS), m.
+
+    The post-fit residual moved to the true position, v + h·(x̂ − x), plus the
+    Klobuchar model's measured error ε leaves code noise, multipath, orbit/clock and the
+    receiver clock; the weighted epoch mean removes the clock."""
+    lat, lon, _ = lla_from_ecef(truth)
+    err = (C_ne(lat, lon) @ (pos.r_e_m - truth).T).T
+    k = np.searchsorted(pos.t_gps_s, m["t_gps_s"].to_numpy())
+    el, az = m["el_rad"].to_numpy(), m["az_rad"].to_numpy()
+    h = np.column_stack([-np.cos(el) * np.cos(az), -np.cos(el) * np.sin(az), np.sin(el)])
+    u = m["resid_m"].to_numpy() + np.einsum("ij,ij->i", h, err[k]) + eps
+    w = 1.0 / m["sigma_m"].to_numpy() ** 2
+    t = m["t_gps_s"]
+    u = u - (pd.Series(u * w).groupby(t.to_numpy()).transform("sum")
+             / pd.Series(w).groupby(t.to_numpy()).transform("sum")).to_numpy()
+    model = GnssModelConfig()
+    sig = code_sigma_m(replace(model, iono_frac=0.0, tropo_frac=0.0), el, orbit_m=model.sisre("G"))
+    eld = np.degrees(el)
+    out = []
+    for lo, hi in itertools.pairwise(EL_BINS_DEG):
+        b = (eld >= lo) & (eld < hi)
+        out.append((float(u[b].std()) if b.sum() > 100 else math.nan,
+                    float(np.sqrt(np.mean(sig[b] ** 2))) if b.sum() > 100 else math.nan))
+    return out
+
+
+def velocity_of_the_change(m: pd.DataFrame) -> np.ndarray:
+    """(3,) RMS N/E/D of the 30-s interval velocity error the change of the Klobuchar
+    model's error alone causes, m/s (TDCP's a-priori weights, per epoch pair)."""
+    m = m.sort_values(["arc", "t_gps_s"])
+    de = -m.groupby("arc")["eps"].diff().to_numpy()
+    dt = m.groupby("arc")["t_gps_s"].diff().to_numpy()
+    ok = (dt > 25.0) & (dt < 35.0)
+    el, az = m["el_rad"].to_numpy()[ok], m["az_rad"].to_numpy()[ok]
+    h = np.column_stack([-np.cos(el) * np.cos(az), -np.cos(el) * np.sin(az), np.sin(el),
+                         np.ones(el.size)])
+    cfg = GnssModelConfig()
+    w = 1.0 / tdcp_sigma_m(cfg, el, el, dt[ok]) ** 2
+    de, dt = de[ok], dt[ok]
+    v = []
+    for idx in pd.Series(m["t_gps_s"].to_numpy()[ok]).groupby(
+            m["t_gps_s"].to_numpy()[ok]).indices.values():
+        if idx.size < 6:
+            continue
+        k = np.linalg.solve(h[idx].T @ (w[idx, None] * h[idx]), h[idx].T * w[idx])
+        v.append(k[:3] @ de[idx] / dt[idx].mean())
+    return np.asarray(np.sqrt(np.mean(np.asarray(v) ** 2, axis=0)))
+
+
+def station(files: list[Path], truth: np.ndarray) -> dict[str, Any]:
     log = open_log(files)
     assert log.gnss_obs is not None and log.ephemeris is not None
     pos = spp_log(log)
@@ -91,6 +155,7 @@ def station(files: list[Path]) -> dict[str, float]:
     m = r.merge(measured_delays(log.gnss_obs, log.ephemeris), on=["t_gps_s", "sat"])
     eps = m["iono_m"] - m["i_true_m"]
     eps = (eps - eps.groupby(m["sat"]).transform("mean")).to_numpy()
+    by_el = code_error_by_elevation(pos, m, eps, truth)
     el, az = m["el_rad"].to_numpy(), m["az_rad"].to_numpy()
     h = np.column_stack([-np.cos(el) * np.cos(az), -np.cos(el) * np.sin(az), np.sin(el),
                          np.ones(el.size)])  # ∂ρ/∂(north, east, down, clock)
@@ -128,6 +193,7 @@ def station(files: list[Path]) -> dict[str, float]:
     num = (d["de_c"] * d["dk_c"]).groupby(d["t"]).transform("sum")
     den = (d["dk_c"] ** 2).groupby(d["t"]).transform("sum")
     explained = float(((num / den * d["dk_c"]) ** 2).sum() / (d["de_c"] ** 2).sum())
+    v_change = velocity_of_the_change(m)
     return {"rows": float(len(eps)), "pos_std_n": pe[:, 0].std(), "pos_std_e": pe[:, 1].std(),
             "pos_std_d": pe[:, 2].std(), "share_d": float(share[2]),
             "model_rms_d": float(np.sqrt(np.mean(pm[:, 2] ** 2))),
@@ -135,14 +201,14 @@ def station(files: list[Path]) -> dict[str, float]:
             "h_at_0": float(h_model[0]), "h_at_1": float(h_model[-1]),
             "d30_rms_mm": 1e3 * float(np.sqrt(np.mean(d["de"] ** 2))),
             "rate_zenith_mmps": 1e3 * float(np.sqrt(np.mean((d["de"] * d["sin"] / d["dt"]) ** 2))),
-            "common_share": explained}
+            "common_share": explained, "by_el": by_el, "v_change": v_change}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--write", action="store_true", help="update benchmarks/RESULTS.md")
     args = ap.parse_args()
-    res = {name: station(files) for name, files in STATIONS.items()}
+    res = {name: station(files, TRUTH[name]) for name, files in STATIONS.items()}
     lines = ["<!-- gnss-iono:start -->",
              "## Broadcast ionosphere error measured with L1/L2 (`benchmarks/bench_gnss_iono.py`)",
              "", f"Machine: {machine()}.  ",
@@ -171,6 +237,21 @@ def main() -> None:
     for name, r in res.items():
         lines.append(f"| {name} | {r['h_meas']:.2f} m | {r['h_at_0']:.2f} / {r['h_at_1']:.2f} m "
                      f"| {r['common']:.2f} | {r['d_at_common']:.2f} m ({r['pos_std_d']:.2f} m) |")
+    lines += ["", "Code error other than the ionosphere at the known position (post-fit "
+              "residual moved to the true position, plus the measured Klobuchar error, "
+              "epoch mean removed), std per elevation bin, against the default model's code "
+              "σ without its atmosphere terms (0.3 + 0.3/sin el with SISRE 0.6), m:", "",
+              "| station | " + " | ".join(f"{lo}–{hi}°" for lo, hi in
+                                         itertools.pairwise(EL_BINS_DEG))
+              + " |", "|---|" + "---|" * (len(EL_BINS_DEG) - 1)]
+    for name, r in res.items():
+        lines.append(f"| {name} | " + " | ".join(
+            "–" if not np.isfinite(a) else f"{a:.2f} ({b:.2f})"
+            for a, b in r["by_el"]) + " |")
+    lines += ["", "Interval velocity error the 30-s change of the Klobuchar model's error "
+              "alone causes (TDCP's a-priori weights), RMS N / E / D: " + "; ".join(
+                  f"{name} " + " / ".join(f"{1e3 * x:.2f}" for x in r["v_change"])
+                  + " mm/s" for name, r in res.items()) + "."]
     lines.append("<!-- gnss-iono:end -->")
     text = "\n".join(lines)
     print(text)
