@@ -67,8 +67,9 @@ Causes, each measured (fourth session):
   / 2.12 mm/s (ESBC: 0.13 / 0.09 / 0.22).  The a-posteriori factor took σ̂₀² ≈ 2 from the
   residuals, but the residual test ran on the a-priori σ: at 4σ a-priori (2.8σ real) it
   rejected good rows in 10 % of the intervals, which biased σ̂₀² low.  The test now runs
-  against the neighbours' σ̂₀ (Pope's τ-test, repeated until it and the factor agree); the
-  rows it still rejects are half- and whole-cycle slips (89–186 mm).
+  against the neighbours' σ̂₀ (Pope's τ-test, repeated until it and the factor agree):
+  NYA1's TDCP exclusions fall from 956 to 130, ESBC's from 290 to 71
+  (`bench_gnss_velocity.py`); the static TDCP RMS stays within 3 mm/s.
 - **NYA1 SPP down (0.58) is not reachable with a station-independent model.**  The vertical
   σ is two thirds white code noise and SISRE (table above); per row, the non-ionosphere
   code error at NYA1's known position (L1/L2 ionosphere removed; `bench_gnss_iono.py`
