@@ -65,11 +65,12 @@ Causes, each measured (fourth session):
 - **NYA1 epoch velocity east (was 1.36):** the L1/L2 ionosphere's 30-s change alone moves
   the interval velocities by 0.55 / 0.47 / 1.64 mm/s N/E/D, nearly all of NYA1's 0.65 / 0.58
   / 2.12 mm/s (ESBC: 0.13 / 0.09 / 0.22).  The a-posteriori factor took σ̂₀² ≈ 2 from the
-  residuals, but the residual test ran on the a-priori σ: at 4σ a-priori (2.8σ real) it
-  rejected good rows in 10 % of the intervals, which biased σ̂₀² low.  The test now runs
-  against the neighbours' σ̂₀ (Pope's τ-test, repeated until it and the factor agree):
-  NYA1's TDCP exclusions fall from 956 to 130, ESBC's from 290 to 71
-  (`bench_gnss_velocity.py`); the static TDCP RMS stays within 3 mm/s.
+  residuals, but of what the residual test left, and the test ran on the a-priori σ: at 4σ
+  a-priori (2.8σ real) it rejected rows in 10 % of the intervals, and the factor of the
+  rest was biased low.  The factor now comes from those intervals tested again against
+  the neighbours' σ̂₀ (Pope's τ-test, repeated until it and the factor agree); the
+  solutions keep the a-priori test (slips are caught as before, the static TDCP RMS is
+  unchanged, `bench_gnss_velocity.py`).
 - **NYA1 SPP down (0.58) is not reachable with a station-independent model.**  The vertical
   σ is two thirds white code noise and SISRE (table above); per row, the non-ionosphere
   code error at NYA1's known position (L1/L2 ionosphere removed; `bench_gnss_iono.py`
@@ -266,8 +267,8 @@ def main() -> None:
              f"el), TDCP unmodelled change {m.phase_rate_mps:g} m/s · Δt/sin el per "
              f"satellite + {m.iono_frac} ΔI (split as in SPP) + {m.tropo_frac} ΔT common "
              "to the interval's satellites, each interval's covariance × max(1, σ̂₀²) of "
-             f"its {VelocityConfig().variance_window} neighbours and its residual test "
-             "against that σ̂₀ (τ-test); epoch velocity from the "
+             f"its {VelocityConfig().variance_window} neighbours (from residuals tested "
+             "against that σ̂₀: τ-test); epoch velocity from the "
              "two adjacent intervals, or four (fourth-order difference) on axes with a "
              "significant curvature term, with the intervals' correlations.", "",
              "| data | quantity | epochs | std(error/σ) N / E / D | RMS error N / E / D |",

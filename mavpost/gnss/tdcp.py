@@ -28,10 +28,10 @@ Both solutions are weighted least squares with the σ model of
 solve, Baarda's w-test (|v_i| / σ_{v_i}, σ_{v_i}² the diagonal of R − H N⁻¹ Hᵀ) —
 the worst observation above ``k_sigma`` is excluded while two or more redundant
 observations remain (with only one, a failed test marks the
-solution not ok).  TDCP intervals with a rejection are tested again against the
-a-posteriori σ̂₀ of their neighbours (Pope's τ-test, Pope 1976, NOAA TR NOS 65 NGS 1;
-see ``variance_window``), so the test and the covariance agree on the variance.  TDCP
-exclusions are cycle slips the other tests missed
+solution not ok).  The a-posteriori variance factor of the covariance comes from the
+residuals of the intervals with a rejection tested again against the σ̂₀ of their
+neighbours (Pope's τ-test, Pope 1976, NOAA TR NOS 65 NGS 1; see ``variance_window``),
+not from what the a-priori test left.  TDCP exclusions are cycle slips the other tests missed
 (:data:`~mavpost.gnss.slips.SlipReason.TDCP_RESIDUAL`).  Before solving, TDCP runs
 :func:`~mavpost.gnss.slips.detect_slips` (LLI, Doppler, geometry-free) unless given
 its result, and drops flagged intervals.
@@ -88,8 +88,9 @@ IntArray = npt.NDArray[np.int64]
 
 
 TAU_TEST_ROUNDS = 4
-"""Most rounds of the TDCP residual test against the a-posteriori σ̂₀ (each round
-re-solves only the intervals with a rejection whose threshold rose by > 5 %)."""
+"""Most rounds of the TDCP residual test against the a-posteriori σ̂₀ for the variance
+factor (each round re-solves only the intervals with a rejection whose threshold rose by
+more than 5 %)."""
 
 
 @dataclass(frozen=True)
@@ -510,34 +511,30 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
             if sol.H is not None and sol_alt.H is not None:
                 sol.H[c] = sol_alt.H[better]
 
-    # Pope's τ-test: the w-test on the a-priori σ rejects good observations far more
-    # often than its false-alarm rate where the data show larger errors (a disturbed
-    # ionosphere: σ̂₀² ≈ 2 on NYA1), and each good observation lost costs accuracy.
-    # Intervals with a rejection are tested again, from scratch, against the
-    # a-posteriori σ̂₀ of their neighbours (the factor the covariance takes below); the
-    # rows kept raise σ̂₀, so this repeats (a few rounds) until the test and the factor
-    # agree.
+    # The variance factor from residuals the test has not censored: where the data show
+    # larger errors than the a-priori σ (a disturbed ionosphere: σ̂₀² ≈ 2 on NYA1), the
+    # 4σ a-priori test rejects rows far more often than its false-alarm rate and the
+    # factor of what it leaves is biased low.  Intervals with a rejection are solved again
+    # against the a-posteriori σ̂₀ of their neighbours (Pope's τ-test), repeated until the
+    # test and the factor agree; their residuals give the factor.  The solutions keep the
+    # a-priori test, so a slip is caught as before.
+    omega_t, dof_t, good_t = sol.omega.copy(), sol.dof.copy(), good.copy()
+    busy = (sol.excluded.sum(axis=1) > 0) | sol.failed
     k_used = np.full(n_g, cfg.k_sigma)
     for _ in range(TAU_TEST_ROUNDS):
-        k_new = cfg.k_sigma * np.sqrt(variance_factor(sol.omega, sol.dof, good,
+        k_new = cfg.k_sigma * np.sqrt(variance_factor(omega_t, dof_t, good_t,
                                                       cfg.variance_window))
-        redo = np.flatnonzero(((sol.excluded.sum(axis=1) > 0) | sol.failed)
-                              & (k_new > 1.05 * k_used) & ok_g & ~alt)
+        redo = np.flatnonzero(busy & (k_new > 1.05 * k_used) & ok_g & ~alt)
         if redo.size == 0:
             break
         k_used[redo] = k_new[redo]
-        exc_r = np.zeros_like(V[redo])
-        x_r, sol_r = _gauss_newton(Z[redo], SG[redo], RS0[redo], RS1[redo], DDTS[redo],
-                                   DDEL[redo], V[redo], r0s[redo], d0[redo], exc_r, cfg,
-                                   k_sigma=k_used[redo])
-        x[redo] = x_r
-        good[redo] = (np.all(np.isfinite(x_r), axis=1) & (sol_r.used.sum(axis=1) >= 4)
-                      & ~sol_r.failed)
-        for name in ("ninv", "v", "used", "excluded", "dof", "omega", "failed"):
-            getattr(sol, name)[redo] = getattr(sol_r, name)
-        excluded[redo] = exc_r
-        if sol.H is not None and sol_r.H is not None:
-            sol.H[redo] = sol_r.H
+        _, sol_r = _gauss_newton(Z[redo], SG[redo], RS0[redo], RS1[redo], DDTS[redo],
+                                 DDEL[redo], V[redo], r0s[redo], d0[redo],
+                                 np.zeros_like(V[redo]), cfg, k_sigma=k_used[redo])
+        omega_t[redo], dof_t[redo] = sol_r.omega, sol_r.dof
+        good_t[redo] = (np.all(np.isfinite(sol_r.x), axis=1) & (sol_r.used.sum(axis=1) >= 4)
+                        & ~sol_r.failed)
+        busy[redo] = (sol_r.excluded.sum(axis=1) > 0) | sol_r.failed
 
     t1g = tab.t_epoch_s[gid]
     t0g = tab.t_epoch_s[ep0_g]
@@ -558,7 +555,7 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     cov = wls_covariance(sol.ninv, h_last, used_w, common) / (dt_true[:, None, None] ** 2)
     common_gain = np.stack([np.einsum("gij,gsj,gs->gi", sol.ninv, h_last, used_w * c)
                             for c in common], axis=1) / dt_true[:, None, None]
-    factor = variance_factor(sol.omega, sol.dof, good, cfg.variance_window)
+    factor = variance_factor(omega_t, dof_t, good_t & good, cfg.variance_window)
     cov *= factor[:, None, None]
     cov[~good] = np.nan
     v_n, cne = _ned(v_e, r0)

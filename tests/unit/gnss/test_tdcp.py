@@ -150,10 +150,11 @@ def test_tdcp_on_the_walk_against_the_rtk_track() -> None:
     assert np.median(speed) > 0.5  # it is a walk, not a static test
 
 
-def test_residual_test_follows_the_aposteriori_sigma() -> None:
-    # A phase σ model 3× too small: the a-priori 4σ test alone rejects good rows in
-    # most intervals; tested against the neighbours' σ̂₀ (the τ-test) the rejections
-    # and the velocity's std(error/σ) are those of the default model.
+def test_variance_factor_from_uncensored_residuals() -> None:
+    # A phase σ model 3× too small: the a-priori 4σ test rejects rows in most intervals,
+    # and the factor of what it leaves would be far too small.  The factor from the
+    # τ-tested residuals gives the velocity the std(error/σ) of the default model; the
+    # solutions (their exclusions) stay those of the a-priori test.
     obs, eph, iono = nya1(2.0)
     small = GnssModelConfig(phase_a_m=0.001, phase_b_m=0.001, phase_rate_mps=0.7e-4)
 
@@ -161,14 +162,14 @@ def test_residual_test_follows_the_aposteriori_sigma() -> None:
         res = velocity_tdcp(obs, eph, NYA1_R_E_M,
                             VelocityConfig(model=model, variance_window=window), iono=iono)
         sd = res.table()[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()
-        return int((res.n_excluded > 0).sum()), (res.v_n_mps[res.ok] / sd[res.ok]).std(axis=0)
+        return int(res.n_excluded.sum()), (res.v_n_mps[res.ok] / sd[res.ok]).std(axis=0)
 
     n_def, z_def = run(GnssModelConfig(), 21)
     n_small, z_small = run(small, 21)
-    n_apriori, _ = run(small, 0)  # window 0: no a-posteriori factor, the a-priori test
-    assert n_apriori > 100 and n_small <= 2 * n_def + 3
-    assert np.all(np.abs(z_small / z_def - 1.0) < 0.15)
-    assert np.all((z_def > 0.7) & (z_def < 1.5))
+    n_apriori, z_apriori = run(small, 0)  # window 0: the a-priori covariance
+    assert n_small == n_apriori > 3 * n_def
+    assert np.all(np.abs(z_small / z_def - 1.0) < 0.2)
+    assert np.all((z_def > 0.7) & (z_def < 1.4)) and np.all(z_apriori > 2.5)
 
 
 def test_wls_excludes_the_outlier() -> None:
