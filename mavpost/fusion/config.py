@@ -18,7 +18,7 @@ TOML keys (every key; an unknown key is an error):
   ``rate_hz``.
 ``[gnss]`` — the receiver datasheet: ``code_sigma_zenith_m``, ``phase_sigma_m``,
   ``doppler_sigma_mps``; and the GNSS model's choices: ``systems`` (text, e.g. ``"G"``),
-  ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``) and ``iono_common_share`` [0.5]:
+  ``iono`` (``"auto"``, ``"klobuchar"``, ``"none"``) and ``iono_common_share`` [0.75]:
   the share of the residual ionosphere's variance (``iono_frac`` · I)² common to the
   satellites of an epoch (:class:`~mavpost.gnss.config.GnssModelConfig`; in the
   tightly-coupled filters it is carried by the common ionosphere state, the rest by each

@@ -33,7 +33,7 @@ Klobuchar ionosphere I_s, Saastamoinen troposphere, Sagnac), still carries
   Systems*, 2nd ed., ch. 9).  It is common because
   one receiver sees one ionosphere; what is not common (the model's errors that differ
   between pierce points) is each satellite's own: the residual variance (iono_frac I_s)²
-  is split, ``gnss.iono_common_share`` [0.5] of it on α (σ_α² = share · iono_frac²),
+  is split, ``gnss.iono_common_share`` [0.75] of it on α (σ_α² = share · iono_frac²),
   the rest added to b_s.
 
 **States.**  After the filter states and the TDCP clone (:mod:`mavpost.fusion.states`)
