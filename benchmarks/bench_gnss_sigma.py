@@ -82,7 +82,11 @@ Causes, each measured (fourth session):
   noise and SISRE, `--code-scale 0.65`) gives NYA1 1.27 / 1.10 / 0.77 but ESBC 1.42 /
   1.33 / 0.91 (and the flight's SISRE would shrink too): the two receivers
   differ, and neither log gives a datasheet figure for its receiver, so the default stays
-  and NYA1's down stays out of the band.  ESBC's down sits at the band's edge (0.70).
+  and NYA1's down stays out of the band.  Even a code model fitted to both stations'
+  low-elevation errors (0.34 + 0.12/sin el, `--station-code 0.34 0.12`, not adopted: fitted
+  to these data) leaves NYA1's down at 0.69 (ESBC 1.14 / 1.09 / 0.79): NYA1's SISRE and
+  high-elevation noise are below the defaults, which only a figure for that receiver
+  (and the 2024 constellation) could say.  ESBC's down sits at the band's edge (0.70).
 """
 
 
@@ -158,10 +162,13 @@ def scaled(model: GnssModelConfig, f: float, code: bool = True) -> GnssModelConf
     return replace(model, **kw)
 
 
-def station(obs: Path, navs: list[Path], truth: np.ndarray, f: float = 1.0
-            ) -> dict[str, object]:
+def station(obs: Path, navs: list[Path], truth: np.ndarray, f: float = 1.0,
+            code_ab: tuple[float, float] | None = None) -> dict[str, object]:
     log = open_log([obs, *navs])
-    spp_cfg = SppConfig(model=scaled(GnssModelConfig(), f))
+    base = GnssModelConfig()
+    if code_ab is not None:
+        base = replace(base, code_a_m=code_ab[0], code_b_m=code_ab[1])
+    spp_cfg = SppConfig(model=scaled(base, f))
     sol = gnss_solution(log, GnssConfig(spp=spp_cfg))
     n = len(sol.table)
     e_p, s_p, e_v, s_v = _ned_errors(sol, np.tile(truth, (n, 1)), np.zeros((n, 3)))
@@ -238,17 +245,21 @@ def main() -> None:
     ap.add_argument("--flight-multipath", type=float, default=0.0,
                     help="add a code multipath σ (m, elevation-independent) to the flight's "
                          "datasheet noise (a what-if; not written)")
+    ap.add_argument("--station-code", type=float, nargs=2, metavar=("A", "B"), default=None,
+                    help="the stations' code noise a + b/sin el, m (a what-if; not written)")
     args = ap.parse_args()
     f = args.code_scale
-    if (f != 1.0 or args.flight_multipath) and args.write:
-        ap.error("--code-scale and --flight-multipath are what-ifs: not with --write")
+    ab = tuple(args.station_code) if args.station_code else None
+    if (f != 1.0 or args.flight_multipath or ab) and args.write:
+        ap.error("--code-scale, --flight-multipath and --station-code are what-ifs: not "
+                 "with --write")
     sets = {
         "NYA1 2024-05-03": station(NYA1 / "NYA100NOR_S_20241240000_01D_30S_MO.crx.gz",
                                    [NYA1 / "NYA100NOR_S_20241240000_01D_GN.rnx.gz"],
-                                   np.array([1202433.7713, 252632.3291, 6237772.6456]), f),
+                                   np.array([1202433.7713, 252632.3291, 6237772.6456]), f, ab),
         "ESBC 2020-06-25": station(ESBC / "ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
                                    [ESBC / "ESBC00DNK_R_20201770000_01D_MN.rnx.gz"],
-                                   np.array([3582105.2910, 532589.7313, 5232754.8054]), f),
+                                   np.array([3582105.2910, 532589.7313, 5232754.8054]), f, ab),
         "sample flight (4 Hz)": sample_flight(f, args.flight_multipath),
     }
     m = GnssModelConfig()
