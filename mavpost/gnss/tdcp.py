@@ -28,7 +28,10 @@ Both solutions are weighted least squares with the σ model of
 solve, Baarda's w-test (|v_i| / σ_{v_i}, σ_{v_i}² the diagonal of R − H N⁻¹ Hᵀ) —
 the worst observation above ``k_sigma`` is excluded while two or more redundant
 observations remain (with only one, a failed test marks the
-solution not ok).  TDCP exclusions are cycle slips the other tests missed
+solution not ok).  The a-posteriori variance factor of the covariance comes from the
+residuals of the intervals with a rejection tested again against the σ̂₀ of their
+neighbours (Pope's τ-test, Pope 1976, NOAA TR NOS 65 NGS 1; see ``variance_window``),
+not from what the a-priori test left.  TDCP exclusions are cycle slips the other tests missed
 (:data:`~mavpost.gnss.slips.SlipReason.TDCP_RESIDUAL`).  Before solving, TDCP runs
 :func:`~mavpost.gnss.slips.detect_slips` (LLI, Doppler, geometry-free) unless given
 its result, and drops flagged intervals.
@@ -82,6 +85,12 @@ from mavpost.log import GNSS_OBS, require_columns
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
+
+
+TAU_TEST_ROUNDS = 4
+"""Most rounds of the TDCP residual test against the a-posteriori σ̂₀ for the variance
+factor (each round re-solves only the intervals with a rejection whose threshold rose by
+more than 5 %)."""
 
 
 @dataclass(frozen=True)
@@ -275,12 +284,14 @@ class _Wls:
 
 
 def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
-         excluded: BoolArray, k_sigma: float, max_excl: int) -> _Wls:
+         excluded: BoolArray, k_sigma: float | FloatArray, max_excl: int) -> _Wls:
     """Batched weighted least squares with Baarda w-test exclusion (see module docstring).
 
-    H (K, S, P), y (K, S), sig (K, S) 1σ, valid (K, S); ``excluded`` is updated in place.
+    H (K, S, P), y (K, S), sig (K, S) 1σ, valid (K, S); ``k_sigma`` scalar or (K,);
+    ``excluded`` is updated in place.
     """
     kk, _, pp = H.shape
+    k_lim = np.broadcast_to(np.asarray(k_sigma, dtype=np.float64), (kk,))
     rows = np.arange(kk)
     n_excl = excluded.sum(axis=1)
     while True:
@@ -303,7 +314,7 @@ def _wls(H: FloatArray, y: FloatArray, sig: FloatArray, valid: BoolArray,
         wstat = np.where(used, np.abs(v) / np.sqrt(np.maximum(qv, 1e-30)), 0.0)
         dof = np.where(solvable, n_obs - pp, 0)
         worst = np.argmax(wstat, axis=1)
-        fail = (dof >= 1) & (wstat[rows, worst] > k_sigma) & solvable
+        fail = (dof >= 1) & (wstat[rows, worst] > k_lim) & solvable
         can = fail & (dof >= 2) & (n_excl < max_excl)
         if not can.any():
             break
@@ -467,6 +478,7 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
     # right) or of the code numbers only (the sampling instant did not move: the later
     # satellites are k ms earlier than the code says).  Solve such intervals both ways
     # and keep the hypothesis with more observations, then the smaller residuals.
+    alt = np.zeros(n_g, dtype=bool)
     rate = (pd.Series(dclk_tab / dt_true).rolling(11, center=True, min_periods=1).median()
             .to_numpy(dtype=np.float64))  # the local drift of the clock (it may change)
     k_ms = np.round((dclk_tab - rate * dt_true) / LIGHT_MS_M)
@@ -490,6 +502,7 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
         better = good_alt & (_score(sol_alt, good_alt) < _score(sol, good)[cand])
         if better.any():
             c = cand[better]
+            alt[c] = True
             x[c] = x_alt[better]
             good[c] = True
             for name in ("ninv", "v", "used", "excluded", "dof", "omega", "failed"):
@@ -498,24 +511,51 @@ def velocity_tdcp_table(tab: CorrectedObs, config: VelocityConfig | None = None,
             if sol.H is not None and sol_alt.H is not None:
                 sol.H[c] = sol_alt.H[better]
 
+    # The variance factor from residuals the test has not censored: where the data show
+    # larger errors than the a-priori σ (a disturbed ionosphere: σ̂₀² ≈ 2 on NYA1), the
+    # 4σ a-priori test rejects rows far more often than its false-alarm rate and the
+    # factor of what it leaves is biased low.  Intervals with a rejection are solved again
+    # against the a-posteriori σ̂₀ of their neighbours (Pope's τ-test), repeated until the
+    # test and the factor agree; their residuals give the factor.  The solutions keep the
+    # a-priori test, so a slip is caught as before.
+    omega_t, dof_t, good_t = sol.omega.copy(), sol.dof.copy(), good.copy()
+    busy = (sol.excluded.sum(axis=1) > 0) | sol.failed
+    k_used = np.full(n_g, cfg.k_sigma)
+    for _ in range(TAU_TEST_ROUNDS):
+        k_new = cfg.k_sigma * np.sqrt(variance_factor(omega_t, dof_t, good_t,
+                                                      cfg.variance_window))
+        redo = np.flatnonzero(busy & (k_new > 1.05 * k_used) & ok_g & ~alt)
+        if redo.size == 0:
+            break
+        k_used[redo] = k_new[redo]
+        _, sol_r = _gauss_newton(Z[redo], SG[redo], RS0[redo], RS1[redo], DDTS[redo],
+                                 DDEL[redo], V[redo], r0s[redo], d0[redo],
+                                 np.zeros_like(V[redo]), cfg, k_sigma=k_used[redo])
+        omega_t[redo], dof_t[redo] = sol_r.omega, sol_r.dof
+        good_t[redo] = (np.all(np.isfinite(sol_r.x), axis=1) & (sol_r.used.sum(axis=1) >= 4)
+                        & ~sol_r.failed)
+        busy[redo] = (sol_r.excluded.sum(axis=1) > 0) | sol_r.failed
+
     t1g = tab.t_epoch_s[gid]
     t0g = tab.t_epoch_s[ep0_g]
     v_e = np.where(good[:, None], x[:, :3] / dt_true[:, None], np.nan)
     drift = np.where(good, x[:, 3] / dt_true, np.nan)
     # The residual atmosphere is a share of each model (one scale error per epoch,
-    # common to the satellites, as in SPP): its change over the interval is the same
-    # share of the model's change, common to the rows — the sandwich covariance.
+    # common to the satellites, as in SPP; of the ionosphere's the part
+    # iono_common_share): its change over the interval is the same share of the
+    # model's change, common to the rows — the sandwich covariance.
     d_iono = tab.iono_m[iv.row1] - tab.iono_m[iv.row0]
     d_tropo = tab.tropo_m[iv.row1] - tab.tropo_m[iv.row0]
     mcfg = tab.config
     used_w = np.where(sol.used, 1.0 / SG ** 2, 0.0)
     common = tuple(np.where(sol.used, grid(np.nan_to_num(frac * dd)), 0.0)
-                   for frac, dd in ((mcfg.iono_frac, d_iono), (mcfg.tropo_frac, d_tropo)))
+                   for frac, dd in ((np.sqrt(mcfg.iono_common_share) * mcfg.iono_frac, d_iono),
+                                    (mcfg.tropo_frac, d_tropo)))
     h_last = sol.H if sol.H is not None else np.zeros((n_g, n_s, 4))
     cov = wls_covariance(sol.ninv, h_last, used_w, common) / (dt_true[:, None, None] ** 2)
     common_gain = np.stack([np.einsum("gij,gsj,gs->gi", sol.ninv, h_last, used_w * c)
                             for c in common], axis=1) / dt_true[:, None, None]
-    factor = variance_factor(sol.omega, sol.dof, good, cfg.variance_window)
+    factor = variance_factor(omega_t, dof_t, good_t & good, cfg.variance_window)
     cov *= factor[:, None, None]
     cov[~good] = np.nan
     v_n, cne = _ned(v_e, r0)
@@ -572,10 +612,11 @@ def _score(sol: _Wls, good: BoolArray) -> FloatArray:
 
 def _gauss_newton(Z: FloatArray, SG: FloatArray, RS0: FloatArray, RS1: FloatArray,
                   DDTS: FloatArray, DDEL: FloatArray, V: BoolArray, r0: FloatArray,
-                  d0: FloatArray, excluded: BoolArray, cfg: VelocityConfig
-                  ) -> tuple[FloatArray, _Wls]:
+                  d0: FloatArray, excluded: BoolArray, cfg: VelocityConfig,
+                  k_sigma: FloatArray | None = None) -> tuple[FloatArray, _Wls]:
     """Gauss-Newton + w-test solution of (G, S) TDCP groups on the layer's model:
     unknowns the displacement d (r_a1 = r_a0 + d) and the clock change c Δδt_r.
+    ``k_sigma``: (G,) test thresholds (None: ``cfg.k_sigma``).
     Returns (G, 4) [d, cΔδt_r] (NaN where unsolvable) and the last WLS step."""
     n_g, n_s = Z.shape
     d = d0.copy()
@@ -593,7 +634,8 @@ def _gauss_newton(Z: FloatArray, SG: FloatArray, RS0: FloatArray, RS1: FloatArra
                                    DDEL.reshape(-1))
         H[..., :3] = g1.reshape(n_g, n_s, 3)
         y = Z - z_hat.reshape(n_g, n_s)
-        sol = _wls(H, np.where(V, y, 0.0), SG, V, excluded, cfg.k_sigma, cfg.max_exclusions)
+        sol = _wls(H, np.where(V, y, 0.0), SG, V, excluded,
+                   cfg.k_sigma if k_sigma is None else k_sigma, cfg.max_exclusions)
         step = np.nan_to_num(sol.x[:, :3])
         d = d + step
         b = b + np.nan_to_num(sol.x[:, 3])

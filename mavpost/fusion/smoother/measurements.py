@@ -67,13 +67,6 @@ from mavpost.gnss.windup import C_BA_UP, windup_cycles
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-IONO_COMMON_SHARE = 0.5
-"""Share of the residual-ionosphere variance (the GNSS layer's ``iono_frac`` · I) that is
-one error of the epoch's model, common to its satellites (a scale error of the broadcast
-model's vertical delay); the rest is each satellite's own (the delay's spatial
-structure across the pierce points).  The forward filter's split of the same error
-(its ``iono_common_share``, 0.5): one model for both estimators."""
-
 
 @dataclass(frozen=True, eq=False)
 class LocalFrame:
@@ -123,7 +116,7 @@ class PseudorangeRows:
         bias_id: (N,) index of the (satellite, block) range bias (−1: none).
         el_rad: (N,) elevation at the seed position.
         common_m: (N, 2) the parts of the slow error common to the satellites of an
-            epoch (the share :data:`IONO_COMMON_SHARE` of the GNSS layer's residual
+            epoch (the share ``iono_common_share`` of the GNSS layer's residual
             ionosphere ``iono_frac`` · I, and its troposphere ``tropo_frac`` · T, each
             one error of the epoch's model; the rest of ``bias_sigma_m`` is independent
             per satellite); None: none.
@@ -257,7 +250,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
               model: GnssModelConfig, block_s: float = 60.0,
               t_epochs: FloatArray | None = None, multipath_sigma_m: float = 0.0,
               multipath_tau_s: float = 30.0, multipath_from_log: bool = False,
-              iono_common_share: float = IONO_COMMON_SHARE, iono_scale: bool = False
+              iono_common_share: float | None = None, iono_scale: bool = False
               ) -> GnssRows:
     """Pseudorange and TDCP rows of an observation table, from the GNSS layer.
 
@@ -281,7 +274,7 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
             (:func:`mavpost.fusion.rangebias.multipath_from_log`), ``multipath_sigma_m``
             where the log has too few long tracks.
         iono_common_share: share of the residual ionosphere's variance common to an
-            epoch's satellites (the filter's ``iono_common_share``).
+            epoch's satellites; None takes the GNSS model's ``iono_common_share``.
         iono_scale: with range biases (``block_s`` > 0), that common share is one scale
             α of the broadcast delay for the whole graph, as in the forward filter
             (:mod:`mavpost.fusion.rangebias`), and the biases' prior holds the rest.
@@ -331,6 +324,8 @@ def gnss_rows(obs: pd.DataFrame, eph: pd.DataFrame | None, iono: Mapping[str, ob
             sig_mp, mp_source = est, "log (code minus carrier)"
     sig_mp_eq = multipath_equivalent_sigma_m(grid[ep], sat, sig_mp, multipath_tau_s)
     sig_kernel = np.sqrt(sig_w**2 + sig_mp**2)
+    if iono_common_share is None:
+        iono_common_share = cfg.iono_common_share
     iono_i = np.nan_to_num(tab.iono_m[i])
     common_iono = math.sqrt(iono_common_share) * cfg.iono_frac * iono_i
     with_alpha = bool(iono_scale and block_s > 0.0 and iono_common_share > 0.0

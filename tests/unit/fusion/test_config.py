@@ -9,6 +9,7 @@ import pytest
 
 from mavpost.errors import ConfigError
 from mavpost.fusion.config import load_config
+from mavpost.gnss.config import GnssModelConfig
 
 SPECS = {"imu.gyro_noise_dps_rthz": 0.1, "imu.acc_noise_ug_rthz": 150.0,
          "imu.gyro_bias_dps": 0.2, "imu.acc_bias_mg": 20.0, "imu.gyro_gm_sigma_dps": 0.01,
@@ -59,7 +60,8 @@ def test_missing_datasheet_figures_are_named() -> None:
 def test_range_bias_keys(tmp_path: Path) -> None:
     c = load_config("tdcp20", SPECS)
     assert c.code_multipath_from_log and c.orbit_error_tau_s == 7200.0
-    assert c.iono_residual_tau_s == 1800.0 and c.iono_common_share == 0.5
+    assert c.iono_residual_tau_s == 1800.0
+    assert c.iono_common_share == c.gnss.iono_common_share == GnssModelConfig().iono_common_share
     p = tmp_path / "f.toml"
     # giving the multipath σ means using it: the log's estimate is then not taken
     p.write_text("[filter]\ncode_multipath_sigma_m = 2.0\niono_residual_tau_s = 900\n")
@@ -70,8 +72,14 @@ def test_range_bias_keys(tmp_path: Path) -> None:
     p.write_text("[filter]\ncode_multipath_from_log = 1\n")
     with pytest.raises(ConfigError, match="true or false"):
         load_config("tdcp20", SPECS, p)
-    p.write_text("[filter]\niono_common_share = 1.5\n")
+    p.write_text("[gnss]\niono_common_share = 1.5\n")
     with pytest.raises(ConfigError, match="between 0 and 1"):
+        load_config("tdcp20", SPECS, p)
+    p.write_text("[gnss]\niono_common_share = 0.25\n")
+    c = load_config("tdcp20", SPECS, p)
+    assert c.gnss.iono_common_share == 0.25 and c.iono_common_share == 0.25
+    p.write_text("[filter]\niono_common_share = 0.25\n")
+    with pytest.raises(ConfigError, match=r"move it into the \[gnss\] section"):
         load_config("tdcp20", SPECS, p)
     p.write_text("[filter]\norbit_error_tau_s = 0\n")
     with pytest.raises(ConfigError, match="positive number of seconds"):
