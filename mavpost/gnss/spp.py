@@ -274,13 +274,26 @@ class _Geom:
 
 
 def _geometry(b: _Batch, x: FloatArray, model: GnssModelConfig,
-              coeffs: Mapping[str, Sequence[float]]) -> _Geom:
-    """Elevation, azimuth and atmospheric delays (the layer's) at positions x."""
+              coeffs: Mapping[str, Sequence[float]], every_epoch: bool = True) -> _Geom:
+    """Elevation, azimuth and atmospheric delays (the layer's) at positions x.
+
+    ``every_epoch`` False: the delays are evaluated only at the estimates near the
+    Earth's surface (the others' elevation is 90°, their delays and azimuth unused)."""
     n_s = b.pr.shape[1]
     _, _, h = (np.atleast_1d(a) for a in lla_from_ecef(x))
     near = (h > -5000.0) & (h < 1.0e5)
-    el, az, iono, tropo = slant_delays(model, coeffs, x[:, None, :], b.rs - x[:, None, :],
-                                       np.repeat(b.t[:, None], n_s, 1), b.freq)
+    if every_epoch or near.all():
+        el, az, iono, tropo = slant_delays(model, coeffs, x[:, None, :],
+                                           b.rs - x[:, None, :],
+                                           np.repeat(b.t[:, None], n_s, 1), b.freq)
+    else:
+        el, az = np.full(b.pr.shape, np.pi / 2), np.full(b.pr.shape, np.nan)
+        iono, tropo = np.zeros(b.pr.shape), np.zeros(b.pr.shape)
+        i = np.flatnonzero(near)
+        if i.size:
+            el[i], az[i], iono[i], tropo[i] = slant_delays(
+                model, coeffs, x[i, None, :], b.rs[i] - x[i, None, :],
+                np.repeat(b.t[i, None], n_s, 1), b.freq[i])
     el = np.where(near[:, None], el, np.pi / 2)
     iono = np.where(near[:, None], iono, 0.0)
     tropo = np.where(near[:, None], tropo, 0.0)
@@ -303,7 +316,7 @@ class _Lin:
 
 def _linearise(b: _Batch, x: FloatArray, clk: FloatArray, onehot: FloatArray,
                excluded: npt.NDArray[np.bool_], cfg: SppConfig,
-               coeffs: Mapping[str, Sequence[float]]) -> _Lin:
+               coeffs: Mapping[str, Sequence[float]], every_epoch: bool = True) -> _Lin:
     """Residuals, σ, design matrix and normal equations at (x, clk).
 
     The prediction and its gradient are the layer's
@@ -312,7 +325,7 @@ def _linearise(b: _Batch, x: FloatArray, clk: FloatArray, onehot: FloatArray,
     an iteration (their gradient, < 2e-3 m/m at 10°, is left out, as in RTKLIB)."""
     k = onehot.shape[-1]
     n_ep, n_s = b.pr.shape
-    geo = _geometry(b, x, cfg.model, coeffs)
+    geo = _geometry(b, x, cfg.model, coeffs, every_epoch)
     mask_rad = np.deg2rad(cfg.model.elev_mask_deg)
     used = b.valid & ~excluded & ((geo.el >= mask_rad) | ~geo.near[:, None])
     clk_row = np.einsum("esk,ek->es", onehot, clk)
@@ -344,14 +357,19 @@ def _solve(b: _Batch, x0: FloatArray, clk0: FloatArray, excluded: npt.NDArray[np
     converged = np.zeros(n_ep, dtype=bool)
     eye = np.eye(3 + k)
     for _ in range(max_iter):
-        lin = _linearise(b, x, clk, onehot, excluded, cfg, coeffs)
+        # only the epochs still iterating are linearised (a converged epoch's estimate
+        # no longer moves; each epoch's problem is its own)
+        act = np.flatnonzero(~converged)
+        whole = act.size == n_ep
+        lin = _linearise(b if whole else b.take(act), x[act], clk[act], onehot[act],
+                         excluded[act], cfg, coeffs, every_epoch=False)
         dx = np.linalg.solve(lin.nmat + 1e-9 * eye, lin.rhs[..., None])[..., 0]
         bad = ~np.all(np.isfinite(dx), axis=1)
         dx = np.where(bad[:, None], 0.0, dx)
         step = np.where(bad, np.inf, np.linalg.norm(dx[:, :3], axis=-1))
-        x = x + np.where(converged[:, None], 0.0, dx[:, :3])
-        clk = clk + np.where(converged[:, None], 0.0, dx[:, 3:])
-        converged |= (step < 1e-4) & lin.geo.near
+        x[act] += dx[:, :3]
+        clk[act] += dx[:, 3:]
+        converged[act] = (step < 1e-4) & lin.geo.near
         if converged.all():
             break
     # Residuals, weights and geometry at the final estimate.
