@@ -120,11 +120,19 @@ def _check(x: float, p: int, e10: int, half_gap_up: float, half_gap_down: float,
     return -1, n
 
 
+_P10_INT = np.array([10 ** k for k in range(19)], dtype=np.int64)
+"""10^k as integers, k = 0..18 (digit counts by comparison, not by division)."""
+_LOG10_2 = 0.30102999566398120
+_P2_OFF = 1022
+_P2 = np.ldexp(1.0, np.arange(-_P2_OFF, 1024))
+"""2^k for k = −1022..1023 (exact; a look-up is much faster than ``ldexp`` compiled)."""
+
+
 @njit(cache=True)
 def _ndigits(n: int) -> int:
+    """Decimal digits of n ≥ 0."""
     c = 1
-    while n >= 10:
-        n //= 10
+    while c < 19 and n >= _P10_INT[c]:
         c += 1
     return c
 
@@ -134,14 +142,15 @@ def _shortest(x: float, p_hi: npt.NDArray[np.float64],
               p_lo: npt.NDArray[np.float64]) -> tuple[int, int, int]:
     """(N, p, E) with x = N·10^(E−p+1) the shortest exact decimal of x > 0 (N has p
     digits); p = 0 when it must be left to Python."""
-    e10 = math.floor(math.log10(x))
+    m, ex = math.frexp(x)  # x = m·2^ex, 0.5 ≤ m < 1
+    # ⌊log10 x⌋ is ⌊(ex − 1)·log10 2⌋ or one more; the exact comparisons below decide
+    e10 = math.floor((ex - 1) * _LOG10_2)
     if x < p_hi[e10 + _KMAX] or (x == p_hi[e10 + _KMAX] and p_lo[e10 + _KMAX] > 0.0):
         e10 -= 1
     elif x > p_hi[e10 + 1 + _KMAX] or (x == p_hi[e10 + 1 + _KMAX]
                                        and p_lo[e10 + 1 + _KMAX] <= 0.0):
         e10 += 1
-    m, ex = math.frexp(x)  # x = m·2^ex, 0.5 ≤ m < 1
-    up = math.ldexp(1.0, ex - 54)  # half the gap to the next double
+    up = _P2[ex - 54 + _P2_OFF]  # half the gap to the next double, 2^(ex−54)
     down = up * 0.5 if m == 0.5 else up
     st, n = _check(x, 16, e10, up, down, p_hi, p_lo)
     if st < 0:
@@ -185,10 +194,21 @@ def _shortest(x: float, p_hi: npt.NDArray[np.float64],
 
 @njit(cache=True)
 def _put_int(buf: npt.NDArray[np.uint8], pos: int, n: int, nd: int) -> int:
-    """Write the nd decimal digits of n ≥ 0 at buf[pos:]; returns the new end."""
-    for i in range(nd - 1, -1, -1):
-        buf[pos + i] = 48 + n % 10
-        n //= 10
+    """Write the nd decimal digits of n ≥ 0 at buf[pos:] (leading zeros up to nd);
+    returns the new end."""
+    u = np.uint64(n)  # unsigned: division by a constant compiles to a multiplication
+    hundred, ten = np.uint64(100), np.uint64(10)
+    i = pos + nd
+    while i - pos >= 2:
+        q = u // hundred
+        r = u - hundred * q
+        rq = r // ten
+        buf[i - 2] = np.uint8(48 + rq)
+        buf[i - 1] = np.uint8(48 + (r - ten * rq))
+        u = q
+        i -= 2
+    if i > pos:
+        buf[pos] = np.uint8(48 + u % ten)
     return pos + nd
 
 
