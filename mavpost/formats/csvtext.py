@@ -315,10 +315,10 @@ def _join_rows(blob: npt.NDArray[np.uint8], starts: npt.NDArray[np.int64],
                ends: npt.NDArray[np.int64], pieces: npt.NDArray[np.uint8],
                piece_ends: npt.NDArray[np.int64], out: npt.NDArray[np.uint8],
                row_ends: npt.NDArray[np.int64]) -> int:
-    """Lay the cells (columns × rows, cell [j, i] = blob[starts[j, i]:ends[j, i]]) out
+    """Lay the cells (rows × columns, cell [i, j] = blob[starts[i, j]:ends[i, j]]) out
     row by row into out, piece j before cell j and piece m after the last (a CSV line:
     "", ",", ..., "\n"); row_ends[i] is where row i ends.  Returns the bytes written."""
-    m, n = starts.shape
+    n, m = starts.shape
     pos = 0
     for i in range(n):
         for j in range(m + 1):
@@ -326,7 +326,7 @@ def _join_rows(blob: npt.NDArray[np.uint8], starts: npt.NDArray[np.int64],
                 out[pos] = pieces[k]
                 pos += 1
             if j < m:
-                for k in range(starts[j, i], ends[j, i]):
+                for k in range(starts[i, j], ends[i, j]):
                     out[pos] = blob[k]
                     pos += 1
         row_ends[i] = pos
@@ -467,7 +467,9 @@ def _chunk_text(arrays: list[npt.NDArray[Any]], lo: int, hi: int, pieces: list[s
     pblob, pends = _text_cells(pieces)
     out = np.empty(int(sizes.sum()) + (hi - lo) * int(pends[-1]), np.uint8)
     row_ends = np.empty(hi - lo, np.int64)
-    used = _join_rows(blob, starts, ends, np.ascontiguousarray(pblob), pends, out, row_ends)
+    # row-major offsets: the join reads each row's cells from one cache line
+    used = _join_rows(blob, np.ascontiguousarray(starts.T), np.ascontiguousarray(ends.T),
+                      np.ascontiguousarray(pblob), pends, out, row_ends)
     return out[:used], row_ends
 
 
