@@ -7,12 +7,16 @@ Times the command a user runs, reading and writing included::
 
 each run a fresh ``python -m mavpost`` process (``--no-progress``) started in a checkout
 exported with ``git archive`` (A: ``--a``, default HEAD, i.e. the committed code; B: the
-peer, ``--peer``, default commit 3c49b2f) into ``$TMPDIR/mavpost-bench-<commit>`` and
+peer, ``--peer``, default commit dd2b661) into ``$TMPDIR/mavpost-bench-<commit>`` and
 kept there for the next invocation.  Per run: wall time, CPU time (user + system, from
 ``os.wait4``), the peak resident size, and the load average before and after (the
 machine is shared: the ratio A/B of runs taken in turn is the figure to trust, and the
 CPU seconds before the wall clock).
 
+Each export is byte-compiled (``python -m compileall``), as ``pip install`` does: with
+``PYTHONDONTWRITEBYTECODE`` set (as in some shells) Python would otherwise compile
+every mavpost module from source in every run, about 1 s that an installed mavpost
+never pays (``--no-bytecode`` measures that way).
 Compiled kernels (numba) are cached on disk, in each export's ``__pycache__``.  Before the
 timed runs each command runs once to fill its cache; when that cache was empty (a new
 export: what a fresh install's first run costs, compiling included) that run is reported.
@@ -21,7 +25,7 @@ runs ``mavpost --help`` (start-up).  The solution and measurement CSV of A and B
 compared byte for byte (the speed work must not change a number).
 
     python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--a REV]
-        [--peer REV] [--no-mcap]
+        [--peer REV] [--no-mcap] [--no-bytecode]
 
 ``--writers``: instead, in this process, the filter's result of the sample flight written
 both ways — the two CSV files by pandas ``to_csv`` (what mavpost used before) and by
@@ -151,9 +155,10 @@ def command(out: Path) -> list[str]:
             *[str(ROOT / p) for p in INPUTS], "-o", str(out), "--no-progress"]
 
 
-def export(rev: str) -> tuple[Path, str]:
+def export(rev: str, bytecode: bool = True) -> tuple[Path, str]:
     """The package tree of commit ``rev`` in ``$TMPDIR/mavpost-bench-<commit>``
-    (``git archive``; reused when there), and the short commit."""
+    (``git archive``; reused when there), byte-compiled unless ``bytecode`` is False
+    (then any bytecode there is removed), and the short commit."""
     sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", rev], check=True,
                          capture_output=True, text=True).stdout.strip()
     dest = Path(tempfile.gettempdir()) / f"mavpost-bench-{sha}"
@@ -164,6 +169,13 @@ def export(rev: str) -> tuple[Path, str]:
         subprocess.run(["tar", "-x", "-C", str(part)], input=archive, check=True)
         shutil.rmtree(dest, ignore_errors=True)
         part.rename(dest)
+    if bytecode:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(dest / "mavpost")],
+                       check=True, env={k: v for k, v in os.environ.items()
+                                        if k != "PYTHONDONTWRITEBYTECODE"})
+    else:
+        for pyc in dest.glob("mavpost/**/__pycache__/*.pyc"):
+            pyc.unlink()
     return dest, sha
 
 
@@ -195,8 +207,11 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true",
                     help="also one run of each with a new, empty compile cache")
     ap.add_argument("--a", default="HEAD", help="git revision of A (default HEAD)")
-    ap.add_argument("--peer", default="3c49b2f", help="git revision of the peer (B)")
+    ap.add_argument("--peer", default="dd2b661", help="git revision of the peer (B)")
     ap.add_argument("--no-mcap", action="store_true", help="skip the -o OUT.mcap runs")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="run the exports without byte-compiled modules (every run compiles "
+                         "mavpost's sources, as with PYTHONDONTWRITEBYTECODE set)")
     ap.add_argument("--writers", action="store_true",
                     help="only the in-process comparison of the writers (its own section)")
     args = ap.parse_args()
@@ -206,7 +221,11 @@ def main() -> None:
 
     work = Path(tempfile.mkdtemp(prefix="mavpost-bench-process-"))
     try:
-        (code_a, sha_a), (code_b, sha_b) = export(args.a), export(args.peer)
+        bytecode = not args.no_bytecode
+        if not bytecode:  # the runs must not write the bytecode either
+            os.environ["PYTHONDONTWRITEBYTECODE"] = "1"
+        (code_a, sha_a), (code_b, sha_b) = (export(args.a, bytecode),
+                                            export(args.peer, bytecode))
         a_name, peer_name = f"commit {sha_a}", f"commit {sha_b}"
         codes = (("A", code_a), ("B", code_b))
         kinds = ["csv"] if args.no_mcap else ["csv", "mcap"]
@@ -243,9 +262,12 @@ def main() -> None:
              f"Command timed: `{cmd}` (default filter tdcp20, reading and writing included; "
              f"also with `-o OUT.mcap`), each run a fresh process.  A = {a_name} (this "
              f"branch), B = the peer, {peer_name}; runs in turn A B A B, each checkout "
-             "with its own compile cache.  ",
+             "with its own compile cache, "
+             + ("byte-compiled as an installed package is.  " if not args.no_bytecode else
+                "NOT byte-compiled (every run compiles the modules' sources).  "),
              f"Re-run: `python benchmarks/bench_process_log.py --write --runs {args.runs}"
-             f"{' --cold' if args.cold else ''}{' --no-mcap' if args.no_mcap else ''}`.", "",
+             f"{' --cold' if args.cold else ''}{' --no-mcap' if args.no_mcap else ''}"
+             f"{' --no-bytecode' if args.no_bytecode else ''}`.", "",
              "| run | wall s median (min–max) | CPU s median (min–max) | peak MiB | "
              "load average |", "|---|---|---|---|---|"]
     for (who, what), r in sorted(cold.items()):
