@@ -605,9 +605,15 @@ def _antenna_axes(Cne: FloatArray, Cnb: FloatArray) -> FloatArray:
 
 def _windup_inputs(tab: Any, iv: Any) -> FloatArray:
     """(T, 13) per TDCP row: λ, then x̂_s, ŷ_s of the satellite at the earlier and the
-    later epoch (:func:`mavpost.gnss.windup.satellite_axes`, nominal yaw steering)."""
+    later epoch (:func:`mavpost.gnss.windup.satellite_axes`, nominal yaw steering): the
+    rows' own axes (the layer computes them with the rows), else computed here."""
     out = np.zeros((iv.z_m.size, 13))
     if iv.z_m.size == 0:
+        return out
+    if iv.x_s0_e.shape[0] == iv.z_m.size and iv.lam_m.size == iv.z_m.size:
+        out[:, 0] = iv.lam_m
+        out[:, 1:4], out[:, 4:7] = iv.x_s0_e, iv.y_s0_e
+        out[:, 7:10], out[:, 10:13] = iv.x_s1_e, iv.y_s1_e
         return out
     out[:, 0] = tab.lam_m[iv.row1]
     out[:, 1:4], out[:, 4:7] = satellite_axes(iv.r_s0_e_m, sun_position_e(tab.t_rx_s[iv.row0]))
