@@ -175,19 +175,96 @@ class _Gnss:
     drift_mps: FloatArray
 
 
-def _gnss_init(log: FlightLog, cfg: FilterConfig) -> tuple[_Gnss, Any]:
+VELOCITY_SPAN_S = 120.0
+"""First span of the log, s from its first epoch, whose GNSS velocities the alignment is
+tried with (doubled until the alignment's epochs lie inside it, see :func:`_gnss_init`)."""
+VELOCITY_MARGIN_EPOCHS = 25
+"""Epochs this close to the end of a span (to its last SPP position) are not taken from
+it: their velocities need observations and positions after them (the slip and variance
+tests' windows of 21 intervals centred on each, the velocity of an epoch from the two
+intervals after it)."""
+
+
+def _gnss_spp(log: FlightLog, cfg: FilterConfig) -> Any:
+    """The SPP solution of every epoch of the log (positions and clock for the GNSS
+    table and the alignment)."""
+    return spp_log(log, SppConfig(model=model_config(cfg)))
+
+
+def _gnss_init(log: FlightLog, cfg: FilterConfig, pos: Any, t_start: float,
+               t_loop: FloatArray, windows: Sequence[tuple[float, float]]) -> _Gnss:
+    """GNSS positions, velocities and clock for the alignment and the heading.
+
+    The alignment needs the GNSS velocity only up to the epoch where the heading is
+    found: the first GNSS speed above 0.5 m/s (start of motion) and the first above
+    ``heading_speed_mps`` with a position, outside the outage ``windows`` and at a filter
+    epoch (``t_loop``) after the IMU start ``t_start``.  Each epoch's TDCP velocity is
+    the same from any span of the log that holds it with a few epochs after it, so the
+    velocities are computed over the first :data:`VELOCITY_SPAN_S` of the log, the span
+    doubled until it holds those epochs (and 1 s after them) with
+    :data:`VELOCITY_MARGIN_EPOCHS` to spare, up to the whole log; the velocities of the
+    epochs after them are NaN (nothing reads them).
+    """
     scfg = SppConfig(model=model_config(cfg))
-    pos = spp_log(log, scfg)
     vcfg = GnssConfig(spp=scfg).velocity_config()
     assert log.gnss_obs is not None
-    try:
-        vel = velocity_tdcp(log.gnss_obs, log.ephemeris, pos.r_e_m, vcfg, iono=log.iono,
-                            t_pos_gps_s=pos.t_gps_s)
-        v_n, _, drift, _ = velocity_at_epochs(vel, pos.t_gps_s)
-    except DataError:
-        v_n = np.full((pos.t_gps_s.size, 3), np.nan)
-        drift = np.full(pos.t_gps_s.size, np.nan)
-    return _Gnss(pos.t_gps_s, pos.r_e_m, v_n, pos.clk_s[:, 0] * C_MPS, drift), pos
+    t = pos.t_gps_s
+    n_ep = t.size
+    v_n = np.full((n_ep, 3), np.nan)
+    drift = np.full(n_ep, np.nan)
+    okp = np.all(np.isfinite(pos.r_e_m), axis=1)
+    t_obs = log.gnss_obs["t_gps_s"].to_numpy(np.float64)
+    span = VELOCITY_SPAN_S
+    while True:
+        whole = n_ep == 0 or t[0] + span >= t[-1]
+        k = n_ep if whole else int(np.searchsorted(t, t[0] + span, side="left"))
+        obs = log.gnss_obs if whole else log.gnss_obs[t_obs < t[0] + span]
+        try:
+            vel = velocity_tdcp(obs, log.ephemeris, pos.r_e_m[:k], vcfg, iono=log.iono,
+                                t_pos_gps_s=t[:k])
+            v_n[:k], _, drift[:k], _ = velocity_at_epochs(vel, t[:k])
+        except DataError:
+            v_n[:k], drift[:k] = np.nan, np.nan
+        if whole:
+            break
+        keep = _alignment_span(t[:k], v_n[:k], okp[:k], cfg.heading_speed_mps, t_start,
+                               t_loop, windows)
+        v_n[keep:], drift[keep:] = np.nan, np.nan
+        if keep:
+            break
+        span *= 2.0
+    return _Gnss(t, pos.r_e_m, v_n, pos.clk_s[:, 0] * C_MPS, drift)
+
+
+def _alignment_span(t: FloatArray, v_n: FloatArray, okp: npt.NDArray[np.bool_],
+                    heading_speed: float, t_start: float, t_loop: FloatArray,
+                    windows: Sequence[tuple[float, float]]) -> int:
+    """How many of the epochs ``t`` (the first of the log, velocities ``v_n``) the
+    alignment reads: up to 1 s after the start of motion and after the heading epoch
+    (see :func:`_gnss_init`); 0 when those are not all at least
+    :data:`VELOCITY_MARGIN_EPOCHS` before the last SPP position among them."""
+    fin = np.flatnonzero(okp)
+    if fin.size == 0 or fin[-1] < VELOCITY_MARGIN_EPOCHS:
+        return 0
+    t_end = float(t[fin[-1] - VELOCITY_MARGIN_EPOCHS])
+    speed = np.hypot(v_n[:, 0], v_n[:, 1])
+    moving = np.flatnonzero(speed > 0.5)
+    if moving.size == 0 or float(t[moving[0]]) + 1.0 > t_end:
+        return 0
+    for k in np.flatnonzero((speed > heading_speed) & okp).tolist():
+        tk = float(t[k])
+        t_need = max(tk, float(t[moving[0]])) + 1.0
+        if t_need > t_end:
+            return 0
+        j = int(np.searchsorted(t_loop, tk))
+        near = [i for i in (j - 1, j) if 0 <= i < t_loop.size
+                and abs(float(t_loop[i]) - tk) < 1e-3]
+        if not near or tk <= t_start:
+            return 0  # not a filter epoch: leave it to the whole log
+        te = float(t_loop[near[0]])
+        if not any(a <= te < b for a, b in windows):
+            return int(np.searchsorted(t, t_need, side="right"))
+    return 0
 
 
 def run_filter(log: FlightLog, config: FilterConfig,
@@ -221,12 +298,13 @@ def run_filter(log: FlightLog, config: FilterConfig,
     f_imu = np.ascontiguousarray(imu[IMU_ACC].to_numpy(np.float64))
     lever = np.asarray(log.meta.lever_arm_ba_b_m if log.meta.lever_arm_ba_b_m is not None
                        else (0.0, 0.0, 0.0), dtype=np.float64)
-    gi, spp_res = _gnss_init(log, config)
+    spp_res = _gnss_spp(log, config)
     gn = prepare_gnss(log, spp_res, config)
     tab = gn.table
     t_ep_all = tab.t_epoch_s
     t0_log = min(float(t_imu[0]), float(t_ep_all[0]))
     out_windows = [(t0_log + a, t0_log + a + d) for a, d in outages]
+    gi = _gnss_init(log, config, spp_res, float(t_imu[0]), t_ep_all, out_windows)
     temp_rate = heating_rate_degc_per_s(log, config)
     qd, sig_sens0 = process_noise(config, layout, temp_rate, float(t_imu[-1] - t_imu[0]))
     rows_f, cols_f = em.sparsity(layout)
