@@ -39,7 +39,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from fractions import Fraction
 from pathlib import Path
 from typing import IO, Any
 
@@ -58,14 +57,23 @@ _CHUNK_ROWS = 8192
 
 
 def _pow10_table() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """10^k = hi[k + _KMAX] + lo[k + _KMAX] in double-double, for |k| ≤ _KMAX."""
+    """10^k = hi[k + _KMAX] + lo[k + _KMAX] in double-double, for |k| ≤ _KMAX.
+
+    Exact integer arithmetic (Python's int division rounds correctly): for k ≥ 0,
+    hi = 10^k rounded and lo = 10^k − hi; for k < 0, hi = 1/10^j rounded (j = −k) and
+    lo = (1 − hi·10^j)/10^j with hi = m/2^s as an exact fraction."""
     hi = np.empty(2 * _KMAX + 1)
     lo = np.empty(2 * _KMAX + 1)
     for k in range(-_KMAX, _KMAX + 1):
-        exact = Fraction(10) ** k
-        h = float(exact)  # correctly rounded
-        hi[k + _KMAX] = h
-        lo[k + _KMAX] = float(exact - Fraction(h))
+        if k >= 0:
+            p = 10 ** k
+            h = float(p)
+            hi[k + _KMAX], lo[k + _KMAX] = h, float(p - int(h))
+        else:
+            q = 10 ** -k
+            h = 1 / q
+            m, s = h.as_integer_ratio()  # h = m / s exactly, s a power of two
+            hi[k + _KMAX], lo[k + _KMAX] = h, (s - m * q) / (s * q)
     return hi, lo
 
 
