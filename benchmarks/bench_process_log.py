@@ -27,6 +27,12 @@ compared byte for byte (the speed work must not change a number).
     python benchmarks/bench_process_log.py [--write] [--runs 3] [--cold] [--a REV]
         [--peer REV] [--no-mcap] [--no-bytecode]
 
+``--phases``: instead, where the time of the command goes: the driver
+``benchmarks/_process_log_phases.py`` runs the command in a fresh process of A and of B
+in turn (``--runs`` each) and times its phases (start-up and imports, compiled-code
+start-up, each reader, the filter's SPP, GNSS velocity, GNSS table and compiled epoch
+loop, the writing); medians of CPU and wall seconds (its own section).
+
 ``--writers``: instead, in this process, the filter's result of the sample flight written
 both ways — the two CSV files by pandas ``to_csv`` (what mavpost used before) and by
 :mod:`mavpost.formats.csvtext`, best of 3 each in turn, CPU seconds, bytes compared —
@@ -52,6 +58,62 @@ ROOT = Path(__file__).resolve().parents[1]
 INPUTS = ["sample_data/flight.mcap", "sample_data/flight.obs", "sample_data/flight.nav"]
 START, END = "<!-- process-log-speed:start -->", "<!-- process-log-speed:end -->"
 W_START, W_END = "<!-- process-log-writers:start -->", "<!-- process-log-writers:end -->"
+P_START, P_END = "<!-- process-log-phases:start -->", "<!-- process-log-phases:end -->"
+
+
+def phases(a: str, peer: str, runs: int, write: bool) -> None:
+    """The phases of the command in A and B (fresh processes in turn), as a table."""
+    import json
+
+    work = Path(tempfile.mkdtemp(prefix="mavpost-bench-phases-"))
+    driver = ROOT / "benchmarks" / "_process_log_phases.py"
+    got: dict[str, list[dict[str, list[float]]]] = {"A": [], "B": []}
+    loads: list[float] = []
+    try:
+        (code_a, sha_a), (code_b, sha_b) = export(a), export(peer)
+        for code in (code_a, code_b):  # fill the compile caches
+            run([sys.executable, str(driver), str(work / "x.csv"), *[str(ROOT / p)
+                                                                    for p in INPUTS]], code)
+        for _ in range(runs):
+            for who, code in (("A", code_a), ("B", code_b)):
+                env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+                env["PYTHONPATH"] = str(code)
+                loads.append(os.getloadavg()[0])
+                out = subprocess.run([sys.executable, str(driver), str(work / f"{who}.csv"),
+                                      *[str(ROOT / p) for p in INPUTS]], cwd=code, env=env,
+                                     check=True, capture_output=True, text=True).stdout
+                got[who].append(json.loads(out.strip().splitlines()[-1]))
+                loads.append(os.getloadavg()[0])
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    names = list(got["A"][0])
+    names += [n for n in got["B"][0] if n not in names]
+
+    def med(who: str, name: str, i: int) -> str:
+        xs = [r[name][i] for r in got[who] if name in r]
+        return f"{median(xs):.2f}" if xs else "—"
+
+    lines = [P_START, "## Where the time of `process log` goes "
+             "(`benchmarks/bench_process_log.py --phases`)", "",
+             f"Machine: {machine()}; load average {min(loads):.1f}–{max(loads):.1f} during "
+             "the runs.  ",
+             f"One `mavpost process log` of the sample flight (`-o OUT.csv`) in a fresh "
+             f"process, A = commit {sha_a}, B = commit {sha_b}, {runs} runs each in turn, "
+             "medians.  The phases are the library functions the command calls "
+             "(`benchmarks/_process_log_phases.py`); the totals of reading and of "
+             "the filter hold the lines above them.  Under load the wall seconds stretch; "
+             "the CPU seconds are the figure to read.  ",
+             f"Re-run: `python benchmarks/bench_process_log.py --phases --runs {runs} "
+             "--write`.", "",
+             "| phase | A CPU s | B CPU s | A wall s | B wall s |", "|---|---|---|---|---|"]
+    for name in names:
+        lines.append(f"| {name} | {med('A', name, 1)} | {med('B', name, 1)} | "
+                     f"{med('A', name, 0)} | {med('B', name, 0)} |")
+    lines.append(P_END)
+    text = "\n".join(lines)
+    print(text)
+    if write:
+        write_section(P_START, P_END, text)
 
 
 def writers(write: bool) -> None:
@@ -214,9 +276,14 @@ def main() -> None:
                          "mavpost's sources, as with PYTHONDONTWRITEBYTECODE set)")
     ap.add_argument("--writers", action="store_true",
                     help="only the in-process comparison of the writers (its own section)")
+    ap.add_argument("--phases", action="store_true",
+                    help="only the phases of the command in A and B (its own section)")
     args = ap.parse_args()
     if args.writers:
         writers(args.write)
+        return
+    if args.phases:
+        phases(args.a, args.peer, args.runs, args.write)
         return
 
     work = Path(tempfile.mkdtemp(prefix="mavpost-bench-process-"))
