@@ -96,9 +96,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-import numpy.typing as npt
 import pandas as pd
-from numba import njit
 
 from mavpost import __version__
 from mavpost.errors import FormatError, SchemaError
@@ -846,60 +844,6 @@ class _Chan:
             [self.data[i] for i in order]
 
 
-@njit(cache=True)
-def _le(b: npt.NDArray[np.uint8], o: int, n: int) -> int:
-    """The little-endian unsigned integer of the n ≤ 7 bytes at b[o:]."""
-    v = 0
-    for i in range(n - 1, -1, -1):
-        v = (v << 8) | int(b[o + i])
-    return v
-
-
-@njit(cache=True)
-def _chunk_records(b: npt.NDArray[np.uint8]) -> tuple[
-        int, bool, npt.NDArray[np.uint8], npt.NDArray[np.int64], npt.NDArray[np.int64],
-        npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.uint64]]:
-    """The records of a decompressed chunk, in order: (count, plain, opcode, content
-    start, end, and for messages channel id, sequence, log time; the first ``count``
-    entries are set).  ``plain`` is False at the first record that is cut, too long, a
-    message shorter than its header or of no known opcode (the caller then gives up
-    the fast scan, as :func:`_scan_fast`'s walk does)."""
-    n = len(b)
-    cap = n // 9 + 1
-    ops = np.empty(cap, np.uint8)
-    starts = np.empty(cap, np.int64)
-    ends = np.empty(cap, np.int64)
-    cids = np.empty(cap, np.int64)
-    seqs = np.empty(cap, np.int64)
-    lts = np.empty(cap, np.uint64)
-    o = 0
-    k = 0
-    while o < n:
-        if o + 9 > n or b[o + 8] != 0:  # a cut header, or a length of 2^56 bytes or more
-            return k, False, ops, starts, ends, cids, seqs, lts
-        op = b[o]
-        ln = _le(b, o + 1, 7)
-        c = o + 9
-        if ln > n - c:
-            return k, False, ops, starts, ends, cids, seqs, lts
-        o = c + ln
-        cids[k] = -1
-        if op == 0x05:
-            if ln < 22:
-                return k, False, ops, starts, ends, cids, seqs, lts
-            cids[k] = _le(b, c, 2)
-            seqs[k] = _le(b, c + 2, 4)
-            lts[k] = (np.uint64(_le(b, c + 6, 4))
-                      | (np.uint64(_le(b, c + 10, 4)) << np.uint64(32)))
-        elif op > 0x0F or op == 0x00:
-            return k, False, ops, starts, ends, cids, seqs, lts
-        ops[k] = op
-        starts[k] = c
-        ends[k] = o
-        k += 1
-    return k, True, ops, starts, ends, cids, seqs, lts
-
-
 def _scan_fast(f: BinaryIO, drop: frozenset[str] = frozenset()
                ) -> tuple[dict[str, str], dict[int, _Chan]] | None:
     """The records of a complete, well-formed MCAP file, walked with ``struct`` over the
@@ -997,7 +941,7 @@ def _scan_fast(f: BinaryIO, drop: frozenset[str] = frozenset()
                     return False
                 if len(data) != size or (crc != 0 and zlib.crc32(data) != crc):
                     return False
-                if not chunk(data):
+                if not walk(data, 0, len(data), False):
                     return False
             elif op == 0x0F and top:  # DataEnd: CRC of everything before it
                 (dcrc,) = unpack("<I", b, c)
@@ -1008,46 +952,6 @@ def _scan_fast(f: BinaryIO, drop: frozenset[str] = frozenset()
             elif op > 0x0F or op == 0x00:
                 return False
         return not top
-
-    def chunk(b: bytes) -> bool:
-        """The records of a chunk as :func:`walk` reads them inside a chunk: indexed by
-        compiled code (:func:`_chunk_records`), the few that are not messages then
-        walked in order here, the messages kept by channel."""
-        k, ok, ops, starts, ends, cids, seqs, lts = _chunk_records(np.frombuffer(b, np.uint8))
-        if not ok:
-            return False
-        ops, starts, ends, cids = ops[:k], starts[:k], ends[:k], cids[:k]
-        is_msg = ops == 0x05
-        known = set(adders) | dropped
-        new_at: dict[int, int] = {}  # channel id → its record's index in this chunk
-        for j in np.flatnonzero(~is_msg).tolist():
-            op, c = int(ops[j]), int(starts[j])
-            if op == 0x02:  # a footer inside a chunk
-                return False
-            if op in (0x03, 0x04, 0x0C):  # schema, channel, metadata: one record
-                walk(b, c - 9, int(ends[j]), False)
-                if op == 0x04:
-                    (cid,) = unpack("<H", b, c)
-                    if cid not in known and (cid in adders or cid in dropped):
-                        new_at.setdefault(cid, j)
-        msg = np.flatnonzero(is_msg)
-        if msg.size == 0:
-            return True
-        mc = cids[msg]
-        ucid, first = np.unique(mc, return_index=True)
-        for cid, j0 in zip(ucid.tolist(), msg[first].tolist(), strict=True):
-            if cid not in known and new_at.get(cid, k) > j0:
-                return False  # a message of a channel not (yet) defined
-        for cid in ucid.tolist():
-            if cid in dropped:
-                continue
-            sel = msg[mc == cid]
-            ch = chans[cid]
-            ch.seq.extend(seqs[sel].tolist())
-            ch.ns.extend(lts[sel].tolist())
-            ch.data.extend([b[x:y] for x, y in zip((starts[sel] + 22).tolist(),
-                                                   ends[sel].tolist(), strict=True)])
-        return True
 
     try:
         ok = walk(buf, len(MAGIC), len(buf) - len(MAGIC), True)

@@ -3,7 +3,6 @@ and steps aside (to the library, which reports the damage) on anything irregular
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -43,25 +42,3 @@ def test_fast_walk_refuses_cut_and_damaged_files(tmp_path: Path) -> None:
         p.write_bytes(bad)
         with open(p, "rb") as f:
             assert mcap_mod._scan_fast(f) is None
-
-
-def _record(op: int, content: bytes) -> bytes:
-    return struct.pack("<BQ", op, len(content)) + content
-
-
-def test_chunk_index_reads_message_headers_and_stops_at_anything_irregular() -> None:
-    msg = struct.pack("<HIQQ", 7, 41, 1_700_000_000_123_456_789, 5) + b"payload"
-    schema = struct.pack("<H", 1) + struct.pack("<I", 3) + b"abc"
-    good = _record(0x03, schema) + _record(0x05, msg) + _record(0x05, msg[:22])
-    k, ok, ops, starts, ends, cids, seqs, lts = mcap_mod._chunk_records(
-        np.frombuffer(good, np.uint8))
-    assert ok and k == 3
-    assert ops[:3].tolist() == [0x03, 0x05, 0x05]
-    assert cids[1] == 7 and seqs[1] == 41 and int(lts[1]) == 1_700_000_000_123_456_789
-    assert good[int(starts[1]) + 22:int(ends[1])] == b"payload"
-    assert ends[2] == len(good)
-    for bad in (good[:-3],                                  # cut record
-                good + _record(0x05, msg[:21]),             # message shorter than its header
-                good + _record(0x42, b"x"),                 # no such opcode
-                good + b"\x05\x00\x00"):                    # cut header
-        assert not mcap_mod._chunk_records(np.frombuffer(bad, np.uint8))[1]
