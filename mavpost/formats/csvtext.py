@@ -39,7 +39,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from fractions import Fraction
 from pathlib import Path
 from typing import IO, Any
 
@@ -58,14 +57,23 @@ _CHUNK_ROWS = 8192
 
 
 def _pow10_table() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """10^k = hi[k + _KMAX] + lo[k + _KMAX] in double-double, for |k| ≤ _KMAX."""
+    """10^k = hi[k + _KMAX] + lo[k + _KMAX] in double-double, for |k| ≤ _KMAX.
+
+    Exact integer arithmetic (Python's int division rounds correctly): for k ≥ 0,
+    hi = 10^k rounded and lo = 10^k − hi; for k < 0, hi = 1/10^j rounded (j = −k) and
+    lo = (1 − hi·10^j)/10^j with hi = m/2^s as an exact fraction."""
     hi = np.empty(2 * _KMAX + 1)
     lo = np.empty(2 * _KMAX + 1)
     for k in range(-_KMAX, _KMAX + 1):
-        exact = Fraction(10) ** k
-        h = float(exact)  # correctly rounded
-        hi[k + _KMAX] = h
-        lo[k + _KMAX] = float(exact - Fraction(h))
+        if k >= 0:
+            p = 10 ** k
+            h = float(p)
+            hi[k + _KMAX], lo[k + _KMAX] = h, float(p - int(h))
+        else:
+            q = 10 ** -k
+            h = 1 / q
+            m, s = h.as_integer_ratio()  # h = m / s exactly, s a power of two
+            hi[k + _KMAX], lo[k + _KMAX] = h, (s - m * q) / (s * q)
     return hi, lo
 
 
@@ -120,11 +128,19 @@ def _check(x: float, p: int, e10: int, half_gap_up: float, half_gap_down: float,
     return -1, n
 
 
+_P10_INT = np.array([10 ** k for k in range(19)], dtype=np.int64)
+"""10^k as integers, k = 0..18 (digit counts by comparison, not by division)."""
+_LOG10_2 = 0.30102999566398120
+_P2_OFF = 1022
+_P2 = np.ldexp(1.0, np.arange(-_P2_OFF, 1024))
+"""2^k for k = −1022..1023 (exact; a look-up is much faster than ``ldexp`` compiled)."""
+
+
 @njit(cache=True)
 def _ndigits(n: int) -> int:
+    """Decimal digits of n ≥ 0."""
     c = 1
-    while n >= 10:
-        n //= 10
+    while c < 19 and n >= _P10_INT[c]:
         c += 1
     return c
 
@@ -134,14 +150,15 @@ def _shortest(x: float, p_hi: npt.NDArray[np.float64],
               p_lo: npt.NDArray[np.float64]) -> tuple[int, int, int]:
     """(N, p, E) with x = N·10^(E−p+1) the shortest exact decimal of x > 0 (N has p
     digits); p = 0 when it must be left to Python."""
-    e10 = math.floor(math.log10(x))
+    m, ex = math.frexp(x)  # x = m·2^ex, 0.5 ≤ m < 1
+    # ⌊log10 x⌋ is ⌊(ex − 1)·log10 2⌋ or one more; the exact comparisons below decide
+    e10 = math.floor((ex - 1) * _LOG10_2)
     if x < p_hi[e10 + _KMAX] or (x == p_hi[e10 + _KMAX] and p_lo[e10 + _KMAX] > 0.0):
         e10 -= 1
     elif x > p_hi[e10 + 1 + _KMAX] or (x == p_hi[e10 + 1 + _KMAX]
                                        and p_lo[e10 + 1 + _KMAX] <= 0.0):
         e10 += 1
-    m, ex = math.frexp(x)  # x = m·2^ex, 0.5 ≤ m < 1
-    up = math.ldexp(1.0, ex - 54)  # half the gap to the next double
+    up = _P2[ex - 54 + _P2_OFF]  # half the gap to the next double, 2^(ex−54)
     down = up * 0.5 if m == 0.5 else up
     st, n = _check(x, 16, e10, up, down, p_hi, p_lo)
     if st < 0:
@@ -185,10 +202,21 @@ def _shortest(x: float, p_hi: npt.NDArray[np.float64],
 
 @njit(cache=True)
 def _put_int(buf: npt.NDArray[np.uint8], pos: int, n: int, nd: int) -> int:
-    """Write the nd decimal digits of n ≥ 0 at buf[pos:]; returns the new end."""
-    for i in range(nd - 1, -1, -1):
-        buf[pos + i] = 48 + n % 10
-        n //= 10
+    """Write the nd decimal digits of n ≥ 0 at buf[pos:] (leading zeros up to nd);
+    returns the new end."""
+    u = np.uint64(n)  # unsigned: division by a constant compiles to a multiplication
+    hundred, ten = np.uint64(100), np.uint64(10)
+    i = pos + nd
+    while i - pos >= 2:
+        q = u // hundred
+        r = u - hundred * q
+        rq = r // ten
+        buf[i - 2] = np.uint8(48 + rq)
+        buf[i - 1] = np.uint8(48 + (r - ten * rq))
+        u = q
+        i -= 2
+    if i > pos:
+        buf[pos] = np.uint8(48 + u % ten)
     return pos + nd
 
 
@@ -295,10 +323,10 @@ def _join_rows(blob: npt.NDArray[np.uint8], starts: npt.NDArray[np.int64],
                ends: npt.NDArray[np.int64], pieces: npt.NDArray[np.uint8],
                piece_ends: npt.NDArray[np.int64], out: npt.NDArray[np.uint8],
                row_ends: npt.NDArray[np.int64]) -> int:
-    """Lay the cells (columns × rows, cell [j, i] = blob[starts[j, i]:ends[j, i]]) out
+    """Lay the cells (rows × columns, cell [i, j] = blob[starts[i, j]:ends[i, j]]) out
     row by row into out, piece j before cell j and piece m after the last (a CSV line:
     "", ",", ..., "\n"); row_ends[i] is where row i ends.  Returns the bytes written."""
-    m, n = starts.shape
+    n, m = starts.shape
     pos = 0
     for i in range(n):
         for j in range(m + 1):
@@ -306,7 +334,7 @@ def _join_rows(blob: npt.NDArray[np.uint8], starts: npt.NDArray[np.int64],
                 out[pos] = pieces[k]
                 pos += 1
             if j < m:
-                for k in range(starts[j, i], ends[j, i]):
+                for k in range(starts[i, j], ends[i, j]):
                     out[pos] = blob[k]
                     pos += 1
         row_ends[i] = pos
@@ -447,7 +475,9 @@ def _chunk_text(arrays: list[npt.NDArray[Any]], lo: int, hi: int, pieces: list[s
     pblob, pends = _text_cells(pieces)
     out = np.empty(int(sizes.sum()) + (hi - lo) * int(pends[-1]), np.uint8)
     row_ends = np.empty(hi - lo, np.int64)
-    used = _join_rows(blob, starts, ends, np.ascontiguousarray(pblob), pends, out, row_ends)
+    # row-major offsets: the join reads each row's cells from one cache line
+    used = _join_rows(blob, np.ascontiguousarray(starts.T), np.ascontiguousarray(ends.T),
+                      np.ascontiguousarray(pblob), pends, out, row_ends)
     return out[:used], row_ends
 
 
