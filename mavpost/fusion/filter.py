@@ -26,7 +26,10 @@ least 10 s): levelling and gyro biases from it (:func:`mavpost.ins.alignment.lev
 the heading is unknown (kept out of the covariance) until the GNSS ground speed exceeds
 ``heading_speed_mps``; between the start of motion and then the filter coasts.  At that
 epoch attitude and velocity are turned about the vertical so the INS velocity points
-along the GNSS velocity, and the position is reset to the GNSS one.  Without a static
+along the GNSS velocity, and the position is reset to the GNSS one.  If the coast was
+so long (aiding withheld over the start of motion) that the coasted velocity's direction
+is less certain than ``heading_sigma_deg``, the attitude instead starts anew from the
+GNSS velocity as for an in-flight start (below), keeping the sensor biases.  Without a static
 period (a log that begins in the air) the filter starts at the first epoch above that
 speed: yaw = course over ground, pitch = flight-path angle, roll from the coordinated
 turn (tan φ = V χ̇ / g).  ``heading_valid`` in the solution and
@@ -189,6 +192,26 @@ def _gnss_spp(log: FlightLog, cfg: FilterConfig) -> Any:
     """The SPP solution of every epoch of the log (positions and clock for the GNSS
     table and the alignment)."""
     return spp_log(log, SppConfig(model=model_config(cfg)))
+
+
+def in_flight_attitude(t_s: FloatArray, v_n_mps: FloatArray, k: int) -> FloatArray:
+    """Ĉ_nb (3, 3) of an aircraft in flight from its GNSS velocity alone, at epoch k.
+
+    Yaw = course over ground, pitch = flight-path angle, roll from the coordinated turn
+    (tan φ = V χ̇ / g, χ̇ the slope of the course over the epochs within ±1 s).
+    ``t_s`` (E,) GNSS epochs, s; ``v_n_mps`` (E, 3) NED velocities (NaN where none).
+    """
+    v = v_n_mps[k]
+    course = math.atan2(v[1], v[0])
+    near = np.flatnonzero((np.abs(t_s - t_s[k]) <= 1.0)
+                          & np.all(np.isfinite(v_n_mps), axis=1))
+    chi = np.unwrap(np.arctan2(v_n_mps[near, 1], v_n_mps[near, 0]))
+    chi_dot = (float(np.polyfit(t_s[near] - t_s[k], chi, 1)[0]) if near.size >= 3
+               else 0.0)
+    vh = math.hypot(v[0], v[1])
+    roll = math.atan(vh * chi_dot / 9.81)
+    pitch = math.atan2(-v[2], vh)
+    return C_from_euler(roll, pitch, course)
 
 
 def _gnss_init(log: FlightLog, cfg: FilterConfig, pos: Any, t_start: float,
@@ -379,17 +402,7 @@ def run_filter(log: FlightLog, config: FilterConfig,
     else:
         k = int(fast[0])
         v = gi.v_n[k]
-        course = math.atan2(v[1], v[0])
-        # course rate: slope of the unwrapped course over the epochs within ±1 s
-        near = np.flatnonzero((np.abs(gi.t - gi.t[k]) <= 1.0)
-                              & np.all(np.isfinite(gi.v_n), axis=1))
-        chi = np.unwrap(np.arctan2(gi.v_n[near, 1], gi.v_n[near, 0]))
-        chi_dot = (float(np.polyfit(gi.t[near] - gi.t[k], chi, 1)[0]) if near.size >= 3
-                   else 0.0)
-        vh = math.hypot(v[0], v[1])
-        roll = math.atan(vh * chi_dot / 9.81)
-        pitch = math.atan2(-v[2], vh)
-        C0 = C_from_euler(roll, pitch, course)
+        C0 = in_flight_attitude(gi.t, gi.v_n, k)
         lat0, lon0, h0 = (float(a) for a in lla_from_ecef(gi.r_e[k]))
         r_b = gi.r_e[k] - C_ne_of(lat0, lon0).T @ (C0 @ lever)
         lat0, lon0, h0 = (float(a) for a in lla_from_ecef(r_b))
@@ -508,17 +521,31 @@ def run_filter(log: FlightLog, config: FilterConfig,
             if (abs(gi.t[ge] - t_e) < 1e-3 and speed[ge] > config.heading_speed_mps
                     and okp[ge] and not withheld):
                 v_ins = x_nav[3:6]
-                d = (math.atan2(gi.v_n[ge, 1], gi.v_n[ge, 0]) - math.atan2(v_ins[1], v_ins[0]))
-                R = _rz(d)
-                Cn = R @ C_from_quat(x_nav[6:10])
+                sig_last = np.sqrt(np.maximum(out_sig[i_cur - 1], 0.0))  # variances
+                # Turning the coasted solution about the vertical onto the GNSS course
+                # is only as good as the coasted velocity's direction; after a long
+                # coast (aiding withheld over the start of motion) it is not, and the
+                # attitude starts anew from the GNSS velocity as for a log that begins
+                # in the air.
+                anew = (math.atan2(math.hypot(sig_last[3], sig_last[4]), float(speed[ge]))
+                        > math.radians(config.heading_sigma_deg))
+                if anew:
+                    Cn = in_flight_attitude(gi.t, gi.v_n, ge)
+                    R = np.eye(3)
+                else:
+                    d = (math.atan2(gi.v_n[ge, 1], gi.v_n[ge, 0])
+                         - math.atan2(v_ins[1], v_ins[0]))
+                    R = _rz(d)
+                    Cn = R @ C_from_quat(x_nav[6:10])
                 x_nav[6:10] = quat_from_C(Cn)
                 x_nav[3:6] = gi.v_n[ge]
                 lat, lon, _ = (float(a) for a in lla_from_ecef(gi.r_e[ge]))
                 r_b = gi.r_e[ge] - C_ne_of(lat, lon).T @ (Cn @ lever)
                 x_nav[0:3] = [float(a) for a in lla_from_ecef(r_b)]
-                # keep what the static period taught about tilt and sensor biases (their
-                # correlation included), the tilt turned with the heading; the rest anew
-                keep = np.r_[6, 7, 9:15, 17:n].astype(np.int64)
+                # keep what the static period taught about tilt (unless anew) and sensor
+                # biases, their correlation included, the tilt turned with the heading
+                keep = np.r_[9:15, 17:n] if anew else np.r_[6, 7, 9:15, 17:n]
+                keep = keep.astype(np.int64)
                 Rh = np.eye(n)
                 Rh[6:8, 6:8] = R[0:2, 0:2]
                 P_keep = (Rh @ P[:n, :n] @ Rh.T)[np.ix_(keep, keep)]
@@ -526,10 +553,13 @@ def run_filter(log: FlightLog, config: FilterConfig,
                 P[:, :n] = 0.0
                 sig_r = sig0.copy()
                 sig_r[VEL] = 0.3
-                sig_last = np.sqrt(np.maximum(out_sig[i_cur - 1], 0.0))  # variances
-                sig_r[ATT] = (math.sqrt(max(sig_last[6], 1e-4) ** 2 + 1e-4),
-                              math.sqrt(max(sig_last[7], 1e-4) ** 2 + 1e-4),
-                              math.radians(config.heading_sigma_deg))
+                if anew:
+                    sig_r[ATT] = (math.radians(5.0), math.radians(5.0),
+                                  math.radians(config.heading_sigma_deg))
+                else:
+                    sig_r[ATT] = (math.sqrt(max(sig_last[6], 1e-4) ** 2 + 1e-4),
+                                  math.sqrt(max(sig_last[7], 1e-4) ** 2 + 1e-4),
+                                  math.radians(config.heading_sigma_deg))
                 sig_r[BG] = sig_last[9:12]
                 sig_r[BA] = sig_last[12:15]
                 P[:n, :n] = np.diag(sig_r ** 2)

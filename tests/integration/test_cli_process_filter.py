@@ -122,6 +122,36 @@ def test_outage_outliers_clock_jump_and_unflagged_slip(sample: tuple[FlightLog, 
     assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
 
 
+def test_outage_over_the_start_of_motion() -> None:
+    """Aiding withheld from before take-off into the first turns (40–240 s): the heading
+    is found when the outage ends, in a 30° bank, after a 180 s coast whose velocity
+    direction means nothing; the attitude starts anew from the GNSS velocity, and the
+    filter converges (turning the coasted attitude instead left 25° tilt and 80° yaw
+    errors and 120 m/s velocity errors)."""
+    d = sample_data_dir()
+    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    log = log.replace(
+        imu=log.imu[log.imu["t_gps_s"] < t0 + 300.0].reset_index(drop=True),
+        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + 300.0].reset_index(drop=True),
+        gnss_epochs=None, laser=None, reference=None)
+    with np.load(d / "truth.npz") as z:
+        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
+                                   "traj_v_eb_n", "traj_q_nb")}
+    res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs),
+                     outages=[(40.0, 200.0)])
+    th = res.config["t_heading_valid_gps_s"] - t0
+    assert 240.0 <= th < 241.0
+    m = res.measurements
+    m_rel = m["t_gps_s"].to_numpy() - t0
+    assert m["used"][m_rel > 250.0].mean() > 0.9
+    e = truth_errors(res.solution.table, truth, 260.0)
+    assert np.all(np.abs(e["att_deg"][:, :2]) < 1.5)
+    assert np.all(np.abs(e["att_deg"][:, 2]) < 3.0)
+    assert np.sqrt(np.mean(e["vel"] ** 2)) < 0.1
+    assert np.all(np.abs(e["pos"]) < 8.0)
+
+
 def test_bad_options_give_one_line_and_no_file(sample: tuple[FlightLog, dict],
                                                tmp_path: Path) -> None:
     d = sample_data_dir()
