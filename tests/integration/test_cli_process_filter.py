@@ -12,30 +12,19 @@ from click.testing import CliRunner
 
 from mavpost.cli.main import cli
 from mavpost.formats.mcap import write_mcap
-from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
 from mavpost.log import FlightLog
 from mavpost.sample_data import sample_data_dir
-from tests.flights import truth_errors
+from tests.flights import bundled_sample, truth_errors
 
 T_END_S = 180.0
 
 
 @pytest.fixture(scope="module")
 def sample() -> tuple[FlightLog, dict[str, np.ndarray]]:
-    d = sample_data_dir()
-    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    cut = log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + T_END_S].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
-                                   "traj_v_eb_n", "traj_q_nb")}
-    return cut, truth
+    return bundled_sample(T_END_S)
 
 
 def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: Path) -> None:
@@ -128,16 +117,8 @@ def test_outage_over_the_start_of_motion() -> None:
     direction means nothing; the attitude starts anew from the GNSS velocity, and the
     filter converges (turning the coasted attitude instead left 25° tilt and 80° yaw
     errors and 120 m/s velocity errors)."""
-    d = sample_data_dir()
-    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
+    log, truth = bundled_sample(300.0)
     t0 = float(log.imu["t_gps_s"].iloc[0])
-    log = log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + 300.0].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + 300.0].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
-                                   "traj_v_eb_n", "traj_q_nb")}
     res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs),
                      outages=[(40.0, 200.0)])
     th = res.config["t_heading_valid_gps_s"] - t0

@@ -12,22 +12,18 @@ from click.testing import CliRunner
 
 from mavpost.cli.main import cli
 from mavpost.formats.mcap import write_mcap
-from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.geo.rotations import C_from_euler, C_from_quat, attitude_error
 from mavpost.sample_data import sample_data_dir
+from tests.flights import bundled_sample
 
 pytestmark = pytest.mark.slow
 
 
 def test_process_log_smoother_gtsam_writes_solution_and_records(tmp_path: Path) -> None:
     d = sample_data_dir()
-    log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    cut = log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + 130.0].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + 130.0].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
+    cut, _ = bundled_sample(130.0)
+    t0 = float(cut.imu["t_gps_s"].iloc[0])
     src = write_mcap(tmp_path / "cut.mcap", cut)
     out = tmp_path / "sol.csv"
     res = CliRunner().invoke(cli, ["process", "log", str(src), "-o", str(out),

@@ -12,33 +12,19 @@ from click.testing import CliRunner
 
 from mavpost.cli.main import cli
 from mavpost.formats.mcap import write_mcap
-from mavpost.formats.registry import open_log
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import FilterResult, run_filter
 from mavpost.fusion.rts import rts_smooth
 from mavpost.log import FlightLog
-from mavpost.sample_data import sample_data_dir
-from tests.flights import truth_errors
+from tests.flights import bundled_sample, cut_log, truth_errors
 
 T_END_S = 400.0
 
 
-def _cut(log: FlightLog, t_end: float) -> FlightLog:
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    return log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + t_end].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + t_end].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
-
-
 @pytest.fixture(scope="module")
 def run() -> tuple[FlightLog, FilterResult, FilterResult, dict[str, np.ndarray]]:
-    d = sample_data_dir()
-    log = _cut(open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"]), T_END_S)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m",
-                                   "traj_v_eb_n", "traj_q_nb")}
+    log, truth = bundled_sample(T_END_S)
     fwd = run_filter(log, load_config("tdcp20", log.meta.sensor_specs), store_rts=True)
     return log, fwd, rts_smooth(fwd), truth
 
@@ -90,7 +76,7 @@ def test_rts_beats_the_forward_filter_against_the_truth(run: tuple) -> None:
 
 
 def test_smoother_rts_from_the_command_line(run: tuple, tmp_path: Path) -> None:
-    log = _cut(run[0], 150.0)
+    log = cut_log(run[0], 150.0)
     src = write_mcap(tmp_path / "cut.mcap", log)
     out = tmp_path / "sol.csv"
     res = CliRunner().invoke(cli, ["process", "log", str(src), "-o", str(out), "--smoother",
