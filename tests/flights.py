@@ -31,14 +31,12 @@ import pandas as pd
 import pytest
 
 from mavpost.formats.mcap import read_mcap
-from mavpost.formats.registry import open_log
 from mavpost.formats.rinex import read_obs
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.geo.frames import C_ne, ecef_from_lla
 from mavpost.geo.rotations import angle_wrap, euler_from_quat
 from mavpost.gnss.ephemeris import F_L1_HZ
 from mavpost.log import FlightLog
-from mavpost.sample_data import sample_data_dir
 from mavpost.sim.config import SimConfig, load_config
 from mavpost.sim.flight import simulate_flight
 from mavpost.sim.gnss_model import RANGE_RATE_STEP_S
@@ -235,23 +233,28 @@ def truth_errors(tab: pd.DataFrame, truth: Any, t_from: float) -> dict[str, np.n
     }
 
 
-def sample_flight_cut(t_end_s: float, imu: bool = True) -> tuple[Any, dict[str, np.ndarray]]:
-    """The bundled sample flight's first ``t_end_s`` seconds as a FlightLog (IMU and GNSS
-    observations cut; no epochs table, laser or reference; ``imu=False`` withholds the
-    IMU), and its truth arrays ``traj_*`` (read by tests only)."""
+def cut_log(log: FlightLog, t_end_s: float, imu: bool = True) -> FlightLog:
+    """A log's first ``t_end_s`` seconds: IMU and GNSS observations cut (``imu=False``
+    withholds the IMU); no epochs table, laser or reference."""
+    t0 = float(log.imu["t_gps_s"].iloc[0])
+    return log.replace(
+        imu=log.imu[log.imu["t_gps_s"] < t0 + t_end_s].reset_index(drop=True) if imu else None,
+        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + t_end_s].reset_index(drop=True),
+        gnss_epochs=None, laser=None, reference=None)
+
+
+def sample_flight_cut(t_end_s: float, imu: bool = True
+                      ) -> tuple[FlightLog, dict[str, np.ndarray]]:
+    """The bundled sample flight's first ``t_end_s`` seconds (:func:`cut_log`), and its
+    truth arrays ``traj_*`` (read by tests only)."""
     from mavpost.formats.registry import open_log
     from mavpost.sample_data import sample_data_dir
 
     d = sample_data_dir()
     log = open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"])
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    cut = log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + t_end_s].reset_index(drop=True) if imu else None,
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + t_end_s].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
     with np.load(d / "truth.npz") as z:
         truth = {k: z[k] for k in z.files if k.startswith("traj_")}
-    return cut, truth
+    return cut_log(log, t_end_s, imu), truth
 
 
 def horizontal_errors(t: np.ndarray, r_e: np.ndarray, v_n: np.ndarray | None,
@@ -272,27 +275,3 @@ def horizontal_errors(t: np.ndarray, r_e: np.ndarray, v_n: np.ndarray | None,
         return ep, np.full(t.size, np.nan)
     dv = v_n[:, :2] - truth["traj_v_eb_n"][j, :2]
     return ep, np.where(ok, np.hypot(dv[:, 0], dv[:, 1]), np.nan)
-
-
-TRUTH_KEYS = ("traj_t_gps_s", "traj_lat_rad", "traj_lon_rad", "traj_h_m", "traj_v_eb_n",
-              "traj_q_nb")
-"""The truth trajectory arrays :func:`truth_errors` reads."""
-
-
-def cut_log(log: FlightLog, t_end_s: float) -> FlightLog:
-    """The first ``t_end_s`` seconds of a log's IMU and GNSS observations (epochs, laser
-    and reference dropped)."""
-    t0 = float(log.imu["t_gps_s"].iloc[0])
-    return log.replace(
-        imu=log.imu[log.imu["t_gps_s"] < t0 + t_end_s].reset_index(drop=True),
-        gnss_obs=log.gnss_obs[log.gnss_obs["t_gps_s"] < t0 + t_end_s].reset_index(drop=True),
-        gnss_epochs=None, laser=None, reference=None)
-
-
-def bundled_sample(t_end_s: float) -> tuple[FlightLog, dict[str, np.ndarray]]:
-    """The bundled sample flight cut to its first ``t_end_s`` seconds, and its truth."""
-    d = sample_data_dir()
-    log = cut_log(open_log([d / "flight.mcap", d / "flight.obs", d / "flight.nav"]), t_end_s)
-    with np.load(d / "truth.npz") as z:
-        truth = {k: z[k] for k in TRUTH_KEYS}
-    return log, truth

@@ -17,14 +17,14 @@ from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import run_filter
 from mavpost.log import FlightLog
 from mavpost.sample_data import sample_data_dir
-from tests.flights import bundled_sample, truth_errors
+from tests.flights import sample_flight_cut, truth_errors
 
 T_END_S = 180.0
 
 
 @pytest.fixture(scope="module")
 def sample() -> tuple[FlightLog, dict[str, np.ndarray]]:
-    return bundled_sample(T_END_S)
+    return sample_flight_cut(T_END_S)
 
 
 def test_tdcp20_from_the_command_line(sample: tuple[FlightLog, dict], tmp_path: Path) -> None:
@@ -117,7 +117,7 @@ def test_outage_over_the_start_of_motion() -> None:
     direction means nothing; the attitude starts anew from the GNSS velocity, and the
     filter converges (turning the coasted attitude instead left 25° tilt and 80° yaw
     errors and 120 m/s velocity errors)."""
-    log, truth = bundled_sample(300.0)
+    log, truth = sample_flight_cut(300.0)
     t0 = float(log.imu["t_gps_s"].iloc[0])
     res = run_filter(log, load_config("tdcp20", log.meta.sensor_specs),
                      outages=[(40.0, 200.0)])

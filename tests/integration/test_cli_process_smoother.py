@@ -15,14 +15,14 @@ from mavpost.formats.mcap import write_mcap
 from mavpost.formats.solution_csv import read_solution_csv
 from mavpost.geo.rotations import C_from_euler, C_from_quat, attitude_error
 from mavpost.sample_data import sample_data_dir
-from tests.flights import bundled_sample
+from tests.flights import sample_flight_cut
 
 pytestmark = pytest.mark.slow
 
 
 def test_process_log_smoother_gtsam_writes_solution_and_records(tmp_path: Path) -> None:
     d = sample_data_dir()
-    cut, _ = bundled_sample(130.0)
+    cut, _ = sample_flight_cut(130.0)
     t0 = float(cut.imu["t_gps_s"].iloc[0])
     src = write_mcap(tmp_path / "cut.mcap", cut)
     out = tmp_path / "sol.csv"

@@ -17,14 +17,14 @@ from mavpost.fusion.config import load_config
 from mavpost.fusion.filter import FilterResult, run_filter
 from mavpost.fusion.rts import rts_smooth
 from mavpost.log import FlightLog
-from tests.flights import bundled_sample, cut_log, truth_errors
+from tests.flights import cut_log, sample_flight_cut, truth_errors
 
 T_END_S = 400.0
 
 
 @pytest.fixture(scope="module")
 def run() -> tuple[FlightLog, FilterResult, FilterResult, dict[str, np.ndarray]]:
-    log, truth = bundled_sample(T_END_S)
+    log, truth = sample_flight_cut(T_END_S)
     fwd = run_filter(log, load_config("tdcp20", log.meta.sensor_specs), store_rts=True)
     return log, fwd, rts_smooth(fwd), truth
 
