@@ -150,14 +150,8 @@ def one_seed(seed: int, variants: tuple[str, ...], full: bool, keep: Path | None
         tab = res.solution.table
         t_from = float(res.config["t_heading_valid_gps_s"]) - float(z["traj_t_gps_s"][0])
         e = truth_errors(tab, z, max(t_from, 0.0))
-        # velocity σ at the same rows as e["vel"] (truth_errors does not return it)
-        ts = tab["t_gps_s"].to_numpy()
-        tt = z["traj_t_gps_s"]
-        j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
-        ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= max(t_from, 0.0))
-        vs = tab[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()[j[ok]]
         s = {"att": (np.radians(e["att_deg"]), np.radians(e["att_sigma_deg"])),
-             "vel": (e["vel"], vs), "pos": (e["pos"], e["pos_sigma"])}
+             "vel": (e["vel"], e["vel_sigma"]), "pos": (e["pos"], e["pos_sigma"])}
         rec: dict[str, Any] = {"t_run_s": t_run,
                                "pos_ss": np.sum(e["pos"] ** 2, axis=0).tolist(),
                                "vel_ss": np.sum(e["vel"] ** 2, axis=0).tolist(),

@@ -99,13 +99,8 @@ def one_seed(seed: int) -> dict[str, Any]:
         t_run = time.perf_counter() - t
         tab = res.solution.table
         e = truth_errors(tab, zz, max(t_from, 0.0))
-        ts = tab["t_gps_s"].to_numpy()
-        tt = zz["traj_t_gps_s"]
-        j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
-        ok = (np.abs(ts[j] - tt) < 1e-3) & (tt - tt[0] >= max(t_from, 0.0))
-        vs = tab[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy()[j[ok]]
         s = {"att": (np.radians(e["att_deg"]), np.radians(e["att_sigma_deg"])),
-             "vel": (e["vel"], vs), "pos": (e["pos"], e["pos_sigma"])}
+             "vel": (e["vel"], e["vel_sigma"]), "pos": (e["pos"], e["pos_sigma"])}
         rec: dict[str, Any] = {"t_run_s": t_run}
         for b in BLOCKS[v]:
             rec[b] = _stats_nees(*s[b])

@@ -212,7 +212,8 @@ def truth_errors(tab: pd.DataFrame, truth: Any, t_from: float) -> dict[str, np.n
     """A filter solution minus a simulated flight's truth (``truth.npz`` arrays ``traj_*``),
     at the truth's times after ``t_from`` s from its start that the solution holds within
     1 ms: attitude errors ``att_deg`` (N, 3) roll/pitch/yaw wrapped to (−180, 180], their
-    1σ ``att_sigma_deg``, ``vel`` (N, 3) NED m/s, ``pos`` (N, 3) NED m and ``pos_sigma``."""
+    1σ ``att_sigma_deg``, ``vel`` (N, 3) NED m/s and ``vel_sigma``, ``pos`` (N, 3) NED m
+    and ``pos_sigma``."""
     tt = truth["traj_t_gps_s"]
     ts = tab["t_gps_s"].to_numpy()
     j = np.clip(np.searchsorted(ts, tt - 1e-4), 0, ts.size - 1)
@@ -228,6 +229,7 @@ def truth_errors(tab: pd.DataFrame, truth: Any, t_from: float) -> dict[str, np.n
         "att_sigma_deg": np.degrees(s[["roll_sigma_rad", "pitch_sigma_rad",
                                        "yaw_sigma_rad"]].to_numpy()),
         "vel": s[["vn_mps", "ve_mps", "vd_mps"]].to_numpy() - truth["traj_v_eb_n"][k],
+        "vel_sigma": s[["vn_sigma_mps", "ve_sigma_mps", "vd_sigma_mps"]].to_numpy(),
         "pos": np.einsum("nij,nj->ni", C_ne(lat, lon), d_e),
         "pos_sigma": s[["pn_sigma_m", "pe_sigma_m", "pd_sigma_m"]].to_numpy(),
     }
